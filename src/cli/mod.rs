@@ -1,0 +1,84 @@
+//! Command-line interface: one file per subcommand (the mcap CLI's `commands/<cmd>.rs`).
+//!
+//! [`main`] parses the arguments, sets up logging, runs one command and maps its outcome to an
+//! exit code — the only place where errors are printed. Must not: compute anything itself.
+
+use clap::{Parser, Subcommand, ValueEnum};
+
+use crate::exit;
+
+pub mod kf;
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "dovetail",
+    version,
+    about = "Post-processing of airborne survey flight tapes",
+    long_about = "dovetail turns airborne survey flight tapes (INS, differential GPS and line-scanner \
+data in MCAP) into smoothed trajectories and georeferenced strips that dovetail with their \
+neighbours, and carries the validated Kalman filter toolkit, the LASERNAV II models and the \
+mission planner behind them.\n\nExit codes: 0 success, 1 error, 2 bad usage, 3 finished with data \
+loss (rows skipped, gaps bridged, tapes failed).",
+    after_help = "Run `dovetail <command> --help` for the options of one command."
+)]
+pub struct Cli {
+    /// How log lines on stderr are written: human text, or one JSON object per line.
+    #[arg(long, value_enum, default_value_t = LogFormat::Text, global = true)]
+    pub log_format: LogFormat,
+    /// More detail in the log (-v info, -vv debug); warnings are always shown.
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    pub verbose: u8,
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Format of the log on stderr.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum LogFormat {
+    Text,
+    Json,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// The validated Kalman filter toolkit (the briefing's PC package, rebuilt).
+    #[command(subcommand)]
+    Kf(kf::KfCommand),
+}
+
+fn init_logging(format: LogFormat, verbose: u8) {
+    let level = match verbose {
+        0 => "warn",
+        1 => "info",
+        _ => "debug",
+    };
+    let filter = tracing_subscriber::EnvFilter::try_from_env("DOVETAIL_LOG")
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));
+    let builder = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr);
+    let _ = match format {
+        LogFormat::Text => builder.with_target(false).try_init(),
+        LogFormat::Json => builder.json().try_init(),
+    };
+}
+
+/// Runs the command line; returns the process exit code.
+pub fn main() -> i32 {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = e.print();
+            return if e.use_stderr() { exit::USAGE } else { exit::SUCCESS };
+        }
+    };
+    init_logging(cli.log_format, cli.verbose);
+    let outcome = match &cli.command {
+        Command::Kf(c) => kf::run(c),
+    };
+    match outcome {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            exit::ERROR
+        }
+    }
+}

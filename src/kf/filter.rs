@@ -1,0 +1,200 @@
+//! The forward Kalman filter (Joseph form) and the fixed-interval Rauch–Tung–Striebel smoother.
+//!
+//! Convention (the contract's): x0, P0 are at k = 0; step k = 1..K predicts with Φ, Qd and then
+//! updates with z_k, using only the components of z_k that are present (an empty row only
+//! predicts). The gain comes from a Cholesky solve with the innovation covariance S — never an
+//! inverse — and the covariance update is Joseph's, (I − KH) P (I − KH)ᴴ + K R Kᴴ, evaluated in
+//! O(n²m) as A = P − K(HP), P⁺ = A − (AHᴴ)Kᴴ + KRKᴴ, then symmetrized. The smoother's gain
+//! C_k = P_k|k Φᴴ P_k+1|k⁻¹ is also a Cholesky solve. A factorization that fails names its step.
+//!
+//! Must not: store more than the filter needs for the smoother, or skip symmetrization.
+
+use nalgebra::{DMatrix, DVector};
+
+use super::linalg::{adjoint, cholesky, cholesky_solve, hermitian_part_in_place, mul, mul_adj, mul_vec};
+use super::model::Discrete;
+use super::scalar::Scalar;
+use super::KfError;
+
+/// A mean and its covariance.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Estimate<T: Scalar> {
+    pub x: DVector<T>,
+    pub p: DMatrix<T>,
+}
+
+/// Everything the forward pass produced, one entry per step k = 1..K.
+#[derive(Debug, Clone)]
+pub struct FilterRun<T: Scalar> {
+    pub predicted: Vec<Estimate<T>>,
+    pub filtered: Vec<Estimate<T>>,
+    /// Normalized innovation squared yᴴS⁻¹y, and the number of components used, per step.
+    pub nis: Vec<Option<(f64, usize)>>,
+}
+
+/// One time update: x⁻ = Φx, P⁻ = ΦPΦᴴ + Qd.
+pub fn predict<T: Scalar>(sys: &Discrete<T>, prior: &Estimate<T>) -> Estimate<T> {
+    let x = mul_vec(&sys.phi, &prior.x);
+    let mut p = mul_adj(&mul(&sys.phi, &prior.p), &sys.phi) + &sys.qd;
+    hermitian_part_in_place(&mut p);
+    Estimate { x, p }
+}
+
+/// One measurement update with the present components `z[i] = Some(..)`.
+/// Returns the updated estimate and (NIS, components used) when anything was present.
+pub fn update<T: Scalar>(
+    sys: &Discrete<T>,
+    step: usize,
+    pred: &Estimate<T>,
+    z: &[Option<T>],
+) -> Result<(Estimate<T>, Option<(f64, usize)>), KfError> {
+    let idx: Vec<usize> = z.iter().enumerate().filter_map(|(i, v)| v.map(|_| i)).collect();
+    if idx.is_empty() {
+        return Ok((pred.clone(), None));
+    }
+    let n = pred.x.len();
+    let ms = idx.len();
+    let h = DMatrix::from_fn(ms, n, |r, c| sys.h[(idx[r], c)]);
+    let r = DMatrix::from_fn(ms, ms, |a, b| sys.r[(idx[a], idx[b])]);
+    let zs = DVector::from_iterator(ms, idx.iter().map(|&i| z[i].expect("present")));
+    update_with(step, pred, &h, &r, &zs)
+}
+
+/// Measurement update with an explicit (H, R, z) — also used by the tape smoother.
+pub fn update_with<T: Scalar>(
+    step: usize,
+    pred: &Estimate<T>,
+    h: &DMatrix<T>,
+    r: &DMatrix<T>,
+    z: &DVector<T>,
+) -> Result<(Estimate<T>, Option<(f64, usize)>), KfError> {
+    let ms = z.len();
+    let y = z - mul_vec(h, &pred.x);
+    let pht = mul_adj(&pred.p, h); // P Hᴴ, n×m
+    let mut s = mul(h, &pht) + r;
+    hermitian_part_in_place(&mut s);
+    let l = cholesky(&s, 0.0).map_err(|f| KfError::Factorization {
+        step,
+        what: "innovation covariance S = H P Hᴴ + R",
+        index: f.index,
+        pivot: f.pivot,
+    })?;
+    let kt = cholesky_solve(&l, &adjoint(&pht)); // Kᴴ = S⁻¹ H P
+    let k = adjoint(&kt);
+    let x = &pred.x + mul_vec(&k, &y);
+    let a = &pred.p - mul(&k, &adjoint(&pht)); // (I − KH) P
+    let mut p = &a - mul_adj(&mul_adj(&a, h), &k) + mul_adj(&mul(&k, r), &k);
+    hermitian_part_in_place(&mut p);
+    let s_inv_y = cholesky_solve(&l, &DMatrix::from_column_slice(ms, 1, y.as_slice()));
+    let nis = y.iter().zip(s_inv_y.iter()).map(|(a, b)| (a.conjugate() * *b).real()).sum::<f64>();
+    Ok((Estimate { x, p }, Some((nis, ms))))
+}
+
+/// Runs the forward filter over `z` (one row per step k = 1..K).
+pub fn forward<T: Scalar>(
+    sys: &Discrete<T>,
+    x0: &DVector<T>,
+    p0: &DMatrix<T>,
+    z: &[Vec<Option<T>>],
+) -> Result<FilterRun<T>, KfError> {
+    let mut prior = Estimate { x: x0.clone(), p: p0.clone() };
+    let mut run = FilterRun { predicted: Vec::with_capacity(z.len()), filtered: Vec::with_capacity(z.len()), nis: Vec::with_capacity(z.len()) };
+    for (k0, zk) in z.iter().enumerate() {
+        let pred = predict(sys, &prior);
+        let (post, nis) = update(sys, k0 + 1, &pred, zk)?;
+        run.predicted.push(pred);
+        run.nis.push(nis);
+        prior = post.clone();
+        run.filtered.push(post);
+    }
+    Ok(run)
+}
+
+/// The smoother's backward step from k+1 to k: returns x_k|K, P_k|K.
+pub fn rts_step<T: Scalar>(
+    phi: &DMatrix<T>,
+    step: usize,
+    filtered: &Estimate<T>,
+    predicted_next: &Estimate<T>,
+    smoothed_next: &Estimate<T>,
+) -> Result<Estimate<T>, KfError> {
+    let l = cholesky(&predicted_next.p, 0.0).map_err(|f| KfError::Factorization {
+        step,
+        what: "predicted covariance P(k+1|k) in the smoother gain",
+        index: f.index,
+        pivot: f.pivot,
+    })?;
+    let ct = cholesky_solve(&l, &mul(phi, &filtered.p)); // Cᴴ = P⁻¹ Φ P
+    let c = adjoint(&ct);
+    let x = &filtered.x + mul_vec(&c, &(&smoothed_next.x - &predicted_next.x));
+    let mut p = &filtered.p + mul_adj(&mul(&c, &(&smoothed_next.p - &predicted_next.p)), &c);
+    hermitian_part_in_place(&mut p);
+    Ok(Estimate { x, p })
+}
+
+/// Fixed-interval RTS smoother over a forward run: x_k|K, P_k|K for k = 1..K.
+pub fn smooth<T: Scalar>(sys: &Discrete<T>, run: &FilterRun<T>) -> Result<Vec<Estimate<T>>, KfError> {
+    let kk = run.filtered.len();
+    let mut out: Vec<Estimate<T>> = Vec::with_capacity(kk);
+    if kk == 0 {
+        return Ok(out);
+    }
+    out.push(run.filtered[kk - 1].clone());
+    for k in (0..kk - 1).rev() {
+        let next = out.last().expect("non-empty");
+        let s = rts_step(&sys.phi, k + 1, &run.filtered[k], &run.predicted[k + 1], next)?;
+        out.push(s);
+    }
+    out.reverse();
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scalar_system() -> Discrete<f64> {
+        Discrete {
+            dt_s: 1.0,
+            phi: DMatrix::from_element(1, 1, 0.9),
+            qd: DMatrix::from_element(1, 1, 0.5),
+            h: DMatrix::from_element(1, 1, 1.0),
+            r: DMatrix::from_element(1, 1, 2.0),
+        }
+    }
+
+    #[test]
+    fn scalar_update_matches_textbook() {
+        let sys = scalar_system();
+        let prior = Estimate { x: DVector::from_element(1, 1.0), p: DMatrix::from_element(1, 1, 3.0) };
+        let pred = predict(&sys, &prior);
+        let pp = 0.81 * 3.0 + 0.5;
+        assert!((pred.p[(0, 0)] - pp).abs() < 1e-15);
+        let (post, nis) = update(&sys, 1, &pred, &[Some(2.0)]).unwrap();
+        let k = pp / (pp + 2.0);
+        assert!((post.x[0] - (0.9 + k * (2.0 - 0.9))).abs() < 1e-15);
+        assert!((post.p[(0, 0)] - (1.0 - k) * pp).abs() < 1e-14);
+        let (nis, m) = nis.unwrap();
+        assert_eq!(m, 1);
+        assert!((nis - (1.1f64 * 1.1) / (pp + 2.0)).abs() < 1e-14);
+    }
+
+    #[test]
+    fn empty_row_only_predicts() {
+        let sys = scalar_system();
+        let prior = Estimate { x: DVector::from_element(1, 1.0), p: DMatrix::from_element(1, 1, 3.0) };
+        let pred = predict(&sys, &prior);
+        let (post, nis) = update(&sys, 1, &pred, &[None]).unwrap();
+        assert_eq!(post, pred);
+        assert!(nis.is_none());
+    }
+
+    #[test]
+    fn failed_factorization_names_the_step() {
+        let mut sys = scalar_system();
+        sys.r[(0, 0)] = -10.0;
+        let z = vec![vec![Some(1.0)]; 3];
+        let e = forward(&sys, &DVector::zeros(1), &DMatrix::from_element(1, 1, 1.0), &z).unwrap_err();
+        assert!(e.to_string().contains("step 1"), "{e}");
+    }
+}

@@ -1,0 +1,27 @@
+//! dovetail: post-processing of airborne survey flight tapes.
+//!
+//! The modules follow the path of the data (see ARCHITECTURE.md): `tape` reads and validates
+//! flight tapes; `ins` and `navaid` hold the LASERNAV II error model and the navaid measurement
+//! models; `kf` is the validated Kalman filter toolkit everything else stands on; `plan` is the
+//! mission planner and `study` the covariance trade study; `export` writes what people and
+//! other tools read. The binary (`src/main.rs`) only parses arguments and maps errors to exit
+//! codes; every command lives in `cli/`.
+
+pub mod cli;
+pub mod export;
+pub mod kf;
+pub mod plan;
+pub mod tape;
+pub mod time;
+
+/// Process exit codes, documented in the README (the mcap CLI's convention).
+pub mod exit {
+    /// The command did what it was asked.
+    pub const SUCCESS: i32 = 0;
+    /// The command failed: bad input, a failed check, an I/O error.
+    pub const ERROR: i32 = 1;
+    /// The command line itself was wrong (clap's usage errors).
+    pub const USAGE: i32 = 2;
+    /// The command finished, but with data loss: rows skipped, gaps bridged, tapes failed.
+    pub const DATA_LOSS: i32 = 3;
+}
