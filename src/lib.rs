@@ -9,8 +9,11 @@
 
 pub mod cli;
 pub mod export;
+pub mod ins;
 pub mod kf;
+pub mod navaid;
 pub mod plan;
+pub mod study;
 pub mod tape;
 pub mod time;
 

@@ -7,7 +7,11 @@ use clap::{Parser, Subcommand, ValueEnum};
 
 use crate::exit;
 
+pub mod inspect;
+pub mod ins;
 pub mod kf;
+pub mod plan;
+pub mod study;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -44,6 +48,15 @@ pub enum Command {
     /// The validated Kalman filter toolkit (the briefing's PC package, rebuilt).
     #[command(subcommand)]
     Kf(kf::KfCommand),
+    /// The LASERNAV II error model: its modes (eigenvalues and periods).
+    #[command(subcommand)]
+    Ins(ins::InsCommand),
+    /// The covariance trade study: position and tilt error versus navaid and fix interval.
+    Study(study::StudyArgs),
+    /// The mission planner: rows, waypoints, markers and time budget for a survey patch.
+    Plan(plan::PlanArgs),
+    /// Inspect a flight tape: channels, rates, gaps, metadata and every problem found.
+    Inspect(inspect::InspectArgs),
 }
 
 fn init_logging(format: LogFormat, verbose: u8) {
@@ -73,6 +86,10 @@ pub fn main() -> i32 {
     init_logging(cli.log_format, cli.verbose);
     let outcome = match &cli.command {
         Command::Kf(c) => kf::run(c),
+        Command::Ins(c) => ins::run(c),
+        Command::Study(a) => study::run(a),
+        Command::Plan(a) => plan::run(a),
+        Command::Inspect(a) => inspect::run(a),
     };
     match outcome {
         Ok(code) => code,

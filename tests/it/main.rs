@@ -1,1 +1,5 @@
+//! The integration tests: one binary, a module per area (STYLE.md).
 
+mod support;
+
+mod kf;

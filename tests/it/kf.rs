@@ -1,0 +1,1 @@
+//! kf integration tests (filled in below).
