@@ -9,6 +9,7 @@
 
 pub mod cli;
 pub mod export;
+pub mod geo;
 pub mod ins;
 pub mod kf;
 pub mod navaid;

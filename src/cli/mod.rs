@@ -7,8 +7,8 @@ use clap::{Parser, Subcommand, ValueEnum};
 
 use crate::exit;
 
-pub mod inspect;
 pub mod ins;
+pub mod inspect;
 pub mod kf;
 pub mod plan;
 pub mod study;

@@ -53,7 +53,11 @@ fn fonts() {
 pub fn write_png(path: &Path, plot: &LinePlot, width: u32, height: u32) -> Result<(), PlotError> {
     fonts();
     let err = |m: String| PlotError { file: path.display().to_string(), message: m };
-    let pts = plot.series.iter().flat_map(|s| s.points.iter()).filter(|(x, y)| x.is_finite() && y.is_finite() && (!plot.log_y || *y > 0.0));
+    let pts = plot
+        .series
+        .iter()
+        .flat_map(|s| s.points.iter())
+        .filter(|(x, y)| x.is_finite() && y.is_finite() && (!plot.log_y || *y > 0.0));
     let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
     for &(x, y) in pts {
         x0 = x0.min(x);
@@ -90,7 +94,12 @@ pub fn write_png(path: &Path, plot: &LinePlot, width: u32, height: u32) -> Resul
                     .map_err(|e| err(e.to_string()))?;
                 for (i, s) in plot.series.iter().enumerate() {
                     let color = COLORS[i % COLORS.len()];
-                    let points: Vec<(f64, f64)> = s.points.iter().copied().filter(|(x, y)| x.is_finite() && y.is_finite() && (!plot.log_y || *y > 0.0)).collect();
+                    let points: Vec<(f64, f64)> = s
+                        .points
+                        .iter()
+                        .copied()
+                        .filter(|(x, y)| x.is_finite() && y.is_finite() && (!plot.log_y || *y > 0.0))
+                        .collect();
                     chart
                         .draw_series(LineSeries::new(points, color.stroke_width(2)))
                         .map_err(|e| err(e.to_string()))?

@@ -25,7 +25,11 @@ pub fn sci(x: f64) -> String {
 /// A scalar in scientific notation; complex as `re+imj`.
 pub fn sci_scalar<T: Scalar>(v: T) -> String {
     let (re, im) = v.parts();
-    if T::IS_COMPLEX { format!("{}{}j", sci(re), sci(im)) } else { sci(re) }
+    if T::IS_COMPLEX {
+        format!("{}{}j", sci(re), sci(im))
+    } else {
+        sci(re)
+    }
 }
 
 /// A matrix as aligned rows of scientific notation, each row indented by `indent`.
@@ -43,12 +47,18 @@ pub fn sci_matrix<T: Scalar>(m: &DMatrix<T>, indent: &str) -> String {
 /// A scalar as JSON: a number, or `[re, im]` for complex scalars.
 pub fn json_scalar<T: Scalar>(v: T) -> Value {
     let (re, im) = v.parts();
-    if T::IS_COMPLEX { json!([re, im]) } else { json!(re) }
+    if T::IS_COMPLEX {
+        json!([re, im])
+    } else {
+        json!(re)
+    }
 }
 
 /// A matrix as JSON: a list of rows.
 pub fn json_matrix<T: Scalar>(m: &DMatrix<T>) -> Value {
-    Value::Array((0..m.nrows()).map(|i| Value::Array((0..m.ncols()).map(|j| json_scalar(m[(i, j)])).collect())).collect())
+    Value::Array(
+        (0..m.nrows()).map(|i| Value::Array((0..m.ncols()).map(|j| json_scalar(m[(i, j)])).collect())).collect(),
+    )
 }
 
 /// A vector as JSON: a list.

@@ -38,7 +38,11 @@ pub fn asymmetry<T: Scalar>(a: &DMatrix<T>) -> f64 {
         }
     }
     let scale = max_abs(a);
-    if scale == 0.0 { 0.0 } else { worst / scale }
+    if scale == 0.0 {
+        0.0
+    } else {
+        worst / scale
+    }
 }
 
 /// Tolerance on relative asymmetry under which a matrix counts as Hermitian.

@@ -73,13 +73,32 @@ fn pade_coefficients(m: usize) -> &'static [f64] {
         5 => &[30240.0, 15120.0, 3360.0, 420.0, 30.0, 1.0],
         7 => &[17297280.0, 8648640.0, 1995840.0, 277200.0, 25200.0, 1512.0, 56.0, 1.0],
         9 => &[
-            17643225600.0, 8821612800.0, 2075673600.0, 302702400.0, 30270240.0, 2162160.0,
-            110880.0, 3960.0, 90.0, 1.0,
+            17643225600.0,
+            8821612800.0,
+            2075673600.0,
+            302702400.0,
+            30270240.0,
+            2162160.0,
+            110880.0,
+            3960.0,
+            90.0,
+            1.0,
         ],
         13 => &[
-            64764752532480000.0, 32382376266240000.0, 7771770303897600.0, 1187353796428800.0,
-            129060195264000.0, 10559470521600.0, 670442572800.0, 33522128640.0, 1323241920.0,
-            40840800.0, 960960.0, 16380.0, 182.0, 1.0,
+            64764752532480000.0,
+            32382376266240000.0,
+            7771770303897600.0,
+            1187353796428800.0,
+            129060195264000.0,
+            10559470521600.0,
+            670442572800.0,
+            33522128640.0,
+            1323241920.0,
+            40840800.0,
+            960960.0,
+            16380.0,
+            182.0,
+            1.0,
         ],
         _ => unreachable!("no Padé table for degree {m}"),
     }
@@ -92,9 +111,9 @@ pub fn expm<T: Scalar>(a: &DMatrix<T>, method: Method) -> Result<(DMatrix<T>, Ex
     match method {
         Method::Pade => expm_pade(a),
         Method::Taylor => expm_taylor(a),
-        Method::ClosedForm => Err(KfError::Method(
-            "the closed form needs F and Δ separately; use expm_idempotent".into(),
-        )),
+        Method::ClosedForm => {
+            Err(KfError::Method("the closed form needs F and Δ separately; use expm_idempotent".into()))
+        }
     }
 }
 
@@ -158,9 +177,8 @@ pub fn expm_pade<T: Scalar>(a: &DMatrix<T>) -> Result<(DMatrix<T>, ExpmInfo), Kf
     let u = mul(&scaled, &u_inner);
     let q = &v - &u;
     let p = &v + &u;
-    let mut r = lu_solve(&q, &p).map_err(|e| {
-        KfError::Method(format!("Padé denominator singular at column {} (norm {norm:.3e})", e.column))
-    })?;
+    let mut r = lu_solve(&q, &p)
+        .map_err(|e| KfError::Method(format!("Padé denominator singular at column {} (norm {norm:.3e})", e.column)))?;
     for _ in 0..s {
         r = mul(&r, &r);
     }

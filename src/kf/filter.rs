@@ -98,7 +98,11 @@ pub fn forward<T: Scalar>(
     z: &[Vec<Option<T>>],
 ) -> Result<FilterRun<T>, KfError> {
     let mut prior = Estimate { x: x0.clone(), p: p0.clone() };
-    let mut run = FilterRun { predicted: Vec::with_capacity(z.len()), filtered: Vec::with_capacity(z.len()), nis: Vec::with_capacity(z.len()) };
+    let mut run = FilterRun {
+        predicted: Vec::with_capacity(z.len()),
+        filtered: Vec::with_capacity(z.len()),
+        nis: Vec::with_capacity(z.len()),
+    };
     for (k0, zk) in z.iter().enumerate() {
         let pred = predict(sys, &prior);
         let (post, nis) = update(sys, k0 + 1, &pred, zk)?;

@@ -114,16 +114,12 @@ pub fn adjoint<T: Scalar>(a: &DMatrix<T>) -> DMatrix<T> {
 
 /// Largest column sum of moduli (the 1-norm).
 pub fn norm1<T: Scalar>(a: &DMatrix<T>) -> f64 {
-    a.column_iter()
-        .map(|c| c.iter().map(|v| v.modulus()).sum::<f64>())
-        .fold(0.0, f64::max)
+    a.column_iter().map(|c| c.iter().map(|v| v.modulus()).sum::<f64>()).fold(0.0, f64::max)
 }
 
 /// Largest row sum of moduli (the ∞-norm).
 pub fn norm_inf<T: Scalar>(a: &DMatrix<T>) -> f64 {
-    a.row_iter()
-        .map(|r| r.iter().map(|v| v.modulus()).sum::<f64>())
-        .fold(0.0, f64::max)
+    a.row_iter().map(|r| r.iter().map(|v| v.modulus()).sum::<f64>()).fold(0.0, f64::max)
 }
 
 /// Largest modulus of any entry.
@@ -150,18 +146,11 @@ pub fn cholesky<T: Scalar>(a: &DMatrix<T>, tol: f64) -> Result<DMatrix<T>, Chole
 /// Like [`cholesky`], but for a positive *semi*definite matrix: a pivot in `[-tol, tol]` is
 /// taken as zero and its column left zero (the factor then has rank below `n`); a pivot below
 /// `-tol` fails. Used to draw correlated noise from a singular covariance.
-pub fn cholesky_semidefinite<T: Scalar>(
-    a: &DMatrix<T>,
-    tol: f64,
-) -> Result<DMatrix<T>, CholeskyFailure> {
+pub fn cholesky_semidefinite<T: Scalar>(a: &DMatrix<T>, tol: f64) -> Result<DMatrix<T>, CholeskyFailure> {
     cholesky_impl(a, tol, true)
 }
 
-fn cholesky_impl<T: Scalar>(
-    a: &DMatrix<T>,
-    tol: f64,
-    semidefinite: bool,
-) -> Result<DMatrix<T>, CholeskyFailure> {
+fn cholesky_impl<T: Scalar>(a: &DMatrix<T>, tol: f64, semidefinite: bool) -> Result<DMatrix<T>, CholeskyFailure> {
     let n = a.nrows();
     assert_eq!(n, a.ncols(), "cholesky: matrix must be square");
     let mut l = DMatrix::<T>::zeros(n, n);
@@ -232,9 +221,10 @@ pub fn lu_solve<T: Scalar>(a: &DMatrix<T>, b: &DMatrix<T>) -> Result<DMatrix<T>,
     let mut x = b.clone();
     let scale = max_abs(a);
     for col in 0..n {
-        let (piv, piv_abs) = (col..n)
-            .map(|i| (i, m[(i, col)].modulus()))
-            .fold((col, -1.0), |best, cur| if cur.1 > best.1 { cur } else { best });
+        let (piv, piv_abs) =
+            (col..n)
+                .map(|i| (i, m[(i, col)].modulus()))
+                .fold((col, -1.0), |best, cur| if cur.1 > best.1 { cur } else { best });
         if !(piv_abs > scale * f64::EPSILON * n as f64) {
             return Err(Singular { column: col });
         }

@@ -25,9 +25,8 @@ pub struct SteadyState<T: Scalar> {
 fn solve_vec<T: Scalar>(k: DMatrix<T>, rhs: &DMatrix<T>, what: &str) -> Result<DMatrix<T>, KfError> {
     let n = rhs.nrows();
     let b = DMatrix::from_column_slice(n * n, 1, rhs.as_slice());
-    let x = lu_solve(&k, &b).map_err(|e| {
-        KfError::Method(format!("{what} Lyapunov system singular at column {}", e.column))
-    })?;
+    let x = lu_solve(&k, &b)
+        .map_err(|e| KfError::Method(format!("{what} Lyapunov system singular at column {}", e.column)))?;
     let mut p = DMatrix::from_column_slice(n, n, x.as_slice());
     hermitian_part_in_place(&mut p);
     Ok(p)

@@ -114,7 +114,8 @@ impl Model {
         let raw: RawModel = if json {
             serde_json::from_str(text).map_err(|e| ModelError::Syntax { file: file.clone(), message: e.to_string() })?
         } else {
-            toml::from_str(text).map_err(|e| ModelError::Syntax { file: file.clone(), message: e.to_string().trim_end().to_string() })?
+            toml::from_str(text)
+                .map_err(|e| ModelError::Syntax { file: file.clone(), message: e.to_string().trim_end().to_string() })?
         };
         Validator { file }.validate(raw)
     }
@@ -122,7 +123,10 @@ impl Model {
     /// The model in scalar type `T`: `f64` only if the model is real.
     pub fn system<T: Scalar>(&self) -> Result<System<T>, KfError> {
         if self.complex && !T::IS_COMPLEX {
-            return Err(KfError::Method(format!("{} has complex entries; it runs in complex arithmetic only", self.file.display())));
+            return Err(KfError::Method(format!(
+                "{} has complex entries; it runs in complex arithmetic only",
+                self.file.display()
+            )));
         }
         let cv = |m: &DMatrix<C64>| m.map(|v| T::from_parts(v.re, v.im).expect("checked real"));
         let s = &self.system;
@@ -187,7 +191,9 @@ impl<T: Scalar> System<T> {
                 Ok((phi, qd.clone()))
             }
             (Dynamics::Continuous(_), None, None) => Err(KfError::Missing("`Qc` (or `Qd`), the process noise".into())),
-            (Dynamics::Discrete(_), None, _) => Err(KfError::Missing("`Qd`, which a model given by `phi` needs".into())),
+            (Dynamics::Discrete(_), None, _) => {
+                Err(KfError::Missing("`Qd`, which a model given by `phi` needs".into()))
+            }
         }
     }
 
@@ -258,7 +264,14 @@ impl Validator {
         Ok(v)
     }
 
-    fn matrix(&self, key: &'static str, raw: &RawMatrix, rows: Option<usize>, cols: Option<usize>, why: &str) -> Result<DMatrix<C64>, ModelError> {
+    fn matrix(
+        &self,
+        key: &'static str,
+        raw: &RawMatrix,
+        rows: Option<usize>,
+        cols: Option<usize>,
+        why: &str,
+    ) -> Result<DMatrix<C64>, ModelError> {
         if raw.is_empty() {
             return Err(self.invalid(key, String::new(), "is empty; give a list of rows"));
         }
@@ -271,7 +284,11 @@ impl Validator {
         let mut m = DMatrix::<C64>::zeros(raw.len(), c);
         for (i, row) in raw.iter().enumerate() {
             if row.len() != c {
-                return Err(self.invalid(key, format!("[{i}]"), format!("row {i} has {} entries, expected {c} ({why})", row.len())));
+                return Err(self.invalid(
+                    key,
+                    format!("[{i}]"),
+                    format!("row {i} has {} entries, expected {c} ({why})", row.len()),
+                ));
             }
             for (j, e) in row.iter().enumerate() {
                 m[(i, j)] = self.entry(key, format!("[{i}][{j}]"), e)?;
@@ -297,11 +314,17 @@ impl Validator {
         if asymmetry(m) > HERMITIAN_TOL {
             for i in 0..n {
                 for j in i + 1..n {
-                    if (m[(i, j)] - m[(j, i)].conj()).norm() > HERMITIAN_TOL * m.iter().map(|v| v.norm()).fold(0.0, f64::max) {
+                    if (m[(i, j)] - m[(j, i)].conj()).norm()
+                        > HERMITIAN_TOL * m.iter().map(|v| v.norm()).fold(0.0, f64::max)
+                    {
                         return Err(self.invalid(
                             key,
                             format!("[{i}][{j}]"),
-                            format!("is {} but [{j}][{i}] is {}: a covariance must be symmetric (Hermitian)", fmt_c(m[(i, j)]), fmt_c(m[(j, i)])),
+                            format!(
+                                "is {} but [{j}][{i}] is {}: a covariance must be symmetric (Hermitian)",
+                                fmt_c(m[(i, j)]),
+                                fmt_c(m[(j, i)])
+                            ),
                         ));
                     }
                 }
@@ -312,7 +335,11 @@ impl Validator {
                 return Err(self.invalid(key, format!("[{i}][{i}]"), "a covariance's diagonal must be real"));
             }
             if m[(i, i)].re < 0.0 {
-                return Err(self.invalid(key, format!("[{i}][{i}]"), format!("is {}: a variance cannot be negative", m[(i, i)].re)));
+                return Err(self.invalid(
+                    key,
+                    format!("[{i}][{i}]"),
+                    format!("is {}: a variance cannot be negative", m[(i, i)].re),
+                ));
             }
         }
         let d = definiteness(m);
@@ -332,8 +359,14 @@ impl Validator {
     fn validate(&self, raw: RawModel) -> Result<Model, ModelError> {
         let missing = |what: &str| ModelError::Missing { file: self.file.clone(), what: what.into() };
         let dynamics = match (&raw.F, &raw.phi) {
-            (Some(_), Some(_)) => return Err(self.invalid("phi", String::new(), "give `F` (continuous) or `phi` (discrete), not both")),
-            (None, None) => return Err(missing("no dynamics: give `F` (continuous-time system matrix) or `phi` (transition matrix)")),
+            (Some(_), Some(_)) => {
+                return Err(self.invalid("phi", String::new(), "give `F` (continuous) or `phi` (discrete), not both"))
+            }
+            (None, None) => {
+                return Err(missing(
+                    "no dynamics: give `F` (continuous-time system matrix) or `phi` (transition matrix)",
+                ))
+            }
             (Some(f), None) => Dynamics::Continuous(self.matrix("F", f, Some(f.len()), Some(f.len()), "F is n×n")?),
             (None, Some(p)) => Dynamics::Discrete(self.matrix("phi", p, Some(p.len()), Some(p.len()), "phi is n×n")?),
         };
@@ -342,16 +375,28 @@ impl Validator {
         };
         let dt_s = match (raw.dt, &dynamics) {
             (Some(dt), _) if dt.is_finite() && dt > 0.0 => dt,
-            (Some(dt), _) => return Err(self.invalid("dt", String::new(), format!("is {dt}; the step must be a positive number of seconds"))),
+            (Some(dt), _) => {
+                return Err(self.invalid(
+                    "dt",
+                    String::new(),
+                    format!("is {dt}; the step must be a positive number of seconds"),
+                ))
+            }
             (None, Dynamics::Discrete(_)) => 1.0,
-            (None, Dynamics::Continuous(_)) => return Err(missing("no `dt`: a continuous model (`F`) needs the step Δ in seconds")),
+            (None, Dynamics::Continuous(_)) => {
+                return Err(missing("no `dt`: a continuous model (`F`) needs the step Δ in seconds"))
+            }
         };
         let g = match &raw.G {
             Some(g) => self.matrix("G", g, Some(n), None, "G is n×p")?,
             None => DMatrix::identity(n, n),
         };
         let p = g.ncols();
-        let qc = raw.Qc.as_ref().map(|q| self.matrix("Qc", q, Some(p), Some(p), "Qc is p×p, p = columns of G")).transpose()?;
+        let qc = raw
+            .Qc
+            .as_ref()
+            .map(|q| self.matrix("Qc", q, Some(p), Some(p), "Qc is p×p, p = columns of G"))
+            .transpose()?;
         if let Some(q) = &qc {
             self.covariance("Qc", q)?;
         }
@@ -378,7 +423,9 @@ impl Validator {
             None => DVector::zeros(n),
         };
         let p0 = match (&raw.P0, &raw.P0_diag) {
-            (Some(_), Some(_)) => return Err(self.invalid("P0_diag", String::new(), "give `P0` or `P0_diag`, not both")),
+            (Some(_), Some(_)) => {
+                return Err(self.invalid("P0_diag", String::new(), "give `P0` or `P0_diag`, not both"))
+            }
             (Some(pm), None) => Some(self.matrix("P0", pm, Some(n), Some(n), "P0 is n×n")?),
             (None, Some(d)) => Some(DMatrix::from_diagonal(&self.vector("P0_diag", d, n, "P0_diag has n entries")?)),
             (None, None) => None,
@@ -387,23 +434,31 @@ impl Validator {
             self.covariance(if raw.P0.is_some() { "P0" } else { "P0_diag" }, pm)?;
         }
         let any_complex = |m: &DMatrix<C64>| m.iter().any(|v| v.im != 0.0);
-        let complex = [Some(match &dynamics {
-            Dynamics::Continuous(f) | Dynamics::Discrete(f) => f,
-        }), Some(&g), qc.as_ref(), qd.as_ref(), h.as_ref(), r.as_ref(), p0.as_ref()]
+        let complex = [
+            Some(match &dynamics {
+                Dynamics::Continuous(f) | Dynamics::Discrete(f) => f,
+            }),
+            Some(&g),
+            qc.as_ref(),
+            qd.as_ref(),
+            h.as_ref(),
+            r.as_ref(),
+            p0.as_ref(),
+        ]
         .into_iter()
         .flatten()
         .any(any_complex)
             || x0.iter().any(|v| v.im != 0.0);
-        Ok(Model {
-            file: self.file.clone(),
-            complex,
-            system: System { dt_s, dynamics, g, qc, qd, h, r, x0, p0 },
-        })
+        Ok(Model { file: self.file.clone(), complex, system: System { dt_s, dynamics, g, qc, qd, h, r, x0, p0 } })
     }
 }
 
 fn fmt_c(v: C64) -> String {
-    if v.im == 0.0 { format!("{}", v.re) } else { format!("{}{:+}j", v.re, v.im) }
+    if v.im == 0.0 {
+        format!("{}", v.re)
+    } else {
+        format!("{}{:+}j", v.re, v.im)
+    }
 }
 
 #[cfg(test)]

@@ -38,9 +38,8 @@ pub fn welch(x: &[C64], dt_s: f64, nperseg: usize, onesided: bool) -> Result<Wel
         )));
     }
     let step = nperseg / 2;
-    let window: Vec<f64> = (0..nperseg)
-        .map(|i| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / nperseg as f64).cos())
-        .collect();
+    let window: Vec<f64> =
+        (0..nperseg).map(|i| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / nperseg as f64).cos()).collect();
     let wss: f64 = window.iter().map(|w| w * w).sum();
     let fft = FftPlanner::<f64>::new().plan_fft_forward(nperseg);
     let mut acc = vec![0.0f64; nperseg];
@@ -70,7 +69,11 @@ pub fn welch(x: &[C64], dt_s: f64, nperseg: usize, onesided: bool) -> Result<Wel
         let p: Vec<f64> = (0..=last)
             .map(|k| {
                 let v = acc[k] * scale;
-                if k == 0 || (nperseg % 2 == 0 && k == last) { v } else { 2.0 * v }
+                if k == 0 || (nperseg % 2 == 0 && k == last) {
+                    v
+                } else {
+                    2.0 * v
+                }
             })
             .collect();
         (f, p)
@@ -93,7 +96,12 @@ pub fn discrete_spectrum(phi: &DMatrix<C64>, qd: &DMatrix<C64>, dt_s: f64, f_hz:
 }
 
 /// Two-sided spectral density matrix (per Hz) of ẋ = F x + G w at frequency `f_hz`.
-pub fn continuous_spectrum(f: &DMatrix<C64>, g: &DMatrix<C64>, qc: &DMatrix<C64>, f_hz: f64) -> Result<DMatrix<C64>, KfError> {
+pub fn continuous_spectrum(
+    f: &DMatrix<C64>,
+    g: &DMatrix<C64>,
+    qc: &DMatrix<C64>,
+    f_hz: f64,
+) -> Result<DMatrix<C64>, KfError> {
     let n = f.nrows();
     let jw = C64::new(0.0, 2.0 * std::f64::consts::PI * f_hz);
     let a = DMatrix::<C64>::identity(n, n).map(|v| v * jw) - f;
@@ -102,7 +110,8 @@ pub fn continuous_spectrum(f: &DMatrix<C64>, g: &DMatrix<C64>, qc: &DMatrix<C64>
 
 /// A⁻¹ Q A⁻ᴴ by two LU solves.
 fn resolvent_sandwich(a: &DMatrix<C64>, q: &DMatrix<C64>) -> Result<DMatrix<C64>, KfError> {
-    let y = lu_solve(a, q).map_err(|_| KfError::Method("spectrum: resolvent singular (a pole on the frequency axis)".into()))?;
+    let y = lu_solve(a, q)
+        .map_err(|_| KfError::Method("spectrum: resolvent singular (a pole on the frequency axis)".into()))?;
     lu_solve(a, &adjoint(&y)).map_err(|_| KfError::Method("spectrum: resolvent singular".into()))
 }
 
@@ -113,7 +122,13 @@ pub fn complexify(a: &DMatrix<f64>) -> DMatrix<C64> {
 
 /// Mean of estimate and theory over octave bands [f, 2f) from `f_start` up to `f_stop`;
 /// returns (band start, band end, mean estimate, mean theory) for bands with any bins.
-pub fn octave_bands(freq_hz: &[f64], estimate: &[f64], theory: &[f64], f_start: f64, f_stop: f64) -> Vec<(f64, f64, f64, f64)> {
+pub fn octave_bands(
+    freq_hz: &[f64],
+    estimate: &[f64],
+    theory: &[f64],
+    f_start: f64,
+    f_stop: f64,
+) -> Vec<(f64, f64, f64, f64)> {
     let mut out = Vec::new();
     let mut lo = f_start;
     while lo < f_stop {

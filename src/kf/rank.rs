@@ -47,7 +47,11 @@ fn krylov<T: Scalar>(a: &DMatrix<T>, b: &DMatrix<T>, blocks: usize) -> DMatrix<T
 
 fn blocks_for<T: Scalar>(f: &DMatrix<T>) -> usize {
     let n = f.nrows();
-    if n > 2 && idempotency_defect(f) <= IDEMPOTENT_TOL { 2 } else { n.max(1) }
+    if n > 2 && idempotency_defect(f) <= IDEMPOTENT_TOL {
+        2
+    } else {
+        n.max(1)
+    }
 }
 
 /// Controllability rank of (F, G).

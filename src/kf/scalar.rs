@@ -7,7 +7,7 @@
 //! `exp`, `sqrt`) go through this trait, which takes the real path whenever the imaginary part
 //! is zero. Must not: hide a lossy conversion (a complex value never silently becomes real).
 
-use nalgebra::{ComplexField, Complex};
+use nalgebra::{Complex, ComplexField};
 
 /// A scalar of the toolkit: real `f64` or `Complex<f64>`.
 pub trait Scalar: ComplexField<RealField = f64> + Copy + Send + Sync + std::fmt::Debug + 'static {

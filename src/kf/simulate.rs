@@ -91,10 +91,7 @@ pub fn ensemble<T: Scalar>(
     runs: usize,
     seed: u64,
 ) -> Vec<SampleFunction<T>> {
-    (0..runs)
-        .into_par_iter()
-        .map(|r| sample_function(sys, x0, factors, steps, seed.wrapping_add(r as u64)))
-        .collect()
+    (0..runs).into_par_iter().map(|r| sample_function(sys, x0, factors, steps, seed.wrapping_add(r as u64))).collect()
 }
 
 /// Stationary or not, by theory (spectral radius of Φ) and by the sample functions.

@@ -33,9 +33,8 @@ pub fn in_ci() -> bool {
 /// when it is missing outside CI. Under CI a missing tool fails the test: `.ci/setup`
 /// installs it.
 pub fn external_tool(name: &str) -> Option<PathBuf> {
-    let found = std::env::var_os("PATH").and_then(|paths| {
-        std::env::split_paths(&paths).map(|p| p.join(name)).find(|p| p.is_file())
-    });
+    let found = std::env::var_os("PATH")
+        .and_then(|paths| std::env::split_paths(&paths).map(|p| p.join(name)).find(|p| p.is_file()));
     match found {
         Some(p) => Some(p),
         None if in_ci() => panic!("{name} is not installed; .ci/setup installs it"),

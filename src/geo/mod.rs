@@ -1,0 +1,1 @@
+//! Placeholder: WGS-84 geodesy (filled in by the planner work).
