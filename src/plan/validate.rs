@@ -1,0 +1,251 @@
+//! Validation: turns a parsed [`PlanFile`] into a [`Spec`] whose every value is finite, in
+//! range and consistent with the others (row width versus overlap, flight-plan size versus
+//! LASERNAV II's limits), resolving defaults that depend on other keys. Each error names the
+//! key and the file and says what would be valid.
+//! Must not: lay out rows or count anything (the rest of `plan/` does), or print.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use super::file::{Compat, FixSource, PlanError, PlanFile, TurnCount};
+use super::waypoints::LASERNAV;
+use crate::geo::Geodetic;
+
+/// Balloon colours the outputs know how to draw, with their KML colour (aabbggrr).
+pub const BALLOON_COLOURS: [(&str, &str); 9] = [
+    ("red", "ff0000ff"),
+    ("yellow", "ff00ffff"),
+    ("orange", "ff00a5ff"),
+    ("green", "ff00c000"),
+    ("blue", "ffff0000"),
+    ("white", "ffffffff"),
+    ("black", "ff000000"),
+    ("purple", "ff800080"),
+    ("pink", "ffcbc0ff"),
+];
+
+/// Largest patch side the tangent-plane layout is used for, m.
+pub const MAX_PATCH_SIDE_M: f64 = 100_000.0;
+
+/// A validated plan specification: what the planner computes from. Units are in the names.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Spec {
+    pub name: String,
+    pub compat: Compat,
+    pub briefing_turns: TurnCount,
+    /// Patch centre on the terrain (ellipsoidal height = terrain height).
+    pub centre: Geodetic,
+    pub along_m: f64,
+    pub across_m: f64,
+    /// Heading of the first row, degrees clockwise from true north, in [0, 360).
+    pub row_heading_deg: f64,
+    pub altitude_agl_m: f64,
+    pub effective_row_width_m: f64,
+    /// Width imaged by one pass: effective width plus the overlap at both borders.
+    pub swath_width_m: f64,
+    pub overlap_m: f64,
+    pub ground_speed_mps: f64,
+    pub turn_time_s: f64,
+    pub transit_time_h: f64,
+    pub waypoint_spacing_m: f64,
+    pub waypoints_per_flight_plan: usize,
+    pub fix_source: FixSource,
+    pub fix_interval_s: f64,
+    pub supplementary_waypoint_capacity: usize,
+    pub min_manual_fix_interval_s: f64,
+    pub fiducial_spacing_m: f64,
+    pub end_marker_offset_m: f64,
+    pub balloon_colours: Vec<String>,
+    pub sigma_horizontal_m: f64,
+    pub sigma_vertical_m: f64,
+    pub first_retro_id: u64,
+    pub max_mission_h: Option<f64>,
+    pub target_mission_h: Option<f64>,
+}
+
+/// Checks values against the file they came from.
+struct Checker {
+    path: PathBuf,
+}
+
+impl Checker {
+    fn invalid(&self, key: &str, message: impl Into<String>) -> PlanError {
+        PlanError::Invalid { path: self.path.clone(), key: key.to_string(), message: message.into() }
+    }
+
+    fn finite(&self, key: &str, v: f64) -> Result<f64, PlanError> {
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(self.invalid(key, format!("must be a finite number, not {v}")))
+        }
+    }
+
+    fn positive(&self, key: &str, v: f64) -> Result<f64, PlanError> {
+        if self.finite(key, v)? > 0.0 {
+            Ok(v)
+        } else {
+            Err(self.invalid(key, format!("must be greater than zero, not {v}")))
+        }
+    }
+
+    fn non_negative(&self, key: &str, v: f64) -> Result<f64, PlanError> {
+        if self.finite(key, v)? >= 0.0 {
+            Ok(v)
+        } else {
+            Err(self.invalid(key, format!("must not be negative, not {v}")))
+        }
+    }
+
+    fn within(&self, key: &str, v: f64, lo: f64, hi: f64) -> Result<f64, PlanError> {
+        if (lo..=hi).contains(&self.finite(key, v)?) {
+            Ok(v)
+        } else {
+            Err(self.invalid(key, format!("must be between {lo} and {hi}, not {v}")))
+        }
+    }
+}
+
+/// Validates `file` (read from `origin`); `compat` overrides the file's `compat` key.
+pub fn validate(file: &PlanFile, origin: &Path, compat: Option<Compat>) -> Result<Spec, PlanError> {
+    let c = Checker { path: origin.to_path_buf() };
+    let p = &file.patch;
+    let lat_deg = c.within("patch.centre_lat_deg", p.centre_lat_deg, -89.0, 89.0)?;
+    let lon_deg = c.within("patch.centre_lon_deg", p.centre_lon_deg, -180.0, 180.0)?;
+    let terrain_m = c.within("patch.terrain_height_m", p.terrain_height_m, -500.0, 9000.0)?;
+    let along_m = c.positive("patch.along_m", p.along_m)?;
+    let across_m = c.positive("patch.across_m", p.across_m)?;
+    for (key, v) in [("patch.along_m", along_m), ("patch.across_m", across_m)] {
+        if v > MAX_PATCH_SIDE_M {
+            return Err(c.invalid(key, format!("{v} m is more than the {MAX_PATCH_SIDE_M} m a flat layout allows")));
+        }
+    }
+    let row_heading_deg = c.finite("patch.row_heading_deg", p.row_heading_deg)?.rem_euclid(360.0);
+
+    let s = &file.scanner;
+    let altitude_agl_m = c.positive("scanner.altitude_agl_m", s.altitude_agl_m)?;
+    let overlap_m = c.non_negative("scanner.overlap_m", s.overlap_m)?;
+    let (effective_row_width_m, swath_width_m) = match (s.effective_row_width_m, s.fov_deg) {
+        (Some(w), None) => {
+            let w = c.positive("scanner.effective_row_width_m", w)?;
+            (w, w + 2.0 * overlap_m)
+        }
+        (None, Some(fov)) => {
+            let fov = c.positive("scanner.fov_deg", fov)?;
+            if fov >= 180.0 {
+                return Err(c.invalid("scanner.fov_deg", format!("must be less than 180 degrees, not {fov}")));
+            }
+            let swath = 2.0 * altitude_agl_m * (fov.to_radians() / 2.0).tan();
+            (swath - 2.0 * overlap_m, swath)
+        }
+        (Some(_), Some(_)) => {
+            return Err(
+                c.invalid("scanner.fov_deg", "give either scanner.effective_row_width_m or scanner.fov_deg, not both")
+            )
+        }
+        (None, None) => {
+            return Err(c.invalid("scanner.effective_row_width_m", "missing: give it or scanner.fov_deg"));
+        }
+    };
+    if overlap_m >= effective_row_width_m {
+        return Err(c.invalid(
+            "scanner.overlap_m",
+            format!(
+                "{overlap_m} m must be less than the effective row width ({:.1} m; swath {:.1} m)",
+                effective_row_width_m.max(0.0),
+                swath_width_m
+            ),
+        ));
+    }
+
+    let f = &file.flight;
+    let ground_speed_mps = c.positive("flight.ground_speed_mps", f.ground_speed_mps)?;
+    let turn_time_s = c.non_negative("flight.turn_time_s", f.turn_time_s)?;
+    let transit_time_h = c.non_negative("flight.transit_time_h", f.transit_time_h)?;
+
+    let w = &file.waypoints;
+    let waypoint_spacing_m = c.positive("waypoints.spacing_m", w.spacing_m)?;
+    let (lo, hi) = (LASERNAV.min_waypoints_per_flight_plan, LASERNAV.max_waypoints_per_flight_plan);
+    if w.per_flight_plan < lo as i64 || w.per_flight_plan > hi as i64 {
+        let why = if w.per_flight_plan > hi as i64 { format!("more than {hi}") } else { format!("fewer than {lo}") };
+        return Err(c.invalid(
+            "waypoints.per_flight_plan",
+            format!("a LASERNAV II flight plan holds {lo} to {hi} waypoints; {} is {why}", w.per_flight_plan),
+        ));
+    }
+
+    let n = &file.navaid;
+    let fiducial_spacing_m = c.positive("markers.fiducial_spacing_m", file.markers.fiducial_spacing_m)?;
+    let fix_interval_s = match n.fix_interval_s {
+        Some(v) => c.positive("navaid.fix_interval_s", v)?,
+        None => match n.fix_source {
+            FixSource::Gps => 1.0,
+            FixSource::Retroreflector => fiducial_spacing_m / ground_speed_mps,
+            FixSource::VorDme => 180.0,
+        },
+    };
+    if n.supplementary_waypoint_capacity < 0 {
+        return Err(c.invalid("navaid.supplementary_waypoint_capacity", "must not be negative"));
+    }
+    let min_manual_fix_interval_s = c.positive("navaid.min_manual_fix_interval_s", n.min_manual_fix_interval_s)?;
+
+    let m = &file.markers;
+    let end_marker_offset_m = c.non_negative("markers.end_marker_offset_m", m.end_marker_offset_m)?;
+    if m.balloon_colours.is_empty() {
+        return Err(c.invalid("markers.balloon_colours", "give at least one colour, e.g. [\"red\", \"yellow\"]"));
+    }
+    let mut balloon_colours = Vec::with_capacity(m.balloon_colours.len());
+    for colour in &m.balloon_colours {
+        let lower = colour.trim().to_ascii_lowercase();
+        if !BALLOON_COLOURS.iter().any(|(name, _)| *name == lower) {
+            let known: Vec<&str> = BALLOON_COLOURS.iter().map(|(n, _)| *n).collect();
+            return Err(
+                c.invalid("markers.balloon_colours", format!("unknown colour {colour:?}; use one of {known:?}"))
+            );
+        }
+        balloon_colours.push(lower);
+    }
+
+    let v = &file.survey;
+    let sigma_horizontal_m = c.non_negative("survey.sigma_horizontal_m", v.sigma_horizontal_m)?;
+    let sigma_vertical_m = c.non_negative("survey.sigma_vertical_m", v.sigma_vertical_m)?;
+    if v.first_id < 0 {
+        return Err(c.invalid("survey.first_id", format!("must not be negative, not {}", v.first_id)));
+    }
+
+    let l = &file.limits;
+    let max_mission_h = l.max_mission_h.map(|h| c.positive("limits.max_mission_h", h)).transpose()?;
+    let target_mission_h = l.target_mission_h.map(|h| c.positive("limits.target_mission_h", h)).transpose()?;
+
+    Ok(Spec {
+        name: file.name.clone(),
+        compat: compat.unwrap_or(file.compat),
+        briefing_turns: file.briefing.turns,
+        centre: Geodetic::new(lat_deg, lon_deg, terrain_m),
+        along_m,
+        across_m,
+        row_heading_deg,
+        altitude_agl_m,
+        effective_row_width_m,
+        swath_width_m,
+        overlap_m,
+        ground_speed_mps,
+        turn_time_s,
+        transit_time_h,
+        waypoint_spacing_m,
+        waypoints_per_flight_plan: w.per_flight_plan as usize,
+        fix_source: n.fix_source,
+        fix_interval_s,
+        supplementary_waypoint_capacity: n.supplementary_waypoint_capacity as usize,
+        min_manual_fix_interval_s,
+        fiducial_spacing_m,
+        end_marker_offset_m,
+        balloon_colours,
+        sigma_horizontal_m,
+        sigma_vertical_m,
+        first_retro_id: v.first_id as u64,
+        max_mission_h,
+        target_mission_h,
+    })
+}
