@@ -25,12 +25,6 @@ pub enum PlanError {
     Write { path: PathBuf, source: std::io::Error },
 }
 
-impl From<std::io::Error> for PlanError {
-    fn from(source: std::io::Error) -> Self {
-        PlanError::Write { path: PathBuf::from("<output>"), source }
-    }
-}
-
 /// How figures are rounded and counted.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]

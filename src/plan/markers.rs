@@ -112,3 +112,73 @@ pub fn survey(spec: &Spec, fiducials: &[FiducialMarker]) -> Vec<SurveyPoint> {
         })
         .collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+
+    use super::*;
+    use crate::plan::Plan;
+
+    /// 3 rows of 2 km, 200 m wide, fiducials every 1 km, end markers 50 m beyond the edges.
+    const PLAN: &str = r#"
+name = "markers"
+[patch]
+centre_lat_deg = -33.9
+centre_lon_deg = 18.4
+along_m = 2000.0
+across_m = 600.0
+row_heading_deg = 0.0
+[scanner]
+altitude_agl_m = 150.0
+effective_row_width_m = 200.0
+[flight]
+ground_speed_mps = 70.0
+turn_time_s = 180.0
+transit_time_h = 1.0
+[waypoints]
+spacing_m = 1000.0
+[markers]
+end_marker_offset_m = 50.0
+balloon_colours = ["blue", "orange", "white"]
+[survey]
+first_id = 100
+sigma_horizontal_m = 0.25
+sigma_vertical_m = 0.5
+"#;
+
+    fn plan() -> Plan {
+        Plan::from_toml_str(PLAN, Path::new("markers.toml"), None).unwrap()
+    }
+
+    #[test]
+    fn fiducials_line_the_shared_borders() {
+        let p = plan();
+        // 3 rows → 4 borders, 3 stations (0, 1, 2 km) each.
+        assert_eq!(p.fiducials.len(), 12);
+        assert_eq!(p.fiducials.iter().map(|f| f.id).collect::<Vec<_>>(), (100..112).collect::<Vec<_>>());
+        // North-going rows are stacked east to west: border k sits at 300 − 200 k m east.
+        for f in &p.fiducials {
+            assert!((f.point.east_m - (300.0 - 200.0 * f.border as f64)).abs() < 1e-9, "{f:?}");
+            assert!((f.point.north_m - (f.along_m - 1000.0)).abs() < 1e-9, "{f:?}");
+        }
+        let s = &p.survey[5];
+        assert_eq!((s.id, s.sigma_horizontal_m, s.sigma_vertical_m, s.height_m), (105, 0.25, 0.5, 0.0));
+    }
+
+    #[test]
+    fn end_markers_alternate_balloons_and_stand_beyond_the_edges() {
+        let p = plan();
+        assert_eq!(p.end_markers.len(), 6);
+        let colours: Vec<&str> = p.end_markers.iter().map(|m| m.balloon_colour.as_str()).collect();
+        assert_eq!(colours, ["blue", "blue", "orange", "orange", "white", "white"]);
+        // Row 0 flies north: it starts 50 m south of the patch and ends 50 m north of it;
+        // row 1 flies back south.
+        let m = &p.end_markers;
+        assert_eq!((m[0].end, m[1].end), (RowEnd::Start, RowEnd::End));
+        assert!((m[0].point.north_m + 1050.0).abs() < 1e-9 && (m[1].point.north_m - 1050.0).abs() < 1e-9);
+        assert!((m[2].point.north_m - 1050.0).abs() < 1e-9 && (m[3].point.north_m + 1050.0).abs() < 1e-9);
+        // The end of one row and the start of the next are on the same side, a row apart.
+        assert!((m[1].point.east_m - m[2].point.east_m - 200.0).abs() < 1e-9);
+    }
+}

@@ -132,13 +132,24 @@ impl Plan {
         LocalFrame::new(self.centre)
     }
 
-    /// The ECEF-exact geodetic position of the aircraft over a layout point at the planned
-    /// flying height: what a simulator flying the plan puts on its INS truth.
+    /// The aircraft's planned position over a layout point: the point's latitude/longitude at
+    /// the flying height `altitude_m` (terrain + AGL, along the ellipsoid normal).
     pub fn flying_point(&self, p: &PlanPoint) -> Geodetic {
         Geodetic::new(p.lat_deg, p.lon_deg, self.altitude_m)
     }
 
-    /// Row time on one row, s.
+    /// The layout point `along_row_m` from the start of `row`, in the direction it is flown
+    /// (0 is `row.start`, `row.length_m` is `row.end`; values outside extend the centreline).
+    pub fn point_on_row(&self, row: &Row, along_row_m: f64) -> PlanPoint {
+        let axes = rows::PatchAxes::new(&self.spec);
+        let sign = match row.direction {
+            Direction::Forward => 1.0,
+            Direction::Reverse => -1.0,
+        };
+        axes.point(sign * (along_row_m - row.length_m / 2.0), row.across_m)
+    }
+
+    /// Time on one row, s.
     pub fn row_time_s(&self) -> f64 {
         self.budget.row_length_m / self.ground_speed_mps
     }
@@ -201,6 +212,19 @@ spacing_m = 1000.0
         }
         assert_eq!(p.utm_epsg, Some(32613));
         assert_eq!(p.altitude_m, 1190.0 + 152.4);
+    }
+
+    #[test]
+    fn points_on_rows_run_from_start_to_end() {
+        let p = plan();
+        for row in &p.rows[..2] {
+            assert_eq!(p.point_on_row(row, 0.0), row.start);
+            assert_eq!(p.point_on_row(row, row.length_m), row.end);
+            let mid = p.point_on_row(row, 2500.0);
+            let want_east = if row.direction == Direction::Forward { -2500.0 } else { 2500.0 };
+            assert!((mid.east_m - want_east).abs() < 1e-9, "{mid:?}");
+        }
+        assert!((p.row_time_s() - 10_000.0 / 70.0).abs() < 1e-12);
     }
 
     #[test]
