@@ -4,3 +4,5 @@ mod support;
 
 mod kf;
 mod plan;
+mod ins;
+mod study;

@@ -1,0 +1,207 @@
+//! The briefing's 4-hour survey mission as a reference trajectory at 1 s steps: transit north
+//! from the airport, back-and-forth 10 km rows across the patch joined by constant-rate
+//! 180° turns, transit back ("RECOMMENDED DATA COLLECTION DESIGN": 70 m/s, 3 min per turn,
+//! 1 h to leave and return).
+//!
+//! F is piecewise constant: a straight row is one segment, a transit leg is split into pieces
+//! of `transit_piece_s`, a turn is one segment per second (its velocity and centripetal
+//! specific force turn by π/turn_s each second). On station every segment uses the patch
+//! centre's latitude (the patch spans < 0.1°), so all turns of one direction are the same
+//! segment and the study caches one Φ/Qd per distinct segment. Must not: know about fixes.
+
+use crate::ins::model::metres_per_rad;
+use crate::ins::NavPoint;
+
+use super::config::MissionConfig;
+
+/// One piece of constant dynamics.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Segment {
+    pub point: NavPoint,
+    /// Where in the mission it is, for plots and logs.
+    pub phase: Phase,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Phase {
+    TransitOut,
+    Row,
+    Turn,
+    TransitBack,
+}
+
+/// The trajectory: for each 1-s step k (from t = k to t = k + 1 s) its segment, and the
+/// aircraft's position at the end of the step relative to the patch centre.
+#[derive(Debug, Clone)]
+pub struct Mission {
+    pub step_s: f64,
+    pub segments: Vec<Segment>,
+    pub step_segment: Vec<usize>,
+    pub north_m: Vec<f64>,
+    pub east_m: Vec<f64>,
+    pub height_m: f64,
+    pub rows: usize,
+}
+
+impl Mission {
+    pub fn steps(&self) -> usize {
+        self.step_segment.len()
+    }
+
+    /// Builds the mission from its configuration (validated beforehand).
+    pub fn build(c: &MissionConfig) -> Mission {
+        let height_m = c.height_ft * 0.3048;
+        let lat0 = c.latitude_deg.to_radians();
+        let v = c.speed_mps;
+        let total = (c.duration_h * 3600.0).round() as usize;
+        let out_s = (c.transit_out_min * 60.0).round() as usize;
+        let back_s = (c.transit_back_min * 60.0).round() as usize;
+        let row_s = (c.row_length_km * 1000.0 / v).round().max(1.0) as usize;
+        let turn_s = c.turn_s.round().max(1.0) as usize;
+        let station_s = total.saturating_sub(out_s + back_s);
+        let rows = ((station_s + turn_s) / (row_s + turn_s)).max(usize::from(station_s > 0));
+        let mut b = Builder {
+            m: Mission {
+                step_s: 1.0,
+                segments: Vec::new(),
+                step_segment: Vec::with_capacity(total),
+                north_m: Vec::with_capacity(total),
+                east_m: Vec::with_capacity(total),
+                height_m,
+                rows,
+            },
+            north_m: 0.0,
+            east_m: 0.0,
+            lat0,
+            height_m,
+            piece_s: c.transit_piece_s.round().max(1.0) as usize,
+            total,
+        };
+        // The airport is due south of the patch's west end; the transit ends at the first row.
+        let half = c.row_length_km * 500.0;
+        let north_start = -(out_s as f64) * v - (rows as f64 - 1.0) * c.row_spacing_m * 0.5;
+        b.north_m = north_start;
+        b.east_m = -half;
+        b.straight(out_s, 0.0, v, Phase::TransitOut, true);
+        for r in 0..rows {
+            let east_bound = r % 2 == 0;
+            b.straight(row_s, if east_bound { v } else { -v }, 0.0, Phase::Row, false);
+            if r + 1 < rows {
+                b.turn(turn_s, v, east_bound);
+            }
+        }
+        let left = total.saturating_sub(b.m.steps());
+        b.straight(left, 0.0, -v, Phase::TransitBack, true);
+        b.m
+    }
+}
+
+struct Builder {
+    m: Mission,
+    north_m: f64,
+    east_m: f64,
+    lat0: f64,
+    height_m: f64,
+    piece_s: usize,
+    total: usize,
+}
+
+impl Builder {
+    fn lat_at(&self, north_m: f64) -> f64 {
+        self.lat0 + north_m / metres_per_rad(self.lat0, self.height_m).0
+    }
+
+    fn push(&mut self, seg: Segment) -> usize {
+        match self.m.segments.iter().position(|s| *s == seg) {
+            Some(i) => i,
+            None => {
+                self.m.segments.push(seg);
+                self.m.segments.len() - 1
+            }
+        }
+    }
+
+    fn step(&mut self, seg: usize, v_e: f64, v_n: f64) {
+        if self.m.steps() >= self.total {
+            return;
+        }
+        self.north_m += v_n * self.m.step_s;
+        self.east_m += v_e * self.m.step_s;
+        self.m.step_segment.push(seg);
+        self.m.north_m.push(self.north_m);
+        self.m.east_m.push(self.east_m);
+    }
+
+    /// A straight leg; transit legs follow the latitude piece by piece.
+    fn straight(&mut self, seconds: usize, v_e: f64, v_n: f64, phase: Phase, follow_latitude: bool) {
+        let piece = if follow_latitude { self.piece_s } else { seconds.max(1) };
+        let mut done = 0;
+        while done < seconds {
+            let n = piece.min(seconds - done);
+            let mid_north = self.north_m + v_n * n as f64 * 0.5;
+            let lat = if follow_latitude { self.lat_at(mid_north) } else { self.lat0 };
+            let point = NavPoint {
+                lat_rad: lat,
+                height_m: self.height_m,
+                v_east_mps: v_e,
+                v_north_mps: v_n,
+                f_east_mps2: 0.0,
+                f_north_mps2: 0.0,
+            };
+            let seg = self.push(Segment { point, phase });
+            for _ in 0..n {
+                self.step(seg, v_e, v_n);
+            }
+            done += n;
+        }
+    }
+
+    /// A constant-rate 180° turn towards the north, from east-bound (counter-clockwise) or
+    /// from west-bound (clockwise); each second uses the mid-step heading.
+    fn turn(&mut self, seconds: usize, v: f64, from_east_bound: bool) {
+        let rate = std::f64::consts::PI / seconds as f64 * if from_east_bound { 1.0 } else { -1.0 };
+        let start = if from_east_bound { 0.0 } else { std::f64::consts::PI };
+        for k in 0..seconds {
+            let heading = start + rate * (k as f64 + 0.5); // angle of v from east, CCW
+            let (v_e, v_n) = (v * heading.cos(), v * heading.sin());
+            let (f_e, f_n) = (-v * rate * heading.sin(), v * rate * heading.cos());
+            let point = NavPoint {
+                lat_rad: self.lat0,
+                height_m: self.height_m,
+                v_east_mps: v_e,
+                v_north_mps: v_n,
+                f_east_mps2: f_e,
+                f_north_mps2: f_n,
+            };
+            let seg = self.push(Segment { point, phase: Phase::Turn });
+            self.step(seg, v_e, v_n);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn briefing_mission_is_four_hours_with_repeating_turns() {
+        let c = MissionConfig {
+            latitude_deg: 35.0,
+            height_ft: 500.0,
+            speed_mps: 70.0,
+            duration_h: 4.0,
+            transit_out_min: 30.0,
+            transit_back_min: 30.0,
+            row_length_km: 10.0,
+            row_spacing_m: 280.0,
+            turn_s: 180.0,
+            transit_piece_s: 60.0,
+        };
+        let m = Mission::build(&c);
+        assert_eq!(m.steps(), 14_400);
+        assert_eq!(m.rows, 33); // 33 × 143 s + 32 × 180 s fill the 3 h on station
+                                // 2 row directions + 2 × 180 turn seconds + transit pieces.
+        assert!(m.segments.len() < 2 + 360 + 70, "{}", m.segments.len());
+    }
+}
