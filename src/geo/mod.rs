@@ -151,8 +151,11 @@ impl LocalFrame {
 /// # Units
 /// `heading_deg`: degrees clockwise from true north.
 pub fn unit_from_heading(heading_deg: f64) -> (f64, f64) {
-    let h = heading_deg.to_radians();
-    (h.sin(), h.cos())
+    let (sin, cos) = heading_deg.to_radians().sin_cos();
+    // cos(90°) evaluates to 6e-17, not 0: snap such residues so that cardinal rows lie
+    // exactly on the axes.
+    let snap = |x: f64| if x.abs() < 1e-15 { 0.0 } else { x };
+    (snap(sin), snap(cos))
 }
 
 /// The heading of the horizontal vector (`east_m`, `north_m`) in degrees clockwise from
@@ -230,7 +233,8 @@ mod tests {
     #[test]
     fn headings() {
         let (e, n) = unit_from_heading(90.0);
-        assert!((e - 1.0).abs() < 1e-15 && n.abs() < 1e-15);
+        assert_eq!((e, n), (1.0, 0.0));
+        assert_eq!(unit_from_heading(180.0), (0.0, -1.0));
         assert!((heading_deg_of(-1.0, 0.0) - 270.0).abs() < 1e-12);
         assert!((heading_deg_of(0.0, 1.0)).abs() < 1e-12);
         assert!((heading_deg_of(1.0, -1.0) - 135.0).abs() < 1e-12);

@@ -249,3 +249,71 @@ pub fn validate(file: &PlanFile, origin: &Path, compat: Option<Compat>) -> Resul
         target_mission_h,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const BASE: &str = r#"
+name = "v"
+[patch]
+centre_lat_deg = 32.8
+centre_lon_deg = -106.25
+along_m = 10000.0
+across_m = 10000.0
+row_heading_deg = -90.0
+[scanner]
+altitude_agl_m = 152.4
+fov_deg = 90.0
+overlap_m = 12.0
+[flight]
+ground_speed_mps = 70.0
+turn_time_s = 180.0
+transit_time_h = 1.0
+[waypoints]
+spacing_m = 1000.0
+[navaid]
+fix_source = "retroreflector"
+"#;
+
+    fn check(text: &str) -> Result<Spec, PlanError> {
+        let file = PlanFile::from_toml_str(text, Path::new("v.toml"))?;
+        validate(&file, Path::new("v.toml"), None)
+    }
+
+    fn invalid_key(text: &str) -> String {
+        match check(text) {
+            Err(PlanError::Invalid { key, .. }) => key,
+            other => panic!("expected an invalid key, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn field_of_view_gives_the_swath() {
+        // 500 ft at a 90° field of view images 1000 ft = 304.8 m; 12 m overlap each side.
+        let s = check(BASE).unwrap();
+        assert!((s.swath_width_m - 304.8).abs() < 1e-9);
+        assert!((s.effective_row_width_m - 280.8).abs() < 1e-9);
+        assert_eq!(s.row_heading_deg, 270.0);
+        // Retroreflector fixes every fiducial spacing of flight: 1000 m / 70 m/s.
+        assert!((s.fix_interval_s - 1000.0 / 70.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn inconsistent_scanners_are_refused() {
+        let both = BASE.replace("fov_deg = 90.0", "fov_deg = 90.0\neffective_row_width_m = 280.0");
+        assert_eq!(invalid_key(&both), "scanner.fov_deg");
+        let neither = BASE.replace("fov_deg = 90.0", "");
+        assert_eq!(invalid_key(&neither), "scanner.effective_row_width_m");
+        // overlap < swath − 2 overlap fails from 101.6 m on.
+        assert_eq!(invalid_key(&BASE.replace("overlap_m = 12.0", "overlap_m = 101.6")), "scanner.overlap_m");
+        assert!(check(&BASE.replace("overlap_m = 12.0", "overlap_m = 101.5")).is_ok());
+        assert_eq!(invalid_key(&BASE.replace("fov_deg = 90.0", "fov_deg = 180.0")), "scanner.fov_deg");
+        assert_eq!(invalid_key(&BASE.replace("along_m = 10000.0", "along_m = nan")), "patch.along_m");
+        assert_eq!(invalid_key(&BASE.replace("across_m = 10000.0", "across_m = 200000.0")), "patch.across_m");
+        assert_eq!(
+            invalid_key(&BASE.replace("centre_lat_deg = 32.8", "centre_lat_deg = 95.0")),
+            "patch.centre_lat_deg"
+        );
+    }
+}
