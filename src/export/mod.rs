@@ -3,4 +3,5 @@
 
 pub mod atomic;
 pub mod plot;
+pub mod sawtooth;
 pub mod text;

@@ -11,7 +11,10 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::linalg::{adjoint, cholesky, cholesky_solve, hermitian_part_in_place, mul, mul_adj, mul_vec};
+use super::linalg::{
+    adjoint, cholesky, cholesky_into, cholesky_solve, cholesky_solve_right, cholesky_solve_right_in_place,
+    congruence_hermitian_into, hermitian_part_in_place, mul, mul_adj, mul_into, mul_vec,
+};
 use super::model::Discrete;
 use super::scalar::Scalar;
 use super::KfError;
@@ -32,11 +35,20 @@ pub struct FilterRun<T: Scalar> {
     pub nis: Vec<Option<(f64, usize)>>,
 }
 
-/// One time update: x⁻ = Φx, P⁻ = ΦPΦᴴ + Qd.
+/// One time update: x⁻ = Φx, P⁻ = ΦPΦᴴ + Qd (exactly Hermitian: ΦPΦᴴ is formed that way and
+/// Qd is Hermitian).
 pub fn predict<T: Scalar>(sys: &Discrete<T>, prior: &Estimate<T>) -> Estimate<T> {
+    let mut scratch = DMatrix::<T>::zeros(sys.phi.nrows(), prior.p.ncols());
+    predict_with(sys, prior, &mut scratch)
+}
+
+/// [`predict`] with caller-owned scratch (n×n) for Φ·P.
+pub fn predict_with<T: Scalar>(sys: &Discrete<T>, prior: &Estimate<T>, scratch: &mut DMatrix<T>) -> Estimate<T> {
+    let n = sys.phi.nrows();
     let x = mul_vec(&sys.phi, &prior.x);
-    let mut p = mul_adj(&mul(&sys.phi, &prior.p), &sys.phi) + &sys.qd;
-    hermitian_part_in_place(&mut p);
+    let mut p = DMatrix::<T>::zeros(n, n);
+    congruence_hermitian_into(&mut p, &sys.phi, &prior.p, scratch);
+    p += &sys.qd;
     Estimate { x, p }
 }
 
@@ -48,10 +60,15 @@ pub fn update<T: Scalar>(
     pred: &Estimate<T>,
     z: &[Option<T>],
 ) -> Result<(Estimate<T>, Option<(f64, usize)>), KfError> {
-    let idx: Vec<usize> = z.iter().enumerate().filter_map(|(i, v)| v.map(|_| i)).collect();
-    if idx.is_empty() {
+    let present = z.iter().filter(|v| v.is_some()).count();
+    if present == 0 {
         return Ok((pred.clone(), None));
     }
+    if present == z.len() {
+        let zs = DVector::from_iterator(z.len(), z.iter().map(|v| v.expect("present")));
+        return update_with(step, pred, &sys.h, &sys.r, &zs);
+    }
+    let idx: Vec<usize> = z.iter().enumerate().filter_map(|(i, v)| v.map(|_| i)).collect();
     let n = pred.x.len();
     let ms = idx.len();
     let h = DMatrix::from_fn(ms, n, |r, c| sys.h[(idx[r], c)]);
@@ -79,11 +96,11 @@ pub fn update_with<T: Scalar>(
         index: f.index,
         pivot: f.pivot,
     })?;
-    let kt = cholesky_solve(&l, &adjoint(&pht)); // Kᴴ = S⁻¹ H P
-    let k = adjoint(&kt);
+    let k = cholesky_solve_right(&l, &pht); // K = P Hᴴ S⁻¹
     let x = &pred.x + mul_vec(&k, &y);
-    let a = &pred.p - mul(&k, &adjoint(&pht)); // (I − KH) P
-    let mut p = &a - mul_adj(&mul_adj(&a, h), &k) + mul_adj(&mul(&k, r), &k);
+    // Joseph: A = (I − KH)P = P − K(PHᴴ)ᴴ; P⁺ = A(I − KH)ᴴ + KRKᴴ = A − (AHᴴ − KR)Kᴴ.
+    let a = &pred.p - mul_adj(&k, &pht);
+    let mut p = &a - mul_adj(&(mul_adj(&a, h) - mul(&k, r)), &k);
     hermitian_part_in_place(&mut p);
     let s_inv_y = cholesky_solve(&l, &DMatrix::from_column_slice(ms, 1, y.as_slice()));
     let nis = y.iter().zip(s_inv_y.iter()).map(|(a, b)| (a.conjugate() * *b).real()).sum::<f64>();
@@ -97,43 +114,79 @@ pub fn forward<T: Scalar>(
     p0: &DMatrix<T>,
     z: &[Vec<Option<T>>],
 ) -> Result<FilterRun<T>, KfError> {
-    let mut prior = Estimate { x: x0.clone(), p: p0.clone() };
+    let prior = Estimate { x: x0.clone(), p: p0.clone() };
     let mut run = FilterRun {
         predicted: Vec::with_capacity(z.len()),
         filtered: Vec::with_capacity(z.len()),
         nis: Vec::with_capacity(z.len()),
     };
+    let mut scratch = DMatrix::<T>::zeros(x0.len(), x0.len());
     for (k0, zk) in z.iter().enumerate() {
-        let pred = predict(sys, &prior);
+        let pred = predict_with(sys, run.filtered.last().unwrap_or(&prior), &mut scratch);
         let (post, nis) = update(sys, k0 + 1, &pred, zk)?;
         run.predicted.push(pred);
         run.nis.push(nis);
-        prior = post.clone();
         run.filtered.push(post);
     }
     Ok(run)
 }
 
-/// The smoother's backward step from k+1 to k: returns x_k|K, P_k|K.
-pub fn rts_step<T: Scalar>(
-    phi: &DMatrix<T>,
-    step: usize,
-    filtered: &Estimate<T>,
-    predicted_next: &Estimate<T>,
-    smoothed_next: &Estimate<T>,
-) -> Result<Estimate<T>, KfError> {
-    let l = cholesky(&predicted_next.p, 0.0).map_err(|f| KfError::Factorization {
-        step,
-        what: "predicted covariance P(k+1|k) in the smoother gain",
-        index: f.index,
-        pivot: f.pivot,
-    })?;
-    let ct = cholesky_solve(&l, &mul(phi, &filtered.p)); // Cᴴ = P⁻¹ Φ P
-    let c = adjoint(&ct);
-    let x = &filtered.x + mul_vec(&c, &(&smoothed_next.x - &predicted_next.x));
-    let mut p = &filtered.p + mul_adj(&mul(&c, &(&smoothed_next.p - &predicted_next.p)), &c);
-    hermitian_part_in_place(&mut p);
-    Ok(Estimate { x, p })
+/// Scratch space of the smoother's backward step, so the backward pass allocates only what it
+/// returns.
+#[derive(Debug, Clone)]
+pub struct RtsWorkspace<T: Scalar> {
+    phi_adj: DMatrix<T>,
+    l: DMatrix<T>,
+    c: DMatrix<T>,
+    diff: DMatrix<T>,
+    scratch: DMatrix<T>,
+}
+
+impl<T: Scalar> RtsWorkspace<T> {
+    /// Workspace for transition matrix Φ (its adjoint is formed once here).
+    pub fn new(phi: &DMatrix<T>) -> Self {
+        let n = phi.nrows();
+        let z = || DMatrix::<T>::zeros(n, n);
+        RtsWorkspace { phi_adj: adjoint(phi), l: z(), c: z(), diff: z(), scratch: z() }
+    }
+
+    /// Uses a new Φ (for time-varying models) without reallocating.
+    pub fn set_phi(&mut self, phi: &DMatrix<T>) {
+        let n = phi.nrows();
+        for j in 0..n {
+            for i in 0..n {
+                self.phi_adj[(i, j)] = phi[(j, i)].conjugate();
+            }
+        }
+    }
+
+    /// The backward step from k+1 to k: x_k|K, P_k|K from the filtered estimate at k and the
+    /// predicted and smoothed estimates at k+1. C = P_k|k Φᴴ P_k+1|k⁻¹ (a right Cholesky solve),
+    /// x = x_k|k + C(x_k+1|K − x_k+1|k), P = P_k|k + C(P_k+1|K − P_k+1|k)Cᴴ (exactly Hermitian).
+    pub fn step(
+        &mut self,
+        step: usize,
+        filtered: &Estimate<T>,
+        predicted_next: &Estimate<T>,
+        smoothed_next: &Estimate<T>,
+    ) -> Result<Estimate<T>, KfError> {
+        let n = filtered.x.len();
+        cholesky_into(&mut self.l, &predicted_next.p, 0.0, false).map_err(|f| KfError::Factorization {
+            step,
+            what: "predicted covariance P(k+1|k) in the smoother gain",
+            index: f.index,
+            pivot: f.pivot,
+        })?;
+        mul_into(&mut self.c, &filtered.p, &self.phi_adj);
+        cholesky_solve_right_in_place(&self.l, &mut self.c);
+        self.diff.copy_from(&smoothed_next.p);
+        self.diff -= &predicted_next.p;
+        let mut p = DMatrix::<T>::zeros(n, n);
+        congruence_hermitian_into(&mut p, &self.c, &self.diff, &mut self.scratch);
+        p += &filtered.p;
+        let x = &filtered.x + mul_vec(&self.c, &(&smoothed_next.x - &predicted_next.x));
+        Ok(Estimate { x, p })
+    }
 }
 
 /// Fixed-interval RTS smoother over a forward run: x_k|K, P_k|K for k = 1..K.
@@ -144,9 +197,10 @@ pub fn smooth<T: Scalar>(sys: &Discrete<T>, run: &FilterRun<T>) -> Result<Vec<Es
         return Ok(out);
     }
     out.push(run.filtered[kk - 1].clone());
+    let mut ws = RtsWorkspace::new(&sys.phi);
     for k in (0..kk - 1).rev() {
         let next = out.last().expect("non-empty");
-        let s = rts_step(&sys.phi, k + 1, &run.filtered[k], &run.predicted[k + 1], next)?;
+        let s = ws.step(k + 1, &run.filtered[k], &run.predicted[k + 1], next)?;
         out.push(s);
     }
     out.reverse();

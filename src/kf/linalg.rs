@@ -1,12 +1,13 @@
 //! Dense kernels the filter, the discretizer and the Lyapunov solver share: products, the
 //! Cholesky factorization and its solves, and an LU solve with partial pivoting.
 //!
-//! nalgebra holds the matrices and does the analysis (SVD, eigenvalues); these few kernels are
-//! written here, once and generically, for two reasons: (1) nalgebra hands large real products
-//! to `matrixmultiply`, whose FMA kernels round differently from the complex path, and dovetail
-//! promises a real model gives bit-identical results in complex arithmetic; (2) the filter needs
-//! a Cholesky that reports *which* pivot failed. Sums always run in index order, so a result
-//! never depends on the scalar type or the machine's SIMD width.
+//! nalgebra holds the matrices and does the analysis (SVD, eigenvalues). Products go to
+//! nalgebra's `gemm` (which hands real ones to `matrixmultiply`); a complex product is formed
+//! from four real ones, Re = ArBr − AiBi and Im = ArBi + AiBr, so that a real model run in
+//! complex arithmetic goes through exactly the same real kernels and gives bit-identical results
+//! (with Ai = Bi = 0 the extra terms are exact zeros). The factorizations and solves are written
+//! here, generically, because the filter needs a Cholesky that reports *which* pivot failed and
+//! because their divisions must round alike for both scalar types.
 //!
 //! Must not: form an explicit inverse (solve instead), or allocate inside a kernel loop.
 
@@ -14,32 +15,18 @@ use nalgebra::{DMatrix, DVector};
 
 use super::scalar::Scalar;
 
-/// `A·B`, summing over the inner index in order.
+/// `A·B`.
 pub fn mul<T: Scalar>(a: &DMatrix<T>, b: &DMatrix<T>) -> DMatrix<T> {
     let mut c = DMatrix::zeros(a.nrows(), b.ncols());
     mul_into(&mut c, a, b);
     c
 }
 
-/// `C = A·B` into a preallocated `C` (column-major axpy form, which vectorizes for `f64`).
+/// `C = A·B` into a preallocated `C`.
 pub fn mul_into<T: Scalar>(c: &mut DMatrix<T>, a: &DMatrix<T>, b: &DMatrix<T>) {
-    let (r, k) = a.shape();
-    assert_eq!(k, b.nrows(), "mul: inner dimensions differ");
-    assert_eq!(c.shape(), (r, b.ncols()), "mul: output shape");
-    let a_s = a.as_slice();
-    let b_s = b.as_slice();
-    let c_s = c.as_mut_slice();
-    for j in 0..b.ncols() {
-        let c_col = &mut c_s[j * r..(j + 1) * r];
-        c_col.fill(T::zero());
-        for l in 0..k {
-            let blj = b_s[j * k + l];
-            let a_col = &a_s[l * r..(l + 1) * r];
-            for (ci, &ai) in c_col.iter_mut().zip(a_col) {
-                *ci += ai * blj;
-            }
-        }
-    }
+    assert_eq!(a.ncols(), b.nrows(), "mul: inner dimensions differ");
+    assert_eq!(c.shape(), (a.nrows(), b.ncols()), "mul: output shape");
+    product(c, a, b, false);
 }
 
 /// `A·Bᴴ` (Hermitian transpose of `B`; the plain transpose for real scalars).
@@ -51,23 +38,45 @@ pub fn mul_adj<T: Scalar>(a: &DMatrix<T>, b: &DMatrix<T>) -> DMatrix<T> {
 
 /// `C = A·Bᴴ` into a preallocated `C`.
 pub fn mul_adj_into<T: Scalar>(c: &mut DMatrix<T>, a: &DMatrix<T>, b: &DMatrix<T>) {
-    let (r, k) = a.shape();
-    let cn = b.nrows();
-    assert_eq!(k, b.ncols(), "mul_adj: inner dimensions differ");
-    assert_eq!(c.shape(), (r, cn), "mul_adj: output shape");
-    let a_s = a.as_slice();
-    let b_s = b.as_slice();
-    let c_s = c.as_mut_slice();
-    for j in 0..cn {
-        let c_col = &mut c_s[j * r..(j + 1) * r];
-        c_col.fill(T::zero());
-        for l in 0..k {
-            let bjl = b_s[l * cn + j].conjugate();
-            let a_col = &a_s[l * r..(l + 1) * r];
-            for (ci, &ai) in c_col.iter_mut().zip(a_col) {
-                *ci += ai * bjl;
-            }
+    assert_eq!(a.ncols(), b.ncols(), "mul_adj: inner dimensions differ");
+    assert_eq!(c.shape(), (a.nrows(), b.nrows()), "mul_adj: output shape");
+    product(c, a, b, true);
+}
+
+/// C = A·B or A·Bᴴ through real `gemm` calls only (see the module note).
+fn product<T: Scalar>(c: &mut DMatrix<T>, a: &DMatrix<T>, b: &DMatrix<T>, adjoint_b: bool) {
+    use std::any::Any;
+    if let (Some(cr), Some(ar), Some(br)) = (
+        (c as &mut dyn Any).downcast_mut::<DMatrix<f64>>(),
+        (a as &dyn Any).downcast_ref::<DMatrix<f64>>(),
+        (b as &dyn Any).downcast_ref::<DMatrix<f64>>(),
+    ) {
+        if adjoint_b {
+            cr.gemm(1.0, ar, &br.transpose(), 0.0);
+        } else {
+            cr.gemm(1.0, ar, br, 0.0);
         }
+        return;
+    }
+    // Complex: four real products.
+    let split = |m: &DMatrix<T>| (m.map(|v| v.parts().0), m.map(|v| v.parts().1));
+    let (ar, ai) = split(a);
+    let (mut br, mut bi) = split(b);
+    if adjoint_b {
+        br = br.transpose();
+        bi = -bi.transpose();
+    }
+    let (r, cn) = c.shape();
+    let mut t1 = DMatrix::<f64>::zeros(r, cn);
+    let mut t2 = DMatrix::<f64>::zeros(r, cn);
+    t1.gemm(1.0, &ar, &br, 0.0);
+    t2.gemm(1.0, &ai, &bi, 0.0);
+    let re = &t1 - &t2;
+    t1.gemm(1.0, &ar, &bi, 0.0);
+    t2.gemm(1.0, &ai, &br, 0.0);
+    let im = &t1 + &t2;
+    for ((v, &x), &y) in c.iter_mut().zip(re.iter()).zip(im.iter()) {
+        *v = T::from_parts(x, y).expect("complex scalar");
     }
 }
 
@@ -151,59 +160,166 @@ pub fn cholesky_semidefinite<T: Scalar>(a: &DMatrix<T>, tol: f64) -> Result<DMat
 }
 
 fn cholesky_impl<T: Scalar>(a: &DMatrix<T>, tol: f64, semidefinite: bool) -> Result<DMatrix<T>, CholeskyFailure> {
+    let mut l = DMatrix::<T>::zeros(a.nrows(), a.nrows());
+    cholesky_into(&mut l, a, tol, semidefinite)?;
+    Ok(l)
+}
+
+/// The factorization of [`cholesky`] into a preallocated `l` (left-looking, column by column:
+/// column j of L is column j of A minus Σ_{k<j} conj(L[j,k])·(column k of L), then scaled).
+pub fn cholesky_into<T: Scalar>(
+    l: &mut DMatrix<T>,
+    a: &DMatrix<T>,
+    tol: f64,
+    semidefinite: bool,
+) -> Result<(), CholeskyFailure> {
     let n = a.nrows();
     assert_eq!(n, a.ncols(), "cholesky: matrix must be square");
-    let mut l = DMatrix::<T>::zeros(n, n);
+    assert_eq!(l.shape(), (n, n), "cholesky: output shape");
+    let a_s = a.as_slice();
+    let l_s = l.as_mut_slice();
+    l_s.fill(T::zero());
     for j in 0..n {
-        let mut s = a[(j, j)];
+        let (done, rest) = l_s.split_at_mut(j * n);
+        let col = &mut rest[j..n];
+        col.copy_from_slice(&a_s[j * n + j..(j + 1) * n]);
         for k in 0..j {
-            let ljk = l[(j, k)];
-            s -= ljk * ljk.conjugate();
+            let ljk = done[k * n + j].conjugate();
+            for (v, &lik) in col.iter_mut().zip(&done[k * n + j..(k + 1) * n]) {
+                *v -= lik * ljk;
+            }
         }
-        let d = s.real();
+        let d = col[0].real();
         if !(d > tol) {
             if semidefinite && d >= -tol {
-                continue; // zero pivot: column j stays zero
+                col.fill(T::zero()); // zero pivot: column j stays zero
+                continue;
             }
             return Err(CholeskyFailure { index: j, pivot: d });
         }
         let ljj = d.sqrt();
-        l[(j, j)] = T::from_real(ljj);
-        for i in j + 1..n {
-            let mut s = a[(i, j)];
-            for k in 0..j {
-                s -= l[(i, k)] * l[(j, k)].conjugate();
-            }
-            l[(i, j)] = s.unscale(ljj);
+        let inv = 1.0 / ljj;
+        col[0] = T::from_real(ljj);
+        for v in col[1..].iter_mut() {
+            *v = v.scale(inv);
         }
     }
-    Ok(l)
+    Ok(())
 }
 
 /// Solves `L·Lᴴ·X = B` for `X` given the factor from [`cholesky`].
 pub fn cholesky_solve<T: Scalar>(l: &DMatrix<T>, b: &DMatrix<T>) -> DMatrix<T> {
-    let n = l.nrows();
-    assert_eq!(n, b.nrows(), "cholesky_solve: dimensions differ");
     let mut x = b.clone();
-    for c in 0..x.ncols() {
+    cholesky_solve_in_place(l, &mut x);
+    x
+}
+
+/// Solves `L·Lᴴ·X = B` in place (`B` becomes `X`), column by column on contiguous slices:
+/// forward substitution as column axpys, backward substitution as dot products.
+pub fn cholesky_solve_in_place<T: Scalar>(l: &DMatrix<T>, x: &mut DMatrix<T>) {
+    let n = l.nrows();
+    assert_eq!(n, x.nrows(), "cholesky_solve: dimensions differ");
+    let l_s = l.as_slice();
+    // Reciprocals of the (real) diagonal, once: a multiply is far cheaper than a division, and
+    // real and complex scalars round it identically.
+    let inv: Vec<f64> = (0..n).map(|i| 1.0 / l_s[i * n + i].real()).collect();
+    for xc in x.as_mut_slice().chunks_exact_mut(n.max(1)) {
         // forward: L·y = b
-        for i in 0..n {
-            let mut s = x[(i, c)];
-            for k in 0..i {
-                s -= l[(i, k)] * x[(k, c)];
+        for k in 0..n {
+            let l_col = &l_s[k * n..(k + 1) * n];
+            let yk = xc[k].scale(inv[k]);
+            xc[k] = yk;
+            for i in k + 1..n {
+                xc[i] -= l_col[i] * yk;
             }
-            x[(i, c)] = s.unscale(l[(i, i)].real());
         }
         // backward: Lᴴ·x = y
         for i in (0..n).rev() {
-            let mut s = x[(i, c)];
+            let l_col = &l_s[i * n..(i + 1) * n];
+            let mut s = xc[i];
             for k in i + 1..n {
-                s -= l[(k, i)].conjugate() * x[(k, c)];
+                s -= l_col[k].conjugate() * xc[k];
             }
-            x[(i, c)] = s.unscale(l[(i, i)].real());
+            xc[i] = s.scale(inv[i]);
         }
     }
+}
+
+/// Solves `X·(L·Lᴴ) = B` for `X` (a right division by a factored Hermitian matrix), as the
+/// gains need it: K = P Hᴴ S⁻¹ and C = P Φᴴ P⁻⁻¹ without forming either inverse. Works on
+/// whole columns of `B` (contiguous), two triangular sweeps:
+/// Z·Lᴴ = B, then X·L = Z.
+pub fn cholesky_solve_right<T: Scalar>(l: &DMatrix<T>, b: &DMatrix<T>) -> DMatrix<T> {
+    let mut x = b.clone();
+    cholesky_solve_right_in_place(l, &mut x);
     x
+}
+
+/// [`cholesky_solve_right`] in place: `X` holds `B` on entry and the solution on return.
+pub fn cholesky_solve_right_in_place<T: Scalar>(l: &DMatrix<T>, x: &mut DMatrix<T>) {
+    let n = l.nrows();
+    let r = x.nrows();
+    assert_eq!(n, x.ncols(), "cholesky_solve_right: dimensions differ");
+    let l_s = l.as_slice();
+    let inv: Vec<f64> = (0..n).map(|i| 1.0 / l_s[i * n + i].real()).collect();
+    let xs = x.as_mut_slice();
+    // Z[:,j] = (B[:,j] − Σ_{k<j} Z[:,k]·conj(L[j,k])) / L[j,j]
+    for j in 0..n {
+        let (done, rest) = xs.split_at_mut(j * r);
+        let col = &mut rest[..r];
+        for k in 0..j {
+            let c = l_s[k * n + j].conjugate();
+            for (v, &z) in col.iter_mut().zip(&done[k * r..(k + 1) * r]) {
+                *v -= z * c;
+            }
+        }
+        for v in col.iter_mut() {
+            *v = v.scale(inv[j]);
+        }
+    }
+    // X[:,j] = (Z[:,j] − Σ_{k>j} X[:,k]·L[k,j]) / L[j,j], j from the last
+    for j in (0..n).rev() {
+        let (head, tail) = xs.split_at_mut((j + 1) * r);
+        let col = &mut head[j * r..];
+        for k in j + 1..n {
+            let c = l_s[j * n + k];
+            let xk = &tail[(k - j - 1) * r..(k - j) * r];
+            for (v, &z) in col.iter_mut().zip(xk) {
+                *v -= z * c;
+            }
+        }
+        for v in col.iter_mut() {
+            *v = v.scale(inv[j]);
+        }
+    }
+}
+
+/// `A·P·Aᴴ` for Hermitian `P`, made exactly Hermitian by mirroring its lower triangle.
+pub fn congruence_hermitian<T: Scalar>(a: &DMatrix<T>, p: &DMatrix<T>) -> DMatrix<T> {
+    let mut out = DMatrix::<T>::zeros(a.nrows(), a.nrows());
+    let mut scratch = DMatrix::<T>::zeros(a.nrows(), p.ncols());
+    congruence_hermitian_into(&mut out, a, p, &mut scratch);
+    out
+}
+
+/// [`congruence_hermitian`] into preallocated `out` (r×r) with `scratch` (r×n) for `A·P`.
+pub fn congruence_hermitian_into<T: Scalar>(
+    out: &mut DMatrix<T>,
+    a: &DMatrix<T>,
+    p: &DMatrix<T>,
+    scratch: &mut DMatrix<T>,
+) {
+    mul_into(scratch, a, p);
+    mul_adj_into(out, scratch, a);
+    let r = out.nrows();
+    let o = out.as_mut_slice();
+    for j in 0..r {
+        let d = o[j * r + j].real();
+        o[j * r + j] = T::from_real(d);
+        for i in j + 1..r {
+            o[i * r + j] = o[j * r + i].conjugate();
+        }
+    }
 }
 
 /// `A` was singular to working precision at this column of the elimination.
@@ -287,6 +403,15 @@ mod tests {
         let e = cholesky(&a, 0.0).unwrap_err();
         assert_eq!(e.index, 1);
         assert!((e.pivot + 3.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn right_solve_recovers_rhs() {
+        let a = DMatrix::from_row_slice(3, 3, &[6.0, 2.0, 1.0, 2.0, 8.0, 3.0, 1.0, 3.0, 12.0]);
+        let b = DMatrix::from_row_slice(2, 3, &[1.0, -2.0, 0.5, 3.0, 0.25, -1.0]);
+        let l = cholesky(&a, 0.0).unwrap();
+        let x = cholesky_solve_right(&l, &b);
+        assert!((mul(&x, &a) - &b).amax() < 1e-14);
     }
 
     #[test]

@@ -18,6 +18,7 @@ pub mod rank;
 pub mod scalar;
 pub mod simulate;
 pub mod spectrum;
+pub mod validate;
 
 /// Errors of the toolkit's numerics.
 #[derive(Debug, thiserror::Error)]

@@ -222,6 +222,11 @@ pub fn parse_entry(text: &str) -> Option<C64> {
         return None;
     }
     let Some(body) = s.strip_suffix(['j', 'i', 'J', 'I']) else {
+        // A real literal, or a ratio "a/b" (an extension: exact thirds like "1/3").
+        if let Some((num, den)) = s.split_once('/') {
+            let (num, den) = (num.parse::<f64>().ok()?, den.parse::<f64>().ok()?);
+            return (den != 0.0).then(|| C64::new(num / den, 0.0));
+        }
         return s.parse::<f64>().ok().map(|re| C64::new(re, 0.0));
     };
     // Split "a±b" at the last sign that is not the first character and not an exponent sign.
@@ -255,7 +260,11 @@ impl Validator {
         let v = match e {
             Entry::Number(x) => C64::new(*x, 0.0),
             Entry::Text(t) => parse_entry(t).ok_or_else(|| {
-                self.invalid(key, at.clone(), format!("{t:?} is not a number or a complex literal like \"0.34-0.22j\""))
+                self.invalid(
+                    key,
+                    at.clone(),
+                    format!("{t:?} is not a number, a ratio like \"1/3\" or a complex literal like \"0.34-0.22j\""),
+                )
             })?,
         };
         if !(v.re.is_finite() && v.im.is_finite()) {
@@ -475,5 +484,7 @@ mod tests {
         assert_eq!(parse_entry("nan"), None);
         assert_eq!(parse_entry("1+"), None);
         assert_eq!(parse_entry("abc"), None);
+        assert_eq!(parse_entry("-1/3"), Some(C64::new(-1.0 / 3.0, 0.0)));
+        assert_eq!(parse_entry("1/0"), None);
     }
 }
