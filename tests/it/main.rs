@@ -3,6 +3,7 @@
 mod support;
 
 mod kf;
+mod tape;
 mod plan;
 mod ins;
 mod study;

@@ -1,0 +1,192 @@
+//! Merging messages by header stamp across channels within a bounded reorder window. A message
+//! is held until a message at least one window newer has arrived, then passed on in stamp
+//! order, so the memory held is one window of messages whatever the tape's length. A message
+//! that arrives later than the window allows is reported with its index and stamp, and
+//! dropped only when newer messages were already passed on; a repeated stamp within a stream
+//! is reported and the later copy dropped.
+//!
+//! Must not: decode, or reorder beyond the window (that would need the whole tape in memory).
+
+use std::cmp::{Ordering, Reverse};
+use std::collections::BinaryHeap;
+
+use super::error::TapeProblem;
+use super::{Stream, TapeMessage};
+
+/// A held message, ordered by (stamp, file index).
+struct Held {
+    topic: std::sync::Arc<str>,
+    msg: TapeMessage,
+}
+
+impl Held {
+    fn key(&self) -> (i64, u64) {
+        (self.msg.stamp.0, self.msg.index)
+    }
+}
+
+impl PartialEq for Held {
+    fn eq(&self, other: &Self) -> bool {
+        self.key() == other.key()
+    }
+}
+impl Eq for Held {}
+impl PartialOrd for Held {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for Held {
+    fn cmp(&self, other: &Self) -> Ordering {
+        self.key().cmp(&other.key())
+    }
+}
+
+/// The reorder buffer.
+pub(crate) struct Merger {
+    heap: BinaryHeap<Reverse<Held>>,
+    window_ns: i64,
+    /// The newest stamp seen so far.
+    newest: Option<i64>,
+    /// The stamp of the last message passed on (nothing older can be passed on any more).
+    frontier: Option<i64>,
+    /// Per stream: stamp and file index of the last message passed on, and how many were.
+    last: [Option<(i64, u64)>; 5],
+    seq: [u64; 5],
+}
+
+fn slot(s: Stream) -> usize {
+    match s {
+        Stream::Imu => 0,
+        Stream::InsFix => 1,
+        Stream::InsVelocity => 2,
+        Stream::GnssFix => 3,
+        Stream::ScannerLine => 4,
+    }
+}
+
+impl Merger {
+    pub(crate) fn new(window_ns: i64) -> Self {
+        Merger {
+            heap: BinaryHeap::new(),
+            window_ns: window_ns.max(0),
+            newest: None,
+            frontier: None,
+            last: [None; 5],
+            seq: [0; 5],
+        }
+    }
+
+    /// Takes in a message in file order; returns a problem if it is out of order beyond the
+    /// window (then it is dropped when it can no longer be placed in order).
+    pub(crate) fn push(&mut self, topic: std::sync::Arc<str>, msg: TapeMessage) -> Option<TapeProblem> {
+        let stamp = msg.stamp.0;
+        let newest = self.newest.map_or(stamp, |n| n.max(stamp));
+        self.newest = Some(newest);
+        let behind_ns = newest.saturating_sub(stamp);
+        let dropped = self.frontier.is_some_and(|f| stamp < f);
+        let problem = (behind_ns > self.window_ns).then(|| TapeProblem::OutOfOrder {
+            index: msg.index,
+            topic: topic.to_string(),
+            stamp: msg.stamp,
+            behind_s: behind_ns as f64 * 1e-9,
+            window_s: self.window_ns as f64 * 1e-9,
+            dropped,
+        });
+        if !dropped {
+            self.heap.push(Reverse(Held { topic, msg }));
+        }
+        problem
+    }
+
+    /// Passes on the oldest held message if it is at least one window older than the newest,
+    /// or (when `draining`, at the end of the tape) any held message.
+    pub(crate) fn pop(&mut self, draining: bool) -> Option<Result<TapeMessage, TapeProblem>> {
+        let Reverse(oldest) = self.heap.peek()?;
+        let ready = draining || self.newest.is_some_and(|n| n.saturating_sub(oldest.msg.stamp.0) >= self.window_ns);
+        if !ready {
+            return None;
+        }
+        let Reverse(Held { topic, mut msg }) = self.heap.pop()?;
+        self.frontier = Some(msg.stamp.0);
+        let s = slot(msg.body.stream());
+        if let Some((stamp, first_index)) = self.last[s] {
+            if stamp == msg.stamp.0 {
+                return Some(Err(TapeProblem::DuplicateStamp {
+                    index: msg.index,
+                    topic: topic.to_string(),
+                    stamp: msg.stamp,
+                    first_index,
+                }));
+            }
+        }
+        self.last[s] = Some((msg.stamp.0, msg.index));
+        msg.seq = self.seq[s];
+        self.seq[s] += 1;
+        Some(Ok(msg))
+    }
+
+    /// How many messages are held.
+    #[cfg(test)]
+    pub(crate) fn held(&self) -> usize {
+        self.heap.len()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tape::msg::{Header, TwistStamped};
+    use crate::tape::Body;
+    use crate::time::UtcNs;
+
+    fn msg(index: u64, stamp_ms: i64) -> TapeMessage {
+        let stamp = UtcNs(stamp_ms * 1_000_000);
+        let body = Body::InsVelocity(TwistStamped { header: Header::at(stamp, ""), ..Default::default() });
+        TapeMessage { index, seq: 0, stamp, log_time_ns: 0, body }
+    }
+
+    fn run(stamps_ms: &[i64], window_ms: i64) -> (Vec<(u64, u64)>, Vec<TapeProblem>, usize) {
+        let mut m = Merger::new(window_ms * 1_000_000);
+        let (mut out, mut problems, mut most_held) = (Vec::new(), Vec::new(), 0);
+        let topic: std::sync::Arc<str> = "/ins/velocity".into();
+        for (i, &s) in stamps_ms.iter().enumerate() {
+            problems.extend(m.push(topic.clone(), msg(i as u64, s)));
+            most_held = most_held.max(m.held());
+            while let Some(r) = m.pop(false) {
+                match r {
+                    Ok(x) => out.push((x.index, x.seq)),
+                    Err(p) => problems.push(p),
+                }
+            }
+        }
+        while let Some(r) = m.pop(true) {
+            match r {
+                Ok(x) => out.push((x.index, x.seq)),
+                Err(p) => problems.push(p),
+            }
+        }
+        (out, problems, most_held)
+    }
+
+    #[test]
+    fn reorders_within_the_window_holding_one_window() {
+        // 20 ms steps, every pair swapped; 100 ms window holds about 6 messages.
+        let stamps: Vec<i64> = (0..1000).map(|i| if i % 2 == 0 { (i + 1) * 20 } else { (i - 1) * 20 }).collect();
+        let (out, problems, most_held) = run(&stamps, 100);
+        assert!(problems.is_empty());
+        let order: Vec<u64> = out.iter().map(|o| o.0).collect();
+        let expected: Vec<u64> = (0..1000).map(|i| if i % 2 == 0 { i + 1 } else { i - 1 }).collect();
+        assert_eq!(order, expected);
+        assert!(out.iter().enumerate().all(|(i, o)| o.1 == i as u64));
+        assert!(most_held <= 8, "held {most_held}");
+    }
+
+    #[test]
+    fn late_messages_and_duplicates_are_reported_with_their_index() {
+        let (out, problems, _) = run(&[0, 20, 40, 5000, 5020, 30, 5040, 5040], 100);
+        assert_eq!(out.len(), 6);
+        assert!(matches!(problems[0], TapeProblem::OutOfOrder { index: 5, dropped: true, .. }), "{problems:?}");
+        assert!(matches!(problems[1], TapeProblem::DuplicateStamp { index: 7, first_index: 6, .. }), "{problems:?}");
+    }
+}
