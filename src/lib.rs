@@ -14,6 +14,7 @@ pub mod ins;
 pub mod kf;
 pub mod navaid;
 pub mod plan;
+pub mod sim;
 pub mod study;
 pub mod tape;
 pub mod time;

@@ -11,6 +11,7 @@ pub mod ins;
 pub mod inspect;
 pub mod kf;
 pub mod plan;
+pub mod simulate;
 pub mod study;
 
 #[derive(Debug, Parser)]
@@ -57,6 +58,8 @@ pub enum Command {
     Plan(plan::PlanArgs),
     /// Inspect a flight tape: channels, rates, gaps, metadata and every problem found.
     Inspect(inspect::InspectArgs),
+    /// Simulate a survey flight with known truth: tape, truth table, survey and plan.
+    Simulate(simulate::SimulateArgs),
 }
 
 fn init_logging(format: LogFormat, verbose: u8) {
@@ -90,6 +93,7 @@ pub fn main() -> i32 {
         Command::Study(a) => study::run(a),
         Command::Plan(a) => plan::run(a),
         Command::Inspect(a) => inspect::run(a),
+        Command::Simulate(a) => simulate::run(a),
     };
     match outcome {
         Ok(code) => code,

@@ -1,0 +1,1 @@
+//! Placeholder: the flight simulator (issue 4).
