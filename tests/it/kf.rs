@@ -477,3 +477,15 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn committed_sample_measurements_regenerate_from_their_seed() {
+    // sample-data/kf/README.md: `kf simulate case2.toml --steps 200 --seed 1991`.
+    let dir = tempfile::tempdir().unwrap();
+    let out =
+        run(&["kf", "simulate", &case(2), "--steps", "200", "--seed", "1991", "--out", dir.path().to_str().unwrap()]);
+    assert!(out.status.success());
+    let made = std::fs::read(dir.path().join("z.csv")).unwrap();
+    let committed = std::fs::read(repo_file("sample-data/kf/case2-z.csv")).unwrap();
+    assert!(made == committed, "sample-data/kf/case2-z.csv no longer regenerates from seed 1991");
+}
