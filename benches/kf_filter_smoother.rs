@@ -46,23 +46,27 @@ fn bench(c: &mut Criterion) {
     let z = measurements();
     let x0 = DVector::zeros(12);
     let p0 = DMatrix::identity(12, 12);
-    // Best of five (the least disturbed by other processes), split into the two passes.
-    let (mut best_f, mut best_s) = (f64::INFINITY, f64::INFINITY);
-    for _ in 0..5 {
+    // The first run pays for first-touching the ~400 MB of stored estimates (page faults);
+    // later runs reuse that memory. Both figures are printed; the target is judged on the
+    // steady state, best of five (the least disturbed by other processes).
+    let mut runs = Vec::new();
+    for _ in 0..6 {
         let t = Instant::now();
         let run = forward(&sys, &x0, &p0, &z).expect("filter");
         let tf = t.elapsed().as_secs_f64();
         let sm = smooth(&sys, &run).expect("smoother");
         let ts = t.elapsed().as_secs_f64() - tf;
         assert_eq!(sm.len(), STEPS);
-        if tf + ts < best_f + best_s {
-            (best_f, best_s) = (tf, ts);
-        }
+        runs.push((tf, ts));
     }
-    let secs = best_f + best_s;
+    let (cold_f, cold_s) = runs[0];
+    let (best_f, best_s) =
+        runs[1..].iter().copied().fold((f64::INFINITY, 0.0), |b, r| if r.0 + r.1 < b.0 + b.1 { r } else { b });
+    let rate = |s: f64| STEPS as f64 / s;
     println!(
-        "kf_filter_smoother: 12 states, 2 measurements, {STEPS} steps: forward {best_f:.3} s + RTS {best_s:.3} s = {secs:.3} s → {:.0} epochs/s (target ≥ 300000)",
-        STEPS as f64 / secs
+        "kf_filter_smoother: 12 states, 2 measurements, {STEPS} steps, one core: steady state forward {best_f:.3} s + RTS {best_s:.3} s → {:.0} epochs/s (target ≥ 300000); first run (page faults) {:.0} epochs/s",
+        rate(best_f + best_s),
+        rate(cold_f + cold_s)
     );
     let mut group = c.benchmark_group("kf");
     group.sample_size(10);

@@ -1,11 +1,11 @@
 //! Dense kernels the filter, the discretizer and the Lyapunov solver share: products, the
 //! Cholesky factorization and its solves, and an LU solve with partial pivoting.
 //!
-//! nalgebra holds the matrices and does the analysis (SVD, eigenvalues). Products go to
-//! nalgebra's `gemm` (which hands real ones to `matrixmultiply`); a complex product is formed
-//! from four real ones, Re = ArBr − AiBi and Im = ArBi + AiBr, so that a real model run in
-//! complex arithmetic goes through exactly the same real kernels and gives bit-identical results
-//! (with Ai = Bi = 0 the extra terms are exact zeros). The factorizations and solves are written
+//! nalgebra holds the matrices and does the analysis (SVD, eigenvalues). Products go through
+//! one real kernel (register-accumulated columns, instances for the common state sizes); a
+//! complex product is formed from four real ones, Re = ArBr − AiBi and Im = ArBi + AiBr, so a
+//! real model run in complex arithmetic goes through exactly the same real arithmetic and gives
+//! bit-identical results (with Ai = Bi = 0 the extra terms are exact zeros). The factorizations and solves are written
 //! here, generically, because the filter needs a Cholesky that reports *which* pivot failed and
 //! because their divisions must round alike for both scalar types.
 //!
@@ -43,57 +43,107 @@ pub fn mul_adj_into<T: Scalar>(c: &mut DMatrix<T>, a: &DMatrix<T>, b: &DMatrix<T
     product(c, a, b, true);
 }
 
-/// C = A·B or A·Bᴴ through real `gemm` calls only (see the module note).
+/// C = A·B or A·Bᴴ through the real kernel only (see the module note).
 fn product<T: Scalar>(c: &mut DMatrix<T>, a: &DMatrix<T>, b: &DMatrix<T>, adjoint_b: bool) {
     use std::any::Any;
+    let (r, k) = a.shape();
+    let cn = c.ncols();
     if let (Some(cr), Some(ar), Some(br)) = (
         (c as &mut dyn Any).downcast_mut::<DMatrix<f64>>(),
         (a as &dyn Any).downcast_ref::<DMatrix<f64>>(),
         (b as &dyn Any).downcast_ref::<DMatrix<f64>>(),
     ) {
-        if adjoint_b {
-            cr.gemm(1.0, ar, &br.transpose(), 0.0);
-        } else {
-            cr.gemm(1.0, ar, br, 0.0);
-        }
+        real_product(cr.as_mut_slice(), ar.as_slice(), br.as_slice(), r, k, cn, adjoint_b);
         return;
     }
-    // Complex: four real products.
+    // Complex: four real products. A·B: Re = ArBr − AiBi, Im = ArBi + AiBr;
+    // A·Bᴴ: Re = ArBrᵀ + AiBiᵀ, Im = AiBrᵀ − ArBiᵀ.
     let split = |m: &DMatrix<T>| (m.map(|v| v.parts().0), m.map(|v| v.parts().1));
     let (ar, ai) = split(a);
-    let (mut br, mut bi) = split(b);
-    if adjoint_b {
-        br = br.transpose();
-        bi = -bi.transpose();
+    let (br, bi) = split(b);
+    let mut t = [vec![0.0; r * cn], vec![0.0; r * cn], vec![0.0; r * cn], vec![0.0; r * cn]];
+    for (out, (x, y)) in t.iter_mut().zip([(&ar, &br), (&ai, &bi), (&ar, &bi), (&ai, &br)]) {
+        real_product(out, x.as_slice(), y.as_slice(), r, k, cn, adjoint_b);
     }
-    let (r, cn) = c.shape();
-    let mut t1 = DMatrix::<f64>::zeros(r, cn);
-    let mut t2 = DMatrix::<f64>::zeros(r, cn);
-    t1.gemm(1.0, &ar, &br, 0.0);
-    t2.gemm(1.0, &ai, &bi, 0.0);
-    let re = &t1 - &t2;
-    t1.gemm(1.0, &ar, &bi, 0.0);
-    t2.gemm(1.0, &ai, &br, 0.0);
-    let im = &t1 + &t2;
-    for ((v, &x), &y) in c.iter_mut().zip(re.iter()).zip(im.iter()) {
-        *v = T::from_parts(x, y).expect("complex scalar");
+    for (idx, v) in c.as_mut_slice().iter_mut().enumerate() {
+        let (re, im) = if adjoint_b {
+            (t[0][idx] + t[1][idx], t[3][idx] - t[2][idx])
+        } else {
+            (t[0][idx] - t[1][idx], t[2][idx] + t[3][idx])
+        };
+        *v = T::from_parts(re, im).expect("complex scalar");
+    }
+}
+
+/// The real kernel: C (r×cn) = A (r×k)·B (k×cn), or A·Bᵀ when `b_transposed` (B is cn×k),
+/// column-major. Each column of C is accumulated in registers over the inner index in order,
+/// starting from +0; the common state sizes get instances with the row count known to the
+/// compiler. No fused multiply-add, so every instance rounds alike.
+fn real_product(c: &mut [f64], a: &[f64], b: &[f64], r: usize, k: usize, cn: usize, b_transposed: bool) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked just above).
+        unsafe { real_product_avx2(c, a, b, r, k, cn, b_transposed) };
+        return;
+    }
+    real_product_portable(c, a, b, r, k, cn, b_transposed);
+}
+
+/// The same kernel compiled for AVX2: wider vectors across the rows of a column, the same
+/// multiplies and adds per entry in the same order (no fused multiply-add), so the bits do not
+/// depend on which one ran.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn real_product_avx2(c: &mut [f64], a: &[f64], b: &[f64], r: usize, k: usize, cn: usize, b_transposed: bool) {
+    real_product_portable(c, a, b, r, k, cn, b_transposed);
+}
+
+#[inline(always)]
+fn real_product_portable(c: &mut [f64], a: &[f64], b: &[f64], r: usize, k: usize, cn: usize, b_transposed: bool) {
+    match r {
+        2 => real_product_fixed::<2>(c, a, b, k, cn, b_transposed),
+        3 => real_product_fixed::<3>(c, a, b, k, cn, b_transposed),
+        12 => real_product_fixed::<12>(c, a, b, k, cn, b_transposed),
+        15 => real_product_fixed::<15>(c, a, b, k, cn, b_transposed),
+        16 => real_product_fixed::<16>(c, a, b, k, cn, b_transposed),
+        _ => {
+            for j in 0..cn {
+                let c_col = &mut c[j * r..(j + 1) * r];
+                c_col.fill(0.0);
+                for l in 0..k {
+                    let blj = if b_transposed { b[l * cn + j] } else { b[j * k + l] };
+                    for (ci, &ai) in c_col.iter_mut().zip(&a[l * r..(l + 1) * r]) {
+                        *ci += ai * blj;
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[inline(always)]
+fn real_product_fixed<const R: usize>(c: &mut [f64], a: &[f64], b: &[f64], k: usize, cn: usize, b_transposed: bool) {
+    let a = &a[..R * k];
+    for j in 0..cn {
+        let mut acc = [0.0f64; R];
+        for (l, a_col) in a.chunks_exact(R).enumerate() {
+            let blj = if b_transposed { b[l * cn + j] } else { b[j * k + l] };
+            let a_col: &[f64; R] = a_col.try_into().expect("chunk of R");
+            for i in 0..R {
+                acc[i] += a_col[i] * blj;
+            }
+        }
+        c[j * R..(j + 1) * R].copy_from_slice(&acc);
     }
 }
 
 /// `A·x`.
 pub fn mul_vec<T: Scalar>(a: &DMatrix<T>, x: &DVector<T>) -> DVector<T> {
-    let (r, k) = a.shape();
-    assert_eq!(k, x.len(), "mul_vec: dimensions differ");
-    let mut y = DVector::zeros(r);
-    let a_s = a.as_slice();
-    for l in 0..k {
-        let xl = x[l];
-        let a_col = &a_s[l * r..(l + 1) * r];
-        for (yi, &ai) in y.iter_mut().zip(a_col) {
-            *yi += ai * xl;
-        }
-    }
-    y
+    assert_eq!(a.ncols(), x.len(), "mul_vec: dimensions differ");
+    let xm = DMatrix::from_column_slice(x.len(), 1, x.as_slice());
+    let mut y = DMatrix::<T>::zeros(a.nrows(), 1);
+    product(&mut y, a, &xm, false);
+    DVector::from_column_slice(y.as_slice())
 }
 
 /// `A·P·Aᴴ`.
@@ -176,8 +226,69 @@ pub fn cholesky_into<T: Scalar>(
     let n = a.nrows();
     assert_eq!(n, a.ncols(), "cholesky: matrix must be square");
     assert_eq!(l.shape(), (n, n), "cholesky: output shape");
-    let a_s = a.as_slice();
-    let l_s = l.as_mut_slice();
+    let (a_s, l_s) = (a.as_slice(), l.as_mut_slice());
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked just above).
+        return unsafe { cholesky_avx2(l_s, a_s, n, tol, semidefinite) };
+    }
+    cholesky_sized(l_s, a_s, n, tol, semidefinite)
+}
+
+/// [`cholesky_sized`] compiled for AVX2 (same operations per entry, wider vectors).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn cholesky_avx2<T: Scalar>(
+    l_s: &mut [T],
+    a_s: &[T],
+    n: usize,
+    tol: f64,
+    semi: bool,
+) -> Result<(), CholeskyFailure> {
+    cholesky_sized(l_s, a_s, n, tol, semi)
+}
+
+#[inline(always)]
+fn cholesky_sized<T: Scalar>(l_s: &mut [T], a_s: &[T], n: usize, tol: f64, semi: bool) -> Result<(), CholeskyFailure> {
+    match n {
+        12 => cholesky_fixed::<T, 12>(l_s, a_s, tol, semi),
+        15 => cholesky_fixed::<T, 15>(l_s, a_s, tol, semi),
+        16 => cholesky_fixed::<T, 16>(l_s, a_s, tol, semi),
+        _ => cholesky_dyn(l_s, a_s, n, tol, semi),
+    }
+}
+
+/// Fixed size: each column is updated over its whole length (the rows above the diagonal are
+/// scratch and cleared), which unrolls and vectorizes; every entry on or below the diagonal
+/// sees the same operations in the same order as in [`cholesky_dyn`].
+#[inline(always)]
+fn cholesky_fixed<T: Scalar, const N: usize>(
+    l_s: &mut [T],
+    a_s: &[T],
+    tol: f64,
+    semi: bool,
+) -> Result<(), CholeskyFailure> {
+    let l_s = &mut l_s[..N * N];
+    for j in 0..N {
+        let (done, rest) = l_s.split_at_mut(j * N);
+        let col: &mut [T; N] = (&mut rest[..N]).try_into().expect("column of N");
+        col.copy_from_slice(&a_s[j * N..(j + 1) * N]);
+        for k in 0..j {
+            let lk: &[T; N] = (&done[k * N..(k + 1) * N]).try_into().expect("column of N");
+            let ljk = lk[j].conjugate();
+            for i in 0..N {
+                col[i] -= lk[i] * ljk;
+            }
+        }
+        for v in col[..j].iter_mut() {
+            *v = T::zero();
+        }
+        pivot(&mut col[j..], j, tol, semi)?;
+    }
+    Ok(())
+}
+
+fn cholesky_dyn<T: Scalar>(l_s: &mut [T], a_s: &[T], n: usize, tol: f64, semi: bool) -> Result<(), CholeskyFailure> {
     l_s.fill(T::zero());
     for j in 0..n {
         let (done, rest) = l_s.split_at_mut(j * n);
@@ -189,20 +300,28 @@ pub fn cholesky_into<T: Scalar>(
                 *v -= lik * ljk;
             }
         }
-        let d = col[0].real();
-        if !(d > tol) {
-            if semidefinite && d >= -tol {
-                col.fill(T::zero()); // zero pivot: column j stays zero
-                continue;
-            }
-            return Err(CholeskyFailure { index: j, pivot: d });
+        pivot(col, j, tol, semi)?;
+    }
+    Ok(())
+}
+
+/// Finishes column j (its part on and below the diagonal): checks the pivot, takes its root and
+/// scales the rest by its reciprocal; a zero pivot of a semidefinite matrix clears the column.
+#[inline(always)]
+fn pivot<T: Scalar>(col: &mut [T], j: usize, tol: f64, semi: bool) -> Result<(), CholeskyFailure> {
+    let d = col[0].real();
+    if !(d > tol) {
+        if semi && d >= -tol {
+            col.fill(T::zero());
+            return Ok(());
         }
-        let ljj = d.sqrt();
-        let inv = 1.0 / ljj;
-        col[0] = T::from_real(ljj);
-        for v in col[1..].iter_mut() {
-            *v = v.scale(inv);
-        }
+        return Err(CholeskyFailure { index: j, pivot: d });
+    }
+    let ljj = d.sqrt();
+    let inv = 1.0 / ljj;
+    col[0] = T::from_real(ljj);
+    for v in col[1..].iter_mut() {
+        *v = v.scale(inv);
     }
     Ok(())
 }
@@ -261,35 +380,68 @@ pub fn cholesky_solve_right_in_place<T: Scalar>(l: &DMatrix<T>, x: &mut DMatrix<
     let r = x.nrows();
     assert_eq!(n, x.ncols(), "cholesky_solve_right: dimensions differ");
     let l_s = l.as_slice();
-    let inv: Vec<f64> = (0..n).map(|i| 1.0 / l_s[i * n + i].real()).collect();
     let xs = x.as_mut_slice();
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked just above).
+        unsafe { solve_right_avx2(xs, l_s, n, r) };
+        return;
+    }
+    solve_right_sized(xs, l_s, n, r);
+}
+
+/// [`solve_right_sized`] compiled for AVX2 (same operations per entry, wider vectors).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn solve_right_avx2<T: Scalar>(xs: &mut [T], l_s: &[T], n: usize, r: usize) {
+    solve_right_sized(xs, l_s, n, r);
+}
+
+#[inline(always)]
+fn solve_right_sized<T: Scalar>(xs: &mut [T], l_s: &[T], n: usize, r: usize) {
+    match r {
+        2 => solve_right_body(xs, l_s, n, 2),
+        12 => solve_right_body(xs, l_s, n, 12),
+        15 => solve_right_body(xs, l_s, n, 15),
+        16 => solve_right_body(xs, l_s, n, 16),
+        _ => solve_right_body(xs, l_s, n, r),
+    }
+}
+
+/// The two sweeps of the right solve on an r-row, n-column block (r a constant in the common
+/// instances, so the column loops unroll).
+#[inline(always)]
+fn solve_right_body<T: Scalar>(xs: &mut [T], l_s: &[T], n: usize, r: usize) {
     // Z[:,j] = (B[:,j] − Σ_{k<j} Z[:,k]·conj(L[j,k])) / L[j,j]
     for j in 0..n {
+        let inv = 1.0 / l_s[j * n + j].real();
         let (done, rest) = xs.split_at_mut(j * r);
         let col = &mut rest[..r];
         for k in 0..j {
             let c = l_s[k * n + j].conjugate();
-            for (v, &z) in col.iter_mut().zip(&done[k * r..(k + 1) * r]) {
-                *v -= z * c;
+            let zk = &done[k * r..(k + 1) * r];
+            for i in 0..r {
+                col[i] -= zk[i] * c;
             }
         }
         for v in col.iter_mut() {
-            *v = v.scale(inv[j]);
+            *v = v.scale(inv);
         }
     }
     // X[:,j] = (Z[:,j] − Σ_{k>j} X[:,k]·L[k,j]) / L[j,j], j from the last
     for j in (0..n).rev() {
+        let inv = 1.0 / l_s[j * n + j].real();
         let (head, tail) = xs.split_at_mut((j + 1) * r);
         let col = &mut head[j * r..];
         for k in j + 1..n {
             let c = l_s[j * n + k];
             let xk = &tail[(k - j - 1) * r..(k - j) * r];
-            for (v, &z) in col.iter_mut().zip(xk) {
-                *v -= z * c;
+            for i in 0..r {
+                col[i] -= xk[i] * c;
             }
         }
         for v in col.iter_mut() {
-            *v = v.scale(inv[j]);
+            *v = v.scale(inv);
         }
     }
 }
