@@ -15,6 +15,7 @@ pub mod kf;
 pub mod navaid;
 pub mod plan;
 pub mod sim;
+pub mod smooth;
 pub mod study;
 pub mod tape;
 pub mod time;

@@ -7,10 +7,12 @@ use clap::{Parser, Subcommand, ValueEnum};
 
 use crate::exit;
 
+pub mod compare;
 pub mod ins;
 pub mod inspect;
 pub mod kf;
 pub mod plan;
+pub mod process;
 pub mod simulate;
 pub mod study;
 
@@ -60,6 +62,10 @@ pub enum Command {
     Inspect(inspect::InspectArgs),
     /// Simulate a survey flight with known truth: tape, truth table, survey and plan.
     Simulate(simulate::SimulateArgs),
+    /// Post-process a tape: forward filter + RTS smoother → trajectory, SBET, report.
+    Process(process::ProcessArgs),
+    /// Compare a trajectory with the truth: RMS and max errors per component.
+    Compare(compare::CompareArgs),
 }
 
 fn init_logging(format: LogFormat, verbose: u8) {
@@ -94,6 +100,8 @@ pub fn main() -> i32 {
         Command::Plan(a) => plan::run(a),
         Command::Inspect(a) => inspect::run(a),
         Command::Simulate(a) => simulate::run(a),
+        Command::Process(a) => process::run(a),
+        Command::Compare(a) => compare::run(a),
     };
     match outcome {
         Ok(code) => code,

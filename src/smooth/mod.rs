@@ -1,0 +1,1 @@
+//! Placeholder: tape post-processing (issue 8).
