@@ -10,12 +10,14 @@
 pub mod cli;
 pub mod export;
 pub mod geo;
+pub mod georef;
 pub mod ins;
 pub mod kf;
 pub mod navaid;
 pub mod plan;
 pub mod sim;
 pub mod smooth;
+pub mod strips;
 pub mod study;
 pub mod tape;
 pub mod time;

@@ -8,6 +8,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use crate::exit;
 
 pub mod compare;
+pub mod georef;
 pub mod ins;
 pub mod inspect;
 pub mod kf;
@@ -66,6 +67,8 @@ pub enum Command {
     Process(process::ProcessArgs),
     /// Compare a trajectory with the truth: RMS and max errors per component.
     Compare(compare::CompareArgs),
+    /// Georeference a tape's scan lines into strips, retroreflector report, mosaic and coverage.
+    Georef(georef::GeorefArgs),
 }
 
 fn init_logging(format: LogFormat, verbose: u8) {
@@ -102,6 +105,7 @@ pub fn main() -> i32 {
         Command::Simulate(a) => simulate::run(a),
         Command::Process(a) => process::run(a),
         Command::Compare(a) => compare::run(a),
+        Command::Georef(a) => georef::run(a),
     };
     match outcome {
         Ok(code) => code,

@@ -1,0 +1,1 @@
+//! Placeholder: georeferencing (issue 7).

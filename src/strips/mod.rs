@@ -1,0 +1,1 @@
+//! Placeholder: strips, alignment and mosaic (issue 7).
