@@ -14,6 +14,7 @@ pub mod georef;
 pub mod ins;
 pub mod kf;
 pub mod navaid;
+pub mod pipeline;
 pub mod plan;
 pub mod sim;
 pub mod smooth;

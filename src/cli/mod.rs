@@ -14,7 +14,9 @@ pub mod inspect;
 pub mod kf;
 pub mod plan;
 pub mod process;
+pub mod run;
 pub mod simulate;
+pub mod slurm;
 pub mod study;
 
 #[derive(Debug, Parser)]
@@ -69,6 +71,10 @@ pub enum Command {
     Compare(compare::CompareArgs),
     /// Georeference a tape's scan lines into strips, retroreflector report, mosaic and coverage.
     Georef(georef::GeorefArgs),
+    /// Run a pipeline file over its tapes: idempotent, resumable, tapes in parallel.
+    Run(run::RunArgs),
+    /// Write (and submit) a Slurm job array running a pipeline over a list of tapes.
+    Slurm(slurm::SlurmArgs),
 }
 
 fn init_logging(format: LogFormat, verbose: u8) {
@@ -106,6 +112,8 @@ pub fn main() -> i32 {
         Command::Process(a) => process::run(a),
         Command::Compare(a) => compare::run(a),
         Command::Georef(a) => georef::run(a),
+        Command::Run(a) => run::run(a),
+        Command::Slurm(a) => slurm::run(a),
     };
     match outcome {
         Ok(code) => code,

@@ -7,3 +7,4 @@ mod tape;
 mod plan;
 mod ins;
 mod study;
+mod pipeline;

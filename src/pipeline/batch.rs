@@ -1,0 +1,358 @@
+//! Running a pipeline over its tapes: per tape, decide from the manifest whether it is up to
+//! date, else run the chain in a hidden work folder and rename the finished folder into place;
+//! tapes in parallel (rayon) within the memory budget; then the batch summary
+//! (`summary.json`, `index.html`). A run killed at any moment leaves only hidden work folders,
+//! which the next run removes before it resumes.
+//! Must not: let one tape's failure stop the others, or report success when a tape failed.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+
+use rayon::prelude::*;
+use serde::Serialize;
+use serde_json::json;
+
+use super::config::Pipeline;
+use super::lock::{acquire, OutputLock};
+use super::manifest::{bytes_sha256, file_sha256, output_hashes, Manifest};
+use super::stages::{run_chain, STAGES};
+use super::PipelineError;
+use crate::export::atomic::write_atomic;
+
+/// Memory one tape in flight is budgeted (a one-hour tape through the whole chain), GB.
+pub const GB_PER_TAPE: f64 = 1.5;
+
+/// How a tape came out of the run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Status {
+    Processed,
+    Skipped,
+    Failed,
+}
+
+/// One tape's result.
+#[derive(Debug, Clone, Serialize)]
+pub struct TapeResult {
+    pub id: String,
+    pub tape: String,
+    pub status: Status,
+    /// Why it failed, or why it is up to date.
+    pub reason: Option<String>,
+    pub data_loss: Vec<String>,
+}
+
+/// Options of one run.
+#[derive(Debug, Clone, Default)]
+pub struct BatchOptions {
+    /// Redo tapes whose manifest matches.
+    pub force: bool,
+    /// Only this tape (an index into the pipeline's tape list; job-array mode, no summary).
+    pub index: Option<usize>,
+    /// Show a progress bar (when stderr is a terminal).
+    pub progress: bool,
+}
+
+/// The whole run.
+#[derive(Debug, Clone, Serialize)]
+pub struct BatchResult {
+    pub pipeline: String,
+    pub stages: Vec<&'static str>,
+    pub tapes: Vec<TapeResult>,
+}
+
+impl BatchResult {
+    /// Exit code: 3 when any tape failed or lost data, else 0.
+    pub fn exit_code(&self) -> i32 {
+        if self.tapes.iter().any(|t| t.status == Status::Failed || !t.data_loss.is_empty()) {
+            crate::exit::DATA_LOSS
+        } else {
+            crate::exit::SUCCESS
+        }
+    }
+}
+
+/// The candidate manifest of a tape: inputs and parameters as they are now.
+fn manifest_for(p: &Pipeline, tape: &Path) -> Result<Manifest, PipelineError> {
+    let mut inputs = std::collections::BTreeMap::new();
+    inputs.insert("tape".to_string(), file_sha256(tape)?);
+    for (name, path) in
+        [("survey", &p.config.inputs.survey), ("dem", &p.config.inputs.dem), ("model.params", &p.config.model.params)]
+    {
+        if let Some(path) = path {
+            inputs.insert(name.to_string(), file_sha256(&p.resolve(path))?);
+        }
+    }
+    if let Some(name) = &p.config.inputs.truth {
+        let truth = tape.parent().unwrap_or(Path::new(".")).join(name);
+        if truth.is_file() {
+            inputs.insert("truth".to_string(), file_sha256(&truth)?);
+        }
+    }
+    let c = &p.config;
+    let params =
+        json!({"topics": c.topics, "aiding": c.aiding, "grid": c.grid, "outputs": c.outputs, "stages": STAGES});
+    Ok(Manifest {
+        dovetail_version: env!("CARGO_PKG_VERSION").to_string(),
+        params_sha256: bytes_sha256(params.to_string().as_bytes()),
+        inputs,
+        outputs: Default::default(),
+    })
+}
+
+/// Removes the temporary files (`.<name>.tmp-<pid>…`) a killed run left at the top of the
+/// output folder; called only by the holder of the folder's lock.
+fn clean_stale_files(out: &Path) -> Result<(), PipelineError> {
+    let Ok(entries) = std::fs::read_dir(out) else { return Ok(()) };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if name.starts_with('.') && name.contains(".tmp-") && e.path().is_file() {
+            let path = e.path();
+            std::fs::remove_file(&path).map_err(PipelineError::io(&path))?;
+        }
+    }
+    Ok(())
+}
+
+/// Removes hidden work folders a killed run left for tape `id`.
+fn clean_stale(out: &Path, id: &str) -> Result<(), PipelineError> {
+    let Ok(entries) = std::fs::read_dir(out) else { return Ok(()) };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if name.starts_with(&format!(".{id}.partial-")) || name.starts_with(&format!(".{id}.old-")) {
+            let path = e.path();
+            std::fs::remove_dir_all(&path).map_err(PipelineError::io(&path))?;
+        }
+    }
+    Ok(())
+}
+
+fn process_tape(p: &Pipeline, tape: &Path, id: &str, force: bool) -> TapeResult {
+    let result = |status, reason: Option<String>, data_loss| TapeResult {
+        id: id.into(),
+        tape: tape.display().to_string(),
+        status,
+        reason,
+        data_loss,
+    };
+    match process_tape_inner(p, tape, id, force) {
+        Ok((status, reason, data_loss)) => result(status, reason, data_loss),
+        Err(e) => {
+            tracing::error!(tape = %tape.display(), "{e}");
+            result(Status::Failed, Some(e.to_string()), vec![])
+        }
+    }
+}
+
+fn process_tape_inner(
+    p: &Pipeline,
+    tape: &Path,
+    id: &str,
+    force: bool,
+) -> Result<(Status, Option<String>, Vec<String>), PipelineError> {
+    let out = &p.out_dir;
+    clean_stale(out, id)?;
+    let final_dir = out.join(id);
+    let mut manifest = manifest_for(p, tape)?;
+    if !force {
+        if let Some(old) = Manifest::read(&final_dir) {
+            if old.same_inputs(&manifest) && old.outputs_intact(&final_dir) {
+                let loss = std::fs::read_to_string(final_dir.join("data-loss.json"))
+                    .ok()
+                    .and_then(|t| serde_json::from_str(&t).ok())
+                    .unwrap_or_default();
+                return Ok((
+                    Status::Skipped,
+                    Some("manifest matches: inputs, parameters and version unchanged".into()),
+                    loss,
+                ));
+            }
+        }
+    }
+    let work = out.join(format!(".{id}.partial-{}", std::process::id()));
+    std::fs::create_dir_all(&work).map_err(PipelineError::io(&work))?;
+    let outcome = (|| -> Result<Vec<String>, PipelineError> {
+        let stages = run_chain(p, tape, &work)?;
+        let loss: Vec<String> =
+            stages.iter().flat_map(|(name, o)| o.data_loss.iter().map(move |d| format!("{name}: {d}"))).collect();
+        if !loss.is_empty() {
+            let path = work.join("data-loss.json");
+            write_atomic(&path, format!("{}\n", serde_json::to_string_pretty(&loss).unwrap_or_default()).as_bytes())
+                .map_err(PipelineError::io(&path))?;
+        }
+        manifest.outputs = output_hashes(&work)?;
+        let path = work.join("manifest.json");
+        let text = serde_json::to_string_pretty(&manifest).map_err(|e| PipelineError::Stage {
+            tape: tape.into(),
+            stage: "manifest",
+            message: e.to_string(),
+        })?;
+        write_atomic(&path, format!("{text}\n").as_bytes()).map_err(PipelineError::io(&path))?;
+        Ok(loss)
+    })();
+    let loss = match outcome {
+        Ok(l) => l,
+        Err(e) => {
+            let _ = std::fs::remove_dir_all(&work);
+            return Err(e);
+        }
+    };
+    // Swap the finished folder into place: old aside, new in, old gone.
+    let old = out.join(format!(".{id}.old-{}", std::process::id()));
+    if final_dir.exists() {
+        std::fs::rename(&final_dir, &old).map_err(PipelineError::io(&final_dir))?;
+    }
+    std::fs::rename(&work, &final_dir).map_err(PipelineError::io(&work))?;
+    if old.exists() {
+        std::fs::remove_dir_all(&old).map_err(PipelineError::io(&old))?;
+    }
+    Ok((Status::Processed, None, loss))
+}
+
+/// Runs the pipeline (all tapes, or one with `options.index`).
+pub fn run(p: &Pipeline, options: &BatchOptions) -> Result<BatchResult, PipelineError> {
+    let ids = p.tape_ids()?;
+    let selected: Vec<usize> = match options.index {
+        Some(i) if i < p.tapes.len() => vec![i],
+        Some(i) => {
+            return Err(PipelineError::Invalid {
+                file: p.file.clone(),
+                key: "--index".into(),
+                what: format!("{i} is past the last of {} tapes", p.tapes.len()),
+            })
+        }
+        None => (0..p.tapes.len()).collect(),
+    };
+    // Batch mode holds the folder's lock; a job-array task holds its tape's lock only.
+    let _lock: OutputLock = match options.index {
+        None => acquire(&p.out_dir, ".dovetail.lock")?,
+        Some(i) => acquire(&p.out_dir, &format!(".{}.lock", ids[i]))?,
+    };
+    if options.index.is_none() {
+        clean_stale_files(&p.out_dir)?;
+    }
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let wanted = if p.config.run.parallel_tapes == 0 {
+        rayon::current_num_threads().min(cores)
+    } else {
+        p.config.run.parallel_tapes
+    };
+    let by_memory = ((p.config.run.memory_budget_gb / GB_PER_TAPE).floor() as usize).max(1);
+    let threads = wanted.min(by_memory).max(1);
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| PipelineError::Stage {
+        tape: PathBuf::new(),
+        stage: "batch",
+        message: e.to_string(),
+    })?;
+    let bar = (options.progress && std::io::stderr().is_terminal()).then(|| {
+        let b = indicatif::ProgressBar::new(selected.len() as u64);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{spinner} {msg} [{bar:30}] {pos}/{len} tapes, {elapsed} (eta {eta})",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        b.set_message(p.config.pipeline.name.clone());
+        b
+    });
+    tracing::info!(pipeline = %p.config.pipeline.name, tapes = selected.len(), threads, "run starts");
+    let results: Vec<TapeResult> = pool.install(|| {
+        selected
+            .par_iter()
+            .map(|&i| {
+                let t0 = std::time::Instant::now();
+                let r = process_tape(p, &p.tapes[i], &ids[i], options.force);
+                tracing::info!(tape = %r.id, status = ?r.status, seconds = t0.elapsed().as_secs_f64(), data_loss = r.data_loss.len(), "tape done");
+                if let Some(b) = &bar {
+                    b.inc(1);
+                }
+                r
+            })
+            .collect()
+    });
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    let batch = BatchResult { pipeline: p.config.pipeline.name.clone(), stages: STAGES.to_vec(), tapes: results };
+    if options.index.is_none() {
+        write_summary(p, &batch)?;
+    }
+    Ok(batch)
+}
+
+/// Builds the summary from the manifests already on disk (the job-array's closing job).
+pub fn summarize(p: &Pipeline) -> Result<BatchResult, PipelineError> {
+    let _lock = acquire(&p.out_dir, ".dovetail.lock")?;
+    clean_stale_files(&p.out_dir)?;
+    let ids = p.tape_ids()?;
+    let tapes = p
+        .tapes
+        .iter()
+        .zip(&ids)
+        .map(|(tape, id)| {
+            let dir = p.out_dir.join(id);
+            let current = manifest_for(p, tape);
+            let (status, reason) = match (Manifest::read(&dir), current) {
+                (Some(m), Ok(c)) if m.same_inputs(&c) && m.outputs_intact(&dir) => (Status::Processed, None),
+                (Some(_), Ok(_)) => (Status::Failed, Some("outputs are out of date or damaged; rerun".to_string())),
+                (None, _) => (Status::Failed, Some("no outputs: the tape's job failed or did not run".to_string())),
+                (_, Err(e)) => (Status::Failed, Some(e.to_string())),
+            };
+            let loss = std::fs::read_to_string(dir.join("data-loss.json"))
+                .ok()
+                .and_then(|t| serde_json::from_str(&t).ok())
+                .unwrap_or_default();
+            TapeResult { id: id.clone(), tape: tape.display().to_string(), status, reason, data_loss: loss }
+        })
+        .collect();
+    let batch = BatchResult { pipeline: p.config.pipeline.name.clone(), stages: STAGES.to_vec(), tapes };
+    write_summary(p, &batch)?;
+    Ok(batch)
+}
+
+/// `summary.json` and `index.html`. A skipped tape counts as processed in the summary (its
+/// outputs are current), so a rerun's summary is byte-identical to the first run's.
+fn write_summary(p: &Pipeline, b: &BatchResult) -> Result<(), PipelineError> {
+    let tapes: Vec<serde_json::Value> = b
+        .tapes
+        .iter()
+        .map(|t| {
+            let ok = t.status != Status::Failed;
+            let reason = if ok { None } else { t.reason.clone() };
+            json!({"id": t.id, "tape": Path::new(&t.tape).file_name().map(|n| n.to_string_lossy().into_owned()), "ok": ok, "reason": reason, "data_loss": t.data_loss, "folder": if ok { Some(&t.id) } else { None }})
+        })
+        .collect();
+    let failed = b.tapes.iter().filter(|t| t.status == Status::Failed).count();
+    let with_loss = b.tapes.iter().filter(|t| !t.data_loss.is_empty()).count();
+    let v = json!({"pipeline": b.pipeline, "stages": b.stages, "dovetail_version": env!("CARGO_PKG_VERSION"), "tapes": tapes, "failed": failed, "with_data_loss": with_loss});
+    let path = p.out_dir.join("summary.json");
+    write_atomic(&path, format!("{}\n", serde_json::to_string_pretty(&v).unwrap_or_default()).as_bytes())
+        .map_err(PipelineError::io(&path))?;
+    let mut html = format!(
+        "<!doctype html>\n<html><head><meta charset=\"utf-8\"><title>{name}</title>\n<style>body{{font-family:sans-serif;margin:2em}}td,th{{padding:.3em .8em;border-bottom:1px solid #ddd;text-align:left}}.bad{{color:#b00}}</style></head><body>\n<h1>{name}</h1>\n<p>{n} tapes, {failed} failed, {with_loss} with data loss. Stages: {stages}.</p>\n<table><tr><th>tape</th><th>status</th><th>data loss</th><th>outputs</th></tr>\n",
+        name = html_escape(&b.pipeline),
+        n = b.tapes.len(),
+        stages = b.stages.join(" → ")
+    );
+    for t in &b.tapes {
+        let ok = t.status != Status::Failed;
+        let status = if ok {
+            "ok".to_string()
+        } else {
+            format!("<span class=\"bad\">failed: {}</span>", html_escape(t.reason.as_deref().unwrap_or("")))
+        };
+        let link = if ok { format!("<a href=\"{0}/ingest.json\">{0}/</a>", html_escape(&t.id)) } else { String::new() };
+        html.push_str(&format!(
+            "<tr><td>{}</td><td>{status}</td><td>{}</td><td>{link}</td></tr>\n",
+            html_escape(&t.id),
+            html_escape(&t.data_loss.join("; "))
+        ));
+    }
+    html.push_str("</table>\n</body></html>\n");
+    let path = p.out_dir.join("index.html");
+    write_atomic(&path, html.as_bytes()).map_err(PipelineError::io(&path))
+}
+
+fn html_escape(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+}

@@ -1,0 +1,266 @@
+//! Pipeline files: TOML, every key known (an unknown key is an error naming it and the file),
+//! paths relative to the pipeline file's folder, tape globs expanded in sorted order.
+//! Must not: read the tapes (that is the stages' work) or guess a missing required key.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use super::PipelineError;
+
+/// A pipeline file as written.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PipelineFile {
+    pub pipeline: Section,
+    pub inputs: Inputs,
+    #[serde(default)]
+    pub topics: Topics,
+    #[serde(default)]
+    pub model: ModelSection,
+    #[serde(default)]
+    pub aiding: Aiding,
+    #[serde(default)]
+    pub grid: Grid,
+    #[serde(default)]
+    pub outputs: Outputs,
+    #[serde(default)]
+    pub run: RunSection,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Section {
+    /// Name shown in logs and the summary.
+    pub name: String,
+    /// Output folder (relative to the pipeline file's folder).
+    pub out: PathBuf,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Inputs {
+    /// Tape paths or glob patterns.
+    pub tapes: Vec<String>,
+    /// Retroreflector survey CSV (tape contract layout).
+    pub survey: Option<PathBuf>,
+    /// DEM GeoTIFF overriding the tapes' flat terrain height.
+    pub dem: Option<PathBuf>,
+    /// Truth table name looked up beside each tape (simulated tapes), e.g. "truth.parquet".
+    pub truth: Option<String>,
+}
+
+/// Topic renames (defaults of the tape contract when absent).
+#[derive(Debug, Clone, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Topics {
+    pub ins_imu: Option<String>,
+    pub ins_fix: Option<String>,
+    pub ins_velocity: Option<String>,
+    pub gnss_fix: Option<String>,
+    pub scanner_line: Option<String>,
+}
+
+#[derive(Debug, Clone, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelSection {
+    /// LASERNAV II parameter file (default: the committed pipelines/lasernav-ii.toml values).
+    pub params: Option<PathBuf>,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Aiding {
+    /// Use GNSS fixes.
+    #[serde(default = "yes")]
+    pub gnss: bool,
+    /// Use retroreflector sightings as position fixes.
+    #[serde(default)]
+    pub retro: bool,
+    /// Innovation gate, as a χ² tail probability.
+    #[serde(default = "gate")]
+    pub gate_probability: f64,
+}
+
+impl Default for Aiding {
+    fn default() -> Self {
+        Aiding { gnss: true, retro: false, gate_probability: gate() }
+    }
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Grid {
+    /// Output pixel size, metres.
+    #[serde(default = "one")]
+    pub pixel_size_m: f64,
+    /// Resampling: "nearest", "bilinear" or "cubic".
+    #[serde(default = "nearest")]
+    pub resampling: String,
+}
+
+impl Default for Grid {
+    fn default() -> Self {
+        Grid { pixel_size_m: 1.0, resampling: nearest() }
+    }
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Outputs {
+    #[serde(default = "yes")]
+    pub report: bool,
+    #[serde(default)]
+    pub trajectory_csv: bool,
+    #[serde(default = "yes")]
+    pub sbet: bool,
+    #[serde(default = "yes")]
+    pub strips: bool,
+    #[serde(default = "yes")]
+    pub mosaic: bool,
+}
+
+impl Default for Outputs {
+    fn default() -> Self {
+        Outputs { report: true, trajectory_csv: false, sbet: true, strips: true, mosaic: true }
+    }
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunSection {
+    /// Tapes processed at once (0: one per core).
+    #[serde(default)]
+    pub parallel_tapes: usize,
+    /// Memory the batch may use, GB; caps the tapes in flight by their estimated need.
+    #[serde(default = "budget")]
+    pub memory_budget_gb: f64,
+}
+
+impl Default for RunSection {
+    fn default() -> Self {
+        RunSection { parallel_tapes: 0, memory_budget_gb: budget() }
+    }
+}
+
+fn yes() -> bool {
+    true
+}
+fn gate() -> f64 {
+    1e-4
+}
+fn one() -> f64 {
+    1.0
+}
+fn nearest() -> String {
+    "nearest".into()
+}
+fn budget() -> f64 {
+    4.0
+}
+
+/// A loaded pipeline: the file, its folder, and the tapes it names.
+#[derive(Debug, Clone)]
+pub struct Pipeline {
+    pub file: PathBuf,
+    pub dir: PathBuf,
+    pub config: PipelineFile,
+    pub out_dir: PathBuf,
+    pub tapes: Vec<PathBuf>,
+}
+
+impl Pipeline {
+    /// Reads, checks and resolves a pipeline file.
+    pub fn load(file: &Path) -> Result<Pipeline, PipelineError> {
+        let text = std::fs::read_to_string(file).map_err(|source| PipelineError::Read { file: file.into(), source })?;
+        let config: PipelineFile = toml::from_str(&text)
+            .map_err(|e| PipelineError::Syntax { file: file.into(), message: e.to_string().trim_end().to_string() })?;
+        let dir = file.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new(".")).to_path_buf();
+        let invalid = |key: &str, what: String| PipelineError::Invalid { file: file.into(), key: key.into(), what };
+        if config.pipeline.name.trim().is_empty() {
+            return Err(invalid("pipeline.name", "is empty".into()));
+        }
+        if !(config.grid.pixel_size_m.is_finite() && config.grid.pixel_size_m > 0.0) {
+            return Err(invalid(
+                "grid.pixel_size_m",
+                format!("is {}; give a positive size in metres", config.grid.pixel_size_m),
+            ));
+        }
+        if !["nearest", "bilinear", "cubic"].contains(&config.grid.resampling.as_str()) {
+            return Err(invalid(
+                "grid.resampling",
+                format!("is {:?}; use \"nearest\", \"bilinear\" or \"cubic\"", config.grid.resampling),
+            ));
+        }
+        if !(config.aiding.gate_probability > 0.0 && config.aiding.gate_probability < 1.0) {
+            return Err(invalid(
+                "aiding.gate_probability",
+                format!("is {}; give a probability in (0, 1)", config.aiding.gate_probability),
+            ));
+        }
+        if !(config.run.memory_budget_gb.is_finite() && config.run.memory_budget_gb > 0.0) {
+            return Err(invalid("run.memory_budget_gb", "must be a positive number of GB".into()));
+        }
+        if config.inputs.tapes.is_empty() {
+            return Err(invalid("inputs.tapes", "is empty; list tape paths or glob patterns".into()));
+        }
+        let mut tapes = Vec::new();
+        for pattern in &config.inputs.tapes {
+            let full = dir.join(pattern);
+            let text = full.to_string_lossy().into_owned();
+            let paths = glob::glob(&text).map_err(|e| invalid("inputs.tapes", format!("pattern {pattern:?}: {e}")))?;
+            let mut found: Vec<PathBuf> = paths.filter_map(Result::ok).filter(|p| p.is_file()).collect();
+            if found.is_empty() {
+                return Err(invalid("inputs.tapes", format!("{pattern:?} matches no file (looked for {text})")));
+            }
+            found.sort();
+            tapes.extend(found);
+        }
+        tapes.dedup();
+        let out_dir = dir.join(&config.pipeline.out);
+        for (key, p) in [
+            ("inputs.survey", &config.inputs.survey),
+            ("inputs.dem", &config.inputs.dem),
+            ("model.params", &config.model.params),
+        ] {
+            if let Some(p) = p {
+                if !dir.join(p).is_file() {
+                    return Err(invalid(key, format!("{} does not exist", dir.join(p).display())));
+                }
+            }
+        }
+        Ok(Pipeline { file: file.into(), dir, config, out_dir, tapes })
+    }
+
+    /// A path of the pipeline file, resolved against its folder.
+    pub fn resolve(&self, p: &Path) -> PathBuf {
+        self.dir.join(p)
+    }
+
+    /// The name a tape's outputs go under: its file stem (checked unique by [`Pipeline::tape_ids`]).
+    pub fn tape_id(tape: &Path) -> String {
+        tape.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "tape".into())
+    }
+
+    /// Ids of all tapes, in tape order; an error when two tapes would share an output folder.
+    pub fn tape_ids(&self) -> Result<Vec<String>, PipelineError> {
+        let mut seen = std::collections::BTreeMap::new();
+        let mut ids = Vec::with_capacity(self.tapes.len());
+        for t in &self.tapes {
+            let id = Pipeline::tape_id(t);
+            ids.push(id.clone());
+            if let Some(other) = seen.insert(id.clone(), t.clone()) {
+                return Err(PipelineError::Invalid {
+                    file: self.file.clone(),
+                    key: "inputs.tapes".into(),
+                    what: format!(
+                        "{} and {} would share the output folder {id:?}; rename one",
+                        other.display(),
+                        t.display()
+                    ),
+                });
+            }
+        }
+        Ok(ids)
+    }
+}

@@ -1,0 +1,90 @@
+//! Per-tape manifests: what went in (content hashes of the tape and every other input, a hash of
+//! the effective parameters, the dovetail version) and what came out (the hash of every output
+//! file). A tape whose manifest still matches is skipped on a rerun.
+//! Must not: trust a file's name or time stamp for its content; hashes are SHA-256 of the bytes.
+
+use std::collections::BTreeMap;
+use std::io::Read;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+
+use super::PipelineError;
+
+/// The manifest of one tape's outputs (`manifest.json` in its folder).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Manifest {
+    pub dovetail_version: String,
+    /// Hash of the effective parameters (the pipeline file's settings, without its paths).
+    pub params_sha256: String,
+    /// Input name → content hash (the tape, the survey, the DEM, the model parameters, truth).
+    pub inputs: BTreeMap<String, String>,
+    /// Output file (relative to the tape's folder) → content hash.
+    pub outputs: BTreeMap<String, String>,
+}
+
+impl Manifest {
+    /// Whether `other` describes the same inputs, parameters and version.
+    pub fn same_inputs(&self, other: &Manifest) -> bool {
+        self.dovetail_version == other.dovetail_version
+            && self.params_sha256 == other.params_sha256
+            && self.inputs == other.inputs
+    }
+
+    /// Reads `manifest.json` from a tape folder, if there is a readable one.
+    pub fn read(dir: &Path) -> Option<Manifest> {
+        let text = std::fs::read_to_string(dir.join("manifest.json")).ok()?;
+        serde_json::from_str(&text).ok()
+    }
+
+    /// True when every output listed is present with its recorded hash.
+    pub fn outputs_intact(&self, dir: &Path) -> bool {
+        self.outputs.iter().all(|(name, hash)| file_sha256(&dir.join(name)).is_ok_and(|h| &h == hash))
+    }
+}
+
+/// SHA-256 of a file's bytes, hex, read in blocks (memory stays flat for any size).
+pub fn file_sha256(path: &Path) -> Result<String, PipelineError> {
+    let mut f = std::fs::File::open(path).map_err(PipelineError::io(path))?;
+    let mut hasher = Sha256::new();
+    let mut buf = vec![0u8; 1 << 20];
+    loop {
+        let n = f.read(&mut buf).map_err(PipelineError::io(path))?;
+        if n == 0 {
+            break;
+        }
+        hasher.update(&buf[..n]);
+    }
+    Ok(hex(&hasher.finalize()))
+}
+
+/// SHA-256 of bytes, hex.
+pub fn bytes_sha256(bytes: &[u8]) -> String {
+    hex(&Sha256::digest(bytes))
+}
+
+fn hex(d: &[u8]) -> String {
+    d.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// Hashes of every file under `dir` (relative names, sorted), skipping `manifest.json`.
+pub fn output_hashes(dir: &Path) -> Result<BTreeMap<String, String>, PipelineError> {
+    let mut out = BTreeMap::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for entry in std::fs::read_dir(&d).map_err(PipelineError::io(&d))? {
+            let entry = entry.map_err(PipelineError::io(&d))?;
+            let p = entry.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                let rel = p.strip_prefix(dir).unwrap_or(&p).to_string_lossy().into_owned();
+                if rel != "manifest.json" {
+                    out.insert(rel, file_sha256(&p)?);
+                }
+            }
+        }
+    }
+    Ok(out)
+}

@@ -1,0 +1,44 @@
+//! Pipelines: a TOML file under `pipelines/` says which tapes to process, with which models and
+//! options, and which outputs to write; `dovetail run` runs the chain per tape, tapes in
+//! parallel, idempotently and resumably, and `dovetail slurm` spreads it over a cluster.
+//!
+//! `config` reads and checks pipeline files; `manifest` hashes inputs, parameters and outputs
+//! and decides what is up to date; `lock` keeps two runs off one output folder; `stages` is the
+//! per-tape chain; `batch` runs many tapes and writes the summary; `slurm` writes job arrays.
+//! Must not: leave a half-written output visible (a tape's outputs appear all at once, by
+//! renaming its finished folder into place).
+
+pub mod batch;
+pub mod config;
+pub mod lock;
+pub mod manifest;
+pub mod slurm;
+pub mod stages;
+
+use std::path::PathBuf;
+
+/// Errors of the pipeline layer, each naming the file and what to do.
+#[derive(Debug, thiserror::Error)]
+pub enum PipelineError {
+    #[error("cannot read pipeline file {file}: {source}")]
+    Read { file: PathBuf, source: std::io::Error },
+    #[error("pipeline file {file}: {message}")]
+    Syntax { file: PathBuf, message: String },
+    #[error("pipeline file {file}: `{key}`: {what}")]
+    Invalid { file: PathBuf, key: String, what: String },
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("output folder {dir} is locked by another dovetail run ({holder}); wait for it to finish, or remove {lock} if no run is alive")]
+    Locked { dir: PathBuf, lock: PathBuf, holder: String },
+    #[error("tape list {file}: {what}")]
+    TapeList { file: PathBuf, what: String },
+    #[error("tape {tape}: stage `{stage}`: {message}")]
+    Stage { tape: PathBuf, stage: &'static str, message: String },
+}
+
+impl PipelineError {
+    pub(crate) fn io(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> PipelineError {
+        let path = path.into();
+        move |source| PipelineError::Io { path, source }
+    }
+}

@@ -1,0 +1,310 @@
+//! `dovetail run` / `dovetail slurm`: reproducible, idempotent, resumable batches over tapes,
+//! with a lock per output folder and a summary; synthetic tapes from the tape fixtures.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use dovetail::tape::WriterOptions;
+
+use crate::support::{dovetail, run};
+use crate::tape::fixtures::Flight;
+
+/// Three tapes and a pipeline file in a scratch folder.
+struct Batch {
+    dir: tempfile::TempDir,
+}
+
+impl Batch {
+    fn new(seconds: &[f64]) -> Batch {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::create_dir_all(dir.path().join("tapes")).unwrap();
+        for (i, s) in seconds.iter().enumerate() {
+            let f = Flight { seconds: *s, ..Flight::default() };
+            f.write(&dir.path().join(format!("tapes/flight-{i}.mcap")), &WriterOptions::default());
+        }
+        let b = Batch { dir };
+        b.write_pipeline("out", 1.0);
+        b
+    }
+
+    fn path(&self, rel: &str) -> PathBuf {
+        self.dir.path().join(rel)
+    }
+
+    fn write_pipeline(&self, out: &str, pixel: f64) {
+        let text = format!(
+            "[pipeline]\nname = \"nightly test\"\nout = \"{out}\"\n\n[inputs]\ntapes = [\"tapes/*.mcap\"]\n\n[grid]\npixel_size_m = {pixel}\n"
+        );
+        std::fs::write(self.path("nightly.toml"), text).unwrap();
+    }
+
+    fn run(&self, extra: &[&str], env: &[(&str, &str)]) -> std::process::Output {
+        let mut c = dovetail();
+        c.arg("run").arg(self.path("nightly.toml")).arg("--no-progress").args(extra);
+        c.env_remove("SLURM_ARRAY_TASK_ID").env_remove("JOB_COMPLETION_INDEX");
+        for (k, v) in env {
+            c.env(k, v);
+        }
+        c.output().unwrap()
+    }
+}
+
+/// Every file under `dir` (relative path → bytes).
+fn tree(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    let mut out = BTreeMap::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                out.insert(p.strip_prefix(dir).unwrap().display().to_string(), std::fs::read(&p).unwrap());
+            }
+        }
+    }
+    out
+}
+
+/// Output trees compared without the lock file (it records its holder's pid).
+fn outputs(dir: &Path) -> Tree {
+    let mut t = tree(dir);
+    t.retain(|k, _| !k.ends_with(".lock"));
+    Tree(t)
+}
+
+/// A folder's files, compared by name and bytes; a mismatch prints only the names that differ.
+#[derive(PartialEq)]
+struct Tree(BTreeMap<String, Vec<u8>>);
+
+impl std::fmt::Debug for Tree {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let sizes: Vec<String> = self.0.iter().map(|(k, v)| format!("{k} ({} B, {:016x})", v.len(), fnv(v))).collect();
+        write!(f, "{sizes:#?}")
+    }
+}
+
+impl Tree {
+    fn keys(&self) -> Vec<&String> {
+        self.0.keys().collect()
+    }
+    fn contains_key(&self, k: &str) -> bool {
+        self.0.contains_key(k)
+    }
+    fn retain(&mut self, f: impl FnMut(&String, &mut Vec<u8>) -> bool) {
+        self.0.retain(f)
+    }
+}
+
+fn fnv(b: &[u8]) -> u64 {
+    b.iter().fold(0xcbf29ce484222325u64, |h, &x| (h ^ x as u64).wrapping_mul(0x100000001b3))
+}
+
+fn stdout(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+#[test]
+fn batch_is_reproducible_and_idempotent() {
+    let b = Batch::new(&[4.0, 6.0, 8.0]);
+    let first = b.run(&[], &[("RAYON_NUM_THREADS", "2")]);
+    assert_eq!(first.status.code(), Some(0), "{}\n{}", stdout(&first), String::from_utf8_lossy(&first.stderr));
+    assert_eq!(stdout(&first).matches("processed").count(), 3, "{}", stdout(&first));
+    let out = outputs(&b.path("out"));
+    for id in ["flight-0", "flight-1", "flight-2"] {
+        assert!(
+            out.contains_key(&format!("{id}/manifest.json")) && out.contains_key(&format!("{id}/ingest.json")),
+            "{:?}",
+            out.keys()
+        );
+    }
+    assert!(out.contains_key("summary.json") && out.contains_key("index.html"));
+    // Nothing changed: every tape up to date, and the folder byte-identical.
+    let again = b.run(&[], &[]);
+    assert_eq!(again.status.code(), Some(0));
+    assert_eq!(stdout(&again).matches("up to date").count(), 3, "{}", stdout(&again));
+    assert_eq!(outputs(&b.path("out")), out, "a rerun changed the outputs");
+    // One thread or two: the same bytes.
+    b.write_pipeline("out1", 1.0);
+    assert_eq!(b.run(&[], &[("RAYON_NUM_THREADS", "1")]).status.code(), Some(0));
+    assert_eq!(outputs(&b.path("out1")), out, "RAYON_NUM_THREADS=1 differs from =2");
+    // --force redoes everything, still the same bytes.
+    b.write_pipeline("out", 1.0);
+    let forced = b.run(&["--force"], &[]);
+    assert_eq!(stdout(&forced).matches("processed").count(), 3);
+    assert_eq!(outputs(&b.path("out")), out);
+    // No temporary names anywhere.
+    assert!(
+        out.keys().iter().all(|k| !k.contains(".tmp-") && !k.contains(".partial-") && !k.contains(".old-")),
+        "{:?}",
+        out.keys()
+    );
+}
+
+#[test]
+fn a_changed_parameter_redoes_every_tape_a_changed_tape_only_itself() {
+    let b = Batch::new(&[3.0, 3.5, 4.0]);
+    assert_eq!(b.run(&[], &[]).status.code(), Some(0));
+    b.write_pipeline("out", 0.5);
+    let o = b.run(&[], &[]);
+    assert_eq!(stdout(&o).matches("processed").count(), 3, "parameter change: {}", stdout(&o));
+    Flight { seconds: 5.0, ..Flight::default() }.write(&b.path("tapes/flight-1.mcap"), &WriterOptions::default());
+    let o = b.run(&[], &[]);
+    let s = stdout(&o);
+    assert!(
+        s.contains("flight-1") && s.lines().find(|l| l.starts_with("flight-1")).unwrap().contains("processed"),
+        "{s}"
+    );
+    assert_eq!(s.matches("up to date").count(), 2, "{s}");
+}
+
+#[test]
+fn a_corrupt_tape_fails_alone_with_exit_3() {
+    let b = Batch::new(&[3.0, 3.0, 3.0]);
+    std::fs::write(b.path("tapes/flight-1.mcap"), b"this is not an MCAP file at all").unwrap();
+    let o = b.run(&[], &[]);
+    assert_eq!(o.status.code(), Some(3), "{}", stdout(&o));
+    let s = stdout(&o);
+    assert!(s.lines().find(|l| l.starts_with("flight-1")).unwrap().contains("FAILED"), "{s}");
+    assert_eq!(s.matches("processed").count(), 2, "{s}");
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(b.path("out/summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["failed"], 1);
+    let bad = summary["tapes"].as_array().unwrap().iter().find(|t| t["id"] == "flight-1").unwrap();
+    assert!(bad["reason"].as_str().unwrap().contains("flight-1.mcap"), "{bad}");
+    assert!(!b.path("out/flight-1").exists(), "a failed tape leaves no output folder");
+}
+
+#[test]
+fn killed_runs_resume_to_the_uninterrupted_result() {
+    let b = Batch::new(&[20.0, 25.0, 30.0]);
+    b.write_pipeline("reference", 1.0);
+    assert_eq!(b.run(&[], &[]).status.code(), Some(0));
+    let reference = outputs(&b.path("reference"));
+    b.write_pipeline("out", 1.0);
+    // Kill at several moments (fixed, so the test is repeatable), rerunning after each.
+    for delay_ms in [5u64, 40, 120, 250] {
+        let mut child = dovetail()
+            .arg("run")
+            .arg(b.path("nightly.toml"))
+            .args(["--no-progress", "--force"])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(delay_ms));
+        let _ = Command::new("kill").args(["-9", &child.id().to_string()]).status();
+        let _ = child.wait();
+        let o = b.run(&[], &[]);
+        assert_eq!(o.status.code(), Some(0), "rerun after kill at {delay_ms} ms: {}", stdout(&o));
+        assert_eq!(outputs(&b.path("out")), reference, "after a kill at {delay_ms} ms the rerun differs");
+        let left: Vec<String> = tree(&b.path("out"))
+            .into_keys()
+            .filter(|k| k.contains(".tmp-") || k.contains(".partial-") || k.contains(".old-"))
+            .collect();
+        assert!(left.is_empty(), "temporary files left: {left:?}");
+    }
+}
+
+#[test]
+fn a_second_run_on_the_same_folder_is_refused() {
+    let b = Batch::new(&[2.0]);
+    assert_eq!(b.run(&[], &[]).status.code(), Some(0));
+    let _held = dovetail::pipeline::lock::acquire(&b.path("out"), ".dovetail.lock").unwrap();
+    let o = b.run(&[], &[]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("locked by another dovetail run"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+#[test]
+fn bad_pipeline_files_name_the_key_and_file() {
+    let b = Batch::new(&[2.0]);
+    std::fs::write(
+        b.path("nightly.toml"),
+        "[pipeline]\nname = \"x\"\nout = \"out\"\n[inputs]\ntapes = [\"tapes/*.mcap\"]\nsurvay = \"x.csv\"\n",
+    )
+    .unwrap();
+    let e = String::from_utf8_lossy(&b.run(&[], &[]).stderr).into_owned();
+    assert!(e.contains("nightly.toml") && e.contains("survay"), "{e}");
+    std::fs::write(
+        b.path("nightly.toml"),
+        "[pipeline]\nname = \"x\"\nout = \"out\"\n[inputs]\ntapes = [\"none/*.mcap\"]\n",
+    )
+    .unwrap();
+    let o = b.run(&[], &[]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("inputs.tapes"));
+    std::fs::write(b.path("nightly.toml"), "[pipeline]\nname = \"x\"\nout = \"out\"\n[inputs]\ntapes = [\"tapes/*.mcap\"]\n[grid]\nresampling = \"lanczos\"\n").unwrap();
+    assert!(String::from_utf8_lossy(&b.run(&[], &[]).stderr).contains("grid.resampling"));
+}
+
+#[test]
+fn job_array_tasks_and_the_summary_job() {
+    let b = Batch::new(&[2.0, 2.5, 3.0]);
+    std::fs::write(
+        b.path("tapes.txt"),
+        "# three tapes\ntapes/flight-0.mcap\ntapes/flight-1.mcap\ntapes/flight-2.mcap\n",
+    )
+    .unwrap();
+    let list = b.path("tapes.txt");
+    let l = list.to_str().unwrap();
+    // Slurm's and Kubernetes' index variables, and the explicit flag.
+    assert_eq!(b.run(&["--tape-list", l], &[("SLURM_ARRAY_TASK_ID", "0")]).status.code(), Some(0));
+    assert_eq!(b.run(&["--tape-list", l], &[("JOB_COMPLETION_INDEX", "1")]).status.code(), Some(0));
+    assert_eq!(b.run(&["--tape-list", l, "--index", "2"], &[]).status.code(), Some(0));
+    assert!(!b.path("out/summary.json").exists(), "tasks do not write the summary");
+    let s = b.run(&["--tape-list", l, "--summary-only"], &[]);
+    assert_eq!(s.status.code(), Some(0), "{}", stdout(&s));
+    let array = outputs(&b.path("out"));
+    // The same as a local run of the whole batch.
+    b.write_pipeline("local", 1.0);
+    assert_eq!(b.run(&[], &[]).status.code(), Some(0));
+    assert_eq!(outputs(&b.path("local")), array, "job-array outputs differ from the local run");
+    // An index past the end is an error, not a silent success.
+    assert_eq!(b.run(&["--tape-list", l, "--index", "3"], &[]).status.code(), Some(1));
+    // The scripts.
+    let o = run(&["slurm", b.path("nightly.toml").to_str().unwrap(), "--tapes", l, "--max-parallel", "2"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let script = std::fs::read_to_string(b.path("local/slurm/array.sbatch")).unwrap();
+    assert!(script.contains("#SBATCH --array=0-2%2"), "{script}");
+    assert!(script.contains("--tape-list") && script.contains("--index \"$SLURM_ARRAY_TASK_ID\""), "{script}");
+    let submit = std::fs::read_to_string(b.path("local/slurm/submit.sh")).unwrap();
+    assert!(submit.contains("--dependency=afterany:"), "{submit}");
+}
+
+/// The same three tapes through a real single-node Slurm (scripts/slurm-localhost.sh), when
+/// `.ci/run` could bring one up (it sets DOVETAIL_SLURM=1); says so when it cannot.
+#[test]
+fn slurm_array_on_a_single_node_cluster() {
+    if std::env::var("DOVETAIL_SLURM").as_deref() != Ok("1") {
+        eprintln!("NOTE: no local Slurm (DOVETAIL_SLURM unset): the job-array test against sbatch is skipped; scripts/slurm-localhost.sh brings one up");
+        return;
+    }
+    let b = Batch::new(&[2.0, 2.5, 3.0]);
+    std::fs::write(b.path("tapes.txt"), "tapes/flight-0.mcap\ntapes/flight-1.mcap\ntapes/flight-2.mcap\n").unwrap();
+    let l = b.path("tapes.txt");
+    let o = run(&["slurm", b.path("nightly.toml").to_str().unwrap(), "--tapes", l.to_str().unwrap(), "--submit"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // Wait (bounded) for the summary the dependent job writes.
+    let summary = b.path("out/summary.json");
+    for _ in 0..240 {
+        if summary.exists() {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(500));
+    }
+    assert!(summary.exists(), "the Slurm summary job did not finish in 120 s");
+    let slurm = outputs(&b.path("out"));
+    b.write_pipeline("local", 1.0);
+    assert_eq!(b.run(&[], &[]).status.code(), Some(0));
+    let mut local = outputs(&b.path("local"));
+    local.retain(|k, _| !k.starts_with("slurm/"));
+    let mut slurm = slurm;
+    slurm.retain(|k, _| !k.starts_with("slurm/"));
+    assert_eq!(slurm, local, "Slurm outputs differ from the local run");
+}
