@@ -49,6 +49,9 @@ pub fn scripts(
     log_dir: &Path,
 ) -> SlurmScripts {
     let q = |p: &Path| shell_quote(&p.display().to_string());
+    // A job name is one word for sbatch.
+    let name: String =
+        name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '-' }).collect();
     let array = format!(
         "#!/bin/bash\n\
          #SBATCH --job-name={name}\n\
