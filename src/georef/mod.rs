@@ -1,1 +1,53 @@
-//! Placeholder: georeferencing (issue 7).
+//! Georeferencing: from a smoothed trajectory and the scanner geometry of the tape contract to
+//! the ground coordinates of every raw sample, in the UTM zone of the patch.
+//!
+//! The path of one sample: the pose of the IMU point at the line's mid-exposure stamp
+//! ([`pose`]: a trajectory table interpolated on the rotation manifold), the ray of pixel i in
+//! the scanner frame turned through the boresight into the body and through the attitude into
+//! local ENU, from the scanner origin at the lever arm ([`scanner`]); the ray meets the
+//! terrain ([`terrain`]: flat at an ellipsoidal height or a DEM GeoTIFF, by ray marching in
+//! ECEF with a convergence bound); the ground point is projected to UTM ([`utm`], a Krüger
+//! series checked against PROJ). [`ground`] ties these together per line; [`retro`] finds
+//! the retroreflectors in the lines and turns each sighting into a range and its σ.
+//! Must not: rasterize (that is `strips/`), read the tape's navigation streams (the trajectory
+//! comes from the smoother or the simulator's truth), or panic on data.
+
+pub mod attitude;
+pub mod ground;
+pub mod pose;
+pub mod retro;
+pub mod scanner;
+pub mod terrain;
+pub mod utm;
+
+use std::path::PathBuf;
+
+pub use attitude::{enu_from_body_of_euler, euler_of_enu_from_body};
+pub use ground::{GroundPoint, LineGeoreferencer};
+pub use pose::{Pose, PoseSource, TrajectoryTable};
+pub use scanner::ScannerGeometry;
+pub use terrain::{DemTerrain, FlatTerrain, Terrain};
+pub use utm::Utm;
+
+/// What can go wrong while georeferencing.
+#[derive(Debug, thiserror::Error)]
+pub enum GeorefError {
+    #[error("{path}: {detail}")]
+    Read { path: PathBuf, detail: String },
+    #[error("{path}: column `{column}` is missing or not numeric; a trajectory table needs the columns of outputs.md")]
+    Column { path: PathBuf, column: String },
+    #[error("{path}: the trajectory table is unusable: {detail}")]
+    Trajectory { path: PathBuf, detail: String },
+    #[error("time {time_s:.6} s is outside the trajectory ({start_s:.3} s to {end_s:.3} s); give a trajectory covering the scan lines")]
+    OutsideTrajectory { time_s: f64, start_s: f64, end_s: f64 },
+    #[error("EPSG:{epsg} is not a WGS 84 / UTM zone (326zz or 327zz)")]
+    NotUtm { epsg: u32 },
+    #[error("the point ({lat_deg:.6}, {lon_deg:.6}) has no UTM zone (polar caps use UPS)")]
+    NoZone { lat_deg: f64, lon_deg: f64 },
+    #[error("{path}: DEM GeoTIFF not usable: {detail}")]
+    Dem { path: PathBuf, detail: String },
+    #[error("{path}: survey CSV line {line}: {detail}")]
+    Survey { path: PathBuf, line: usize, detail: String },
+    #[error("{what}: {detail}")]
+    Invalid { what: &'static str, detail: String },
+}

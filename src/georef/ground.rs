@@ -1,0 +1,171 @@
+//! One scan line to the ground: the pose at the line's stamp, every pixel's ray through the
+//! boresight and attitude into ECEF from the scanner origin at the lever arm, the terrain
+//! intersection, and the UTM coordinates of the ground point.
+//!
+//! Frames: R_ecef_from_scanner = R_ecef_from_enu(IMU lat, lon) · R_enu_from_body ·
+//! R_body_from_scanner; origin = IMU point + R_ecef_from_enu · R_enu_from_body · lever arm.
+//! Lines are independent, so blocks of lines run in parallel (rayon) and the result does not
+//! depend on the thread count. Must not: rasterize, or hide a sample whose ray missed the
+//! terrain (its coordinates are NaN).
+
+use nalgebra::{Matrix3, Vector3};
+use rayon::prelude::*;
+
+use super::pose::{Pose, PoseSource};
+use super::scanner::ScannerGeometry;
+use super::terrain::{intersect, up_in_ecef, Terrain};
+use super::utm::Utm;
+use super::GeorefError;
+
+/// The ground point of one raw sample in the output grid's CRS.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GroundPoint {
+    pub east_m: f64,
+    pub north_m: f64,
+    /// Ellipsoidal height, m.
+    pub height_m: f64,
+    /// Slant range from the scanner origin, m.
+    pub range_m: f64,
+}
+
+impl GroundPoint {
+    /// A sample whose ray met no terrain.
+    pub const MISS: GroundPoint =
+        GroundPoint { east_m: f64::NAN, north_m: f64::NAN, height_m: f64::NAN, range_m: f64::NAN };
+
+    pub fn is_hit(&self) -> bool {
+        self.east_m.is_finite()
+    }
+}
+
+/// The ray of one sample: scanner origin and unit direction in ECEF, and the local up there.
+#[derive(Debug, Clone, Copy)]
+pub struct Ray {
+    pub origin_ecef_m: Vector3<f64>,
+    pub dir_ecef: Vector3<f64>,
+    pub up_at_origin: Vector3<f64>,
+}
+
+impl Ray {
+    /// Depression angle below the local horizontal at the scanner origin, rad.
+    pub fn depression_rad(&self) -> f64 {
+        (-self.up_at_origin.dot(&self.dir_ecef)).clamp(-1.0, 1.0).asin()
+    }
+}
+
+/// R_ecef_from_enu at a geodetic point: columns east, north, up.
+pub fn ecef_from_enu(lat_deg: f64, lon_deg: f64) -> Matrix3<f64> {
+    let (sp, cp) = lat_deg.to_radians().sin_cos();
+    let (sl, cl) = lon_deg.to_radians().sin_cos();
+    Matrix3::new(-sl, -sp * cl, cp * cl, cl, -sp * sl, cp * sl, 0.0, cp, sp)
+}
+
+/// Georeferences lines of one tape: scanner, terrain and output projection.
+pub struct LineGeoreferencer<'a> {
+    pub scanner: &'a ScannerGeometry,
+    pub terrain: &'a dyn Terrain,
+    pub utm: Utm,
+}
+
+impl LineGeoreferencer<'_> {
+    /// R_ecef_from_body and the scanner origin (ECEF) of a pose.
+    fn frame(&self, pose: &Pose) -> (Matrix3<f64>, Vector3<f64>) {
+        let p = pose.position.to_ecef();
+        let ecef_from_body = ecef_from_enu(pose.position.lat_deg, pose.position.lon_deg)
+            * pose.enu_from_body.to_rotation_matrix().matrix();
+        let origin = Vector3::new(p.x_m, p.y_m, p.z_m) + ecef_from_body * self.scanner.lever_arm_in_body_m;
+        (ecef_from_body, origin)
+    }
+
+    /// The ray at a continuous sample coordinate for a pose.
+    pub fn ray(&self, pose: &Pose, sample: f64) -> Ray {
+        let (ecef_from_body, origin) = self.frame(pose);
+        let o = crate::geo::Ecef { x_m: origin.x, y_m: origin.y, z_m: origin.z }.to_geodetic();
+        Ray {
+            origin_ecef_m: origin,
+            dir_ecef: ecef_from_body * self.scanner.ray_in_body(sample),
+            up_at_origin: up_in_ecef(o.lat_deg, o.lon_deg),
+        }
+    }
+
+    /// The ground point of a ray.
+    pub fn ground(&self, ray: &Ray) -> GroundPoint {
+        match intersect(self.terrain, &ray.origin_ecef_m, &ray.dir_ecef) {
+            Some(hit) => {
+                let (east_m, north_m) = self.utm.forward(hit.point.lat_deg, hit.point.lon_deg);
+                GroundPoint { east_m, north_m, height_m: hit.point.height_m, range_m: hit.range_m }
+            }
+            None => GroundPoint::MISS,
+        }
+    }
+
+    /// The ground points of every pixel of one line seen from `pose`, into `out` (cleared).
+    pub fn line_into(&self, pose: &Pose, out: &mut Vec<GroundPoint>) {
+        let (ecef_from_body, origin) = self.frame(pose);
+        out.clear();
+        out.extend(self.scanner.rays_in_body.iter().map(|r| {
+            let dir = ecef_from_body * r;
+            match intersect(self.terrain, &origin, &dir) {
+                Some(hit) => {
+                    let (east_m, north_m) = self.utm.forward(hit.point.lat_deg, hit.point.lon_deg);
+                    GroundPoint { east_m, north_m, height_m: hit.point.height_m, range_m: hit.range_m }
+                }
+                None => GroundPoint::MISS,
+            }
+        }));
+    }
+
+    /// The ground points of a block of lines (stamps in UTC seconds), in parallel; row-major,
+    /// `pixels` per line.
+    pub fn block(&self, poses: &dyn PoseSource, stamps_s: &[f64]) -> Result<Vec<GroundPoint>, GeorefError> {
+        let n = self.scanner.pixels;
+        let mut out = vec![GroundPoint::MISS; stamps_s.len() * n];
+        out.par_chunks_mut(n.max(1)).zip(stamps_s.par_iter()).try_for_each(
+            |(chunk, &t)| -> Result<(), GeorefError> {
+                let pose = poses.pose_at(t)?;
+                let mut v = Vec::with_capacity(n);
+                self.line_into(&pose, &mut v);
+                chunk.copy_from_slice(&v);
+                Ok(())
+            },
+        )?;
+        Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geo::Geodetic;
+    use crate::georef::pose::TrajectoryTable;
+    use crate::georef::terrain::FlatTerrain;
+    use crate::tape::ScannerConfig;
+
+    #[test]
+    fn nadir_pixel_lands_below_the_scanner_origin() {
+        let c = ScannerConfig {
+            pixels: 2,
+            ifov_rad: 1e-9,
+            boresight_roll_rad: 0.0,
+            boresight_pitch_rad: 0.0,
+            boresight_yaw_rad: 0.0,
+            lever_arm_m: [2.0, 0.0, 0.0],
+            saturation_dn: 4095,
+        };
+        let s = ScannerGeometry::new(&c);
+        let terrain = FlatTerrain { height_m: 1190.0 };
+        let utm = Utm::from_epsg(32613).unwrap();
+        let g = LineGeoreferencer { scanner: &s, terrain: &terrain, utm };
+        let p = Geodetic::new(32.8, -106.25, 1342.4);
+        // Heading east: the lever arm puts the origin 2 m east of the IMU point.
+        let t = TrajectoryTable::from_euler(&[(0.0, p, [0.0, 0.0, 90.0]), (1.0, p, [0.0, 0.0, 90.0])]).unwrap();
+        let pts = g.block(&t, &[0.5]).unwrap();
+        let (e, n) = utm.forward(32.8, -106.25);
+        // Grid east differs from true east by the meridian convergence (~0.68° here).
+        let d = ((pts[0].east_m - e) - 2.0).hypot(pts[0].north_m - n);
+        assert!(d < 0.03, "{:?} vs {e} {n}", pts[0]);
+        assert!((pts[0].range_m - 152.4).abs() < 1e-3);
+        let ray = g.ray(&t.pose_at(0.5).unwrap(), 1.0);
+        assert!((ray.depression_rad() - std::f64::consts::FRAC_PI_2).abs() < 1e-6);
+    }
+}

@@ -1,0 +1,1 @@
+//! Retroreflector sightings (in progress).
