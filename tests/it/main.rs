@@ -8,3 +8,4 @@ mod plan;
 mod ins;
 mod study;
 mod pipeline;
+mod sim;

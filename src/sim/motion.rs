@@ -1,0 +1,268 @@
+//! The true aircraft state at any instant: the ground track of `path.rs` plus the gusts'
+//! displacement, at the planned ellipsoidal height, with an attitude that follows from the
+//! motion — and the IMU's true outputs, consistent with it.
+//!
+//! Models (docs/simulator.md): wind = mean + gusts, each axis a sum of sinusoids with seeded
+//! log-uniform periods and phases (σ per axis); the aircraft follows a fraction of each gust's
+//! velocity, high-passed by the autopilot (ω²/(ω² + ω_c²)), which gives the track its wander.
+//! Attitude is coordinated flight: body x along the air-relative velocity (so wind makes the
+//! aircraft crab, vertical gusts pitch it) raised by the angle of attack, body z along the
+//! specific force's part normal to it (so lateral acceleration rolls it). Specific force is
+//! f = a + 2Ω×v − g (normal gravity); body rates are the rotation of the body relative to
+//! inertial space over the output interval. Must not: add sensor errors (`ins_error.rs`).
+
+use nalgebra::{Matrix3, Vector3};
+
+use super::path::FlightPath;
+use super::scenario::WindSection;
+use super::{domain, substream};
+use crate::geo::{Enu, Geodetic, LocalFrame, WGS84_A_M, WGS84_F};
+use crate::ins::EARTH_RATE_RADPS;
+use rand::Rng;
+
+/// One sinusoidal gust component: amplitude (m/s), angular frequency (rad/s), phase (rad).
+#[derive(Debug, Clone, Copy)]
+struct Component {
+    amplitude_mps: f64,
+    omega_radps: f64,
+    phase_rad: f64,
+    /// Fraction of the gust velocity the track follows at this frequency.
+    response: f64,
+}
+
+/// Gusts on the three ENU axes.
+#[derive(Debug, Clone)]
+pub struct Gusts {
+    axes: [Vec<Component>; 3],
+}
+
+/// Gust velocity and the aircraft's displacement response with two derivatives, ENU.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct GustSample {
+    pub wind_mps: [f64; 3],
+    pub displacement_m: [f64; 3],
+    pub displacement_rate_mps: [f64; 3],
+    pub displacement_accel_mps2: [f64; 3],
+}
+
+impl Gusts {
+    /// Seeded gusts of the `[wind]` section.
+    pub fn new(w: &WindSection, seed: u64) -> Gusts {
+        let mut rng = substream(seed, domain::GUSTS, 0);
+        let (lo, hi) = (
+            (2.0 * std::f64::consts::PI / w.gust_period_max_s).ln(),
+            (2.0 * std::f64::consts::PI / w.gust_period_min_s).ln(),
+        );
+        let mut axis = |sigma: f64| -> Vec<Component> {
+            let amplitude_mps = sigma * (2.0 / w.gust_components as f64).sqrt();
+            (0..w.gust_components)
+                .map(|_| {
+                    let omega_radps = (lo + (hi - lo) * rng.random::<f64>()).exp();
+                    let phase_rad = 2.0 * std::f64::consts::PI * rng.random::<f64>();
+                    let o2 = omega_radps * omega_radps;
+                    let response = w.gust_response * o2 / (o2 + w.autopilot_radps * w.autopilot_radps);
+                    Component { amplitude_mps, omega_radps, phase_rad, response }
+                })
+                .collect()
+        };
+        let e = axis(w.gust_sigma_mps);
+        let n = axis(w.gust_sigma_mps);
+        let u = axis(w.gust_vertical_sigma_mps);
+        Gusts { axes: [e, n, u] }
+    }
+
+    /// The gusts at `t_s`.
+    pub fn at(&self, t_s: f64) -> GustSample {
+        let mut g = GustSample::default();
+        for (i, comps) in self.axes.iter().enumerate() {
+            for c in comps {
+                let (s, co) = (c.omega_radps * t_s + c.phase_rad).sin_cos();
+                let a = c.amplitude_mps;
+                g.wind_mps[i] += a * s;
+                let k = a * c.response;
+                g.displacement_m[i] -= k * co / c.omega_radps;
+                g.displacement_rate_mps[i] += k * s;
+                g.displacement_accel_mps2[i] += k * c.omega_radps * co;
+            }
+        }
+        g
+    }
+}
+
+/// Rotation taking ENU vectors at (lat, lon) into ECEF (columns: east, north, up).
+pub fn ecef_from_enu(lat_rad: f64, lon_rad: f64) -> Matrix3<f64> {
+    let (sl, cl) = lat_rad.sin_cos();
+    let (so, co) = lon_rad.sin_cos();
+    Matrix3::new(-so, -sl * co, cl * co, co, -sl * so, cl * so, 0.0, cl, sl)
+}
+
+/// Normal gravity (Somigliana, WGS-84, with the second-order free-air term), m/s².
+pub fn normal_gravity_mps2(lat_rad: f64, height_m: f64) -> f64 {
+    let s2 = lat_rad.sin().powi(2);
+    let g0 = 9.780_325_335_9 * (1.0 + 0.001_931_852_652_41 * s2) / (1.0 - 0.006_694_379_990_13 * s2).sqrt();
+    let m = 0.003_449_786_506_84;
+    g0 * (1.0 - 2.0 / WGS84_A_M * (1.0 + WGS84_F + m - 2.0 * WGS84_F * s2) * height_m
+        + 3.0 * height_m * height_m / (WGS84_A_M * WGS84_A_M))
+}
+
+/// The true state of the aircraft (IMU reference point) at one instant.
+#[derive(Debug, Clone, Copy)]
+pub struct TruthState {
+    /// Seconds from the start of the flight.
+    pub t_s: f64,
+    pub segment: usize,
+    /// Position in the plan's tangent frame (ENU about the patch centre), m.
+    pub position_tan_m: Vector3<f64>,
+    pub geodetic: Geodetic,
+    /// Velocity and acceleration relative to the Earth, local-level ENU at the aircraft.
+    pub velocity_enu_mps: Vector3<f64>,
+    pub acceleration_enu_mps2: Vector3<f64>,
+    /// Specific force, local-level ENU, m/s².
+    pub specific_force_enu_mps2: Vector3<f64>,
+    /// Body FLU → local-level ENU.
+    pub enu_from_body: Matrix3<f64>,
+    /// Local-level ENU → ECEF at the aircraft, and the tangent frame's ENU → local ENU.
+    pub ecef_from_enu: Matrix3<f64>,
+    pub enu_from_tan: Matrix3<f64>,
+    pub wind_enu_mps: Vector3<f64>,
+}
+
+impl TruthState {
+    /// Body FLU → the plan's tangent frame (for ray casting).
+    pub fn tan_from_body(&self) -> Matrix3<f64> {
+        self.enu_from_tan.transpose() * self.enu_from_body
+    }
+}
+
+/// The truth model: path, gusts, flying height and the fixed frames.
+#[derive(Debug, Clone)]
+pub struct Motion {
+    pub path: FlightPath,
+    pub gusts: Gusts,
+    pub frame: LocalFrame,
+    /// Flying height above the tangent frame's origin (terrain), m.
+    flying_up_m: f64,
+    /// Radii of curvature (prime vertical, meridian) of the flying height's surface, m.
+    radius_east_m: f64,
+    radius_north_m: f64,
+    wind_mean_enu_mps: Vector3<f64>,
+    angle_of_attack_rad: f64,
+    ecef_from_tan: Matrix3<f64>,
+}
+
+impl Motion {
+    /// The truth model for a path flown at `altitude_m` (ellipsoidal) over `frame`.
+    pub fn new(
+        path: FlightPath,
+        gusts: Gusts,
+        frame: LocalFrame,
+        altitude_m: f64,
+        w: &WindSection,
+        aoa_deg: f64,
+    ) -> Motion {
+        let lat0 = frame.origin.lat_deg.to_radians();
+        let e2 = WGS84_F * (2.0 - WGS84_F);
+        let den = 1.0 - e2 * lat0.sin().powi(2);
+        let n = WGS84_A_M / den.sqrt();
+        let m = WGS84_A_M * (1.0 - e2) / den.powf(1.5);
+        let (s, c) = w.from_deg.to_radians().sin_cos();
+        Motion {
+            path,
+            gusts,
+            frame,
+            flying_up_m: altitude_m - frame.origin.height_m,
+            radius_east_m: n + altitude_m,
+            radius_north_m: m + altitude_m,
+            wind_mean_enu_mps: Vector3::new(-w.speed_mps * s, -w.speed_mps * c, 0.0),
+            angle_of_attack_rad: aoa_deg.to_radians(),
+            ecef_from_tan: ecef_from_enu(lat0, frame.origin.lon_deg.to_radians()),
+        }
+    }
+
+    /// The true state at `t_s` from the start of the flight.
+    pub fn state(&self, t_s: f64) -> TruthState {
+        let k = self.path.at(t_s);
+        let g = self.gusts.at(t_s);
+        let e = k.position_m[0] + g.displacement_m[0];
+        let n = k.position_m[1] + g.displacement_m[1];
+        let ve = k.velocity_mps[0] + g.displacement_rate_mps[0];
+        let vn = k.velocity_mps[1] + g.displacement_rate_mps[1];
+        let ae = k.acceleration_mps2[0] + g.displacement_accel_mps2[0];
+        let an = k.acceleration_mps2[1] + g.displacement_accel_mps2[1];
+        let (re, rn) = (self.radius_east_m, self.radius_north_m);
+        // The surface of constant ellipsoidal height, seen from the tangent plane.
+        let u = self.flying_up_m + g.displacement_m[2] - e * e / (2.0 * re) - n * n / (2.0 * rn);
+        let vu = g.displacement_rate_mps[2] - e * ve / re - n * vn / rn;
+        let au = g.displacement_accel_mps2[2] - (ve * ve + e * ae) / re - (vn * vn + n * an) / rn;
+        let geodetic = self.frame.geodetic_from_enu(&Enu::new(e, n, u));
+        let (lat, lon) = (geodetic.lat_deg.to_radians(), geodetic.lon_deg.to_radians());
+        let ecef_from_local = ecef_from_enu(lat, lon);
+        let enu_from_tan = ecef_from_local.transpose() * self.ecef_from_tan;
+        let v = enu_from_tan * Vector3::new(ve, vn, vu);
+        let a = enu_from_tan * Vector3::new(ae, an, au);
+        let earth_rate = Vector3::new(0.0, EARTH_RATE_RADPS * lat.cos(), EARTH_RATE_RADPS * lat.sin());
+        let gravity = Vector3::new(0.0, 0.0, -normal_gravity_mps2(lat, geodetic.height_m));
+        let f = a + 2.0 * earth_rate.cross(&v) - gravity;
+        let wind = self.wind_mean_enu_mps + Vector3::from(g.wind_mps);
+        let air = v - wind;
+        let x0 = air.normalize();
+        let z0 = (f - x0 * f.dot(&x0)).normalize();
+        let y0 = z0.cross(&x0);
+        let (sa, ca) = self.angle_of_attack_rad.sin_cos();
+        let xb = x0 * ca + z0 * sa;
+        let zb = z0 * ca - x0 * sa;
+        TruthState {
+            t_s,
+            segment: k.segment,
+            position_tan_m: Vector3::new(e, n, u),
+            geodetic,
+            velocity_enu_mps: v,
+            acceleration_enu_mps2: a,
+            specific_force_enu_mps2: f,
+            enu_from_body: Matrix3::from_columns(&[xb, y0, zb]),
+            ecef_from_enu: ecef_from_local,
+            enu_from_tan,
+            wind_enu_mps: wind,
+        }
+    }
+}
+
+/// Rotation vector of a rotation matrix close to the identity (|angle| < π/2), rad — from its
+/// skew part, which keeps full precision for the tiny rotations of one output interval.
+pub fn small_rotation_vector(r: &Matrix3<f64>) -> Vector3<f64> {
+    let v = Vector3::new(r[(2, 1)] - r[(1, 2)], r[(0, 2)] - r[(2, 0)], r[(1, 0)] - r[(0, 1)]) * 0.5;
+    let s = v.norm();
+    if s < 1e-300 {
+        v
+    } else {
+        v * (s.min(1.0).asin() / s)
+    }
+}
+
+/// The IMU's true outputs over `[before, after]` (centred on `mid`): mean body rate w.r.t.
+/// inertial space (rad/s) and mean specific force (m/s², Simpson's rule), body FLU.
+pub fn imu_means(before: &TruthState, mid: &TruthState, after: &TruthState) -> (Vector3<f64>, Vector3<f64>) {
+    let dt = after.t_s - before.t_s;
+    let (s, c) = (EARTH_RATE_RADPS * dt).sin_cos();
+    // Earth's rotation over the interval, ECEF(after) → ECEF(before) seen from inertial space.
+    let earth = Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0);
+    let inertial_before_from_body_after = earth * after.ecef_from_enu * after.enu_from_body;
+    let increment = (before.ecef_from_enu * before.enu_from_body).transpose() * inertial_before_from_body_after;
+    let rate = small_rotation_vector(&increment) / dt;
+    let fb = |st: &TruthState| st.enu_from_body.transpose() * st.specific_force_enu_mps2;
+    let force = (fb(before) + fb(mid) * 4.0 + fb(after)) / 6.0;
+    (rate, force)
+}
+
+/// Aerospace Euler angles (roll, pitch, heading in degrees; heading in [0, 360)) of body FRD
+/// relative to NED, from the FLU → ENU rotation.
+pub fn euler_deg(enu_from_body: &Matrix3<f64>) -> (f64, f64, f64) {
+    // NED = T·ENU, FRD = T'·FLU: C_ned_frd = T · C_enu_flu · T'.
+    let t = Matrix3::new(0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, -1.0);
+    let tp = Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, -1.0));
+    let c = t * enu_from_body * tp;
+    let heading = c[(1, 0)].atan2(c[(0, 0)]).to_degrees();
+    let pitch = (-c[(2, 0)]).clamp(-1.0, 1.0).asin().to_degrees();
+    let roll = c[(2, 1)].atan2(c[(2, 2)]).to_degrees();
+    (roll, pitch, if heading < 0.0 { heading + 360.0 } else { heading })
+}

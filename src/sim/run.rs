@@ -1,0 +1,379 @@
+//! Running a scenario: lay out the path, propagate the INS errors, then stream the flight in
+//! blocks of simulated time — INS epochs, GNSS fixes and scan lines (rendered in parallel,
+//! each line from its own noise stream) merged in stamp order into the tape — while the truth
+//! table grows; finally the truth table, the survey, the plan flown and a flight summary.
+//!
+//! Output folder: `tape.mcap`, `truth.parquet`, `truth.csv`, `retro.csv`, `plan.toml`,
+//! `flight.json`; every file via a temporary name and a rename, all byte-reproducible from
+//! the seed. Must not: print (the CLI reports), or keep more than one block of messages.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+use rayon::prelude::*;
+
+use super::gnss::Receiver;
+use super::ins_error::{sample, InsErrorModel, Propagation};
+use super::motion::{euler_deg, imu_means, Gusts, Motion, TruthState};
+use super::path::{FlightPath, PathDesign, SegmentKind};
+use super::scanner::Scanner;
+use super::scenario::{CompressionKey, Scenario};
+use super::scene::Scene;
+use super::truth::{TruthRow, TruthTable};
+use super::{domain, SimError};
+use crate::export::atomic::write_atomic;
+use crate::geo::Geodetic;
+use crate::ins::extended::NavPoint3;
+use crate::ins::state::*;
+use crate::tape::{
+    Body, Compression, GnssConfig, Header, Imu, MissionConfig, NavSatFix, NavSatStatus, Quaternion, ScanLine,
+    TapeMetadata, TapeWriter, Twist, TwistStamped, Vector3 as MsgVector3, WriterOptions,
+};
+use crate::time::UtcNs;
+
+/// The files a simulation writes, in this order.
+pub const OUTPUT_FILES: [&str; 6] =
+    ["tape.mcap", "truth.parquet", "truth.csv", "retro.csv", "plan.toml", "flight.json"];
+
+/// Length of one block of simulated time, ns.
+const BLOCK_NS: i64 = 2_000_000_000;
+
+/// What a simulation produced.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct SimReport {
+    pub files: Vec<PathBuf>,
+    pub duration_s: f64,
+    pub ins_epochs: u64,
+    pub gnss_fixes: u64,
+    pub gnss_no_fix: u64,
+    pub gnss_outliers: u64,
+    pub scan_lines: u64,
+    pub rows_flown: usize,
+    pub elapsed_s: f64,
+}
+
+/// A scan line to render: global index, stamp offset (ns from the start), row.
+#[derive(Debug, Clone, Copy)]
+struct LineJob {
+    index: u64,
+    offset_ns: i64,
+}
+
+fn msg_vec(v: &Vector3<f64>) -> MsgVector3 {
+    MsgVector3 { x: v.x, y: v.y, z: v.z }
+}
+
+/// The path of a scenario.
+pub fn flight_path(s: &Scenario) -> Result<FlightPath, SimError> {
+    let rows: Vec<_> = s.plan.rows[s.rows.clone()].iter().collect();
+    let design = PathDesign {
+        speed_mps: s.plan.ground_speed_mps,
+        turn_time_s: s.plan.turn_time_s,
+        transit_in_s: s.transit_in_s,
+        transit_out_s: s.transit_out_s,
+        max_bank_deg: s.flight.max_bank_deg,
+        roll_in_s: s.flight.roll_in_s,
+    };
+    FlightPath::new(&rows, &design)
+}
+
+/// The truth model of a scenario and seed.
+pub fn motion(s: &Scenario, seed: u64) -> Result<Motion, SimError> {
+    let path = flight_path(s)?;
+    let gusts = Gusts::new(&s.wind, seed);
+    Ok(Motion::new(path, gusts, s.plan.local_frame(), s.plan.altitude_m, &s.wind, s.flight.angle_of_attack_deg))
+}
+
+/// The flown duration, s.
+pub fn duration_s(s: &Scenario, m: &Motion) -> f64 {
+    s.flight.duration_s.map_or(m.path.duration_s, |d| d.min(m.path.duration_s))
+}
+
+/// The error model's trajectory point of a true state.
+pub fn nav_point(st: &TruthState) -> NavPoint3 {
+    let v = st.velocity_enu_mps;
+    let f = st.specific_force_enu_mps2;
+    NavPoint3 {
+        lat_rad: st.geodetic.lat_deg.to_radians(),
+        lon_rad: st.geodetic.lon_deg.to_radians(),
+        height_m: st.geodetic.height_m,
+        v_enu_mps: [v.x, v.y, v.z],
+        f_enu_mps2: [f.x, f.y, f.z],
+    }
+}
+
+/// Trajectory points at the error model's knots, covering `epochs` INS epochs.
+pub fn knots(m: &Motion, model: &InsErrorModel, epochs: u64) -> Vec<NavPoint3> {
+    let n = (epochs as usize).div_ceil(model.epochs_per_step) + 1;
+    (0..n).map(|k| nav_point(&m.state(k as f64 * model.step_s))).collect()
+}
+
+fn compression(c: CompressionKey) -> Compression {
+    match c {
+        CompressionKey::None => Compression::None,
+        CompressionKey::Zstd => Compression::Zstd,
+        CompressionKey::Lz4 => Compression::Lz4,
+    }
+}
+
+/// Simulates scenario `s` with `seed` into `out_dir` (created if missing).
+pub fn simulate(s: &Scenario, seed: u64, out_dir: &Path) -> Result<SimReport, SimError> {
+    let clock = Instant::now();
+    let write_err =
+        |path: &Path, e: std::io::Error| SimError::Write { path: path.to_path_buf(), detail: e.to_string() };
+    std::fs::create_dir_all(out_dir).map_err(|e| write_err(out_dir, e))?;
+    let motion = motion(s, seed)?;
+    let duration_s = duration_s(s, &motion);
+    let dt_ns = (1e9 / s.ins.rate_hz).round() as i64;
+    let end_ns = (duration_s * 1e9).round() as i64;
+    let epochs = (end_ns / dt_ns) as u64 + 1;
+
+    let ins = InsErrorModel::new(s);
+    let knot_points = knots(&motion, &ins, epochs);
+    let propagation = Propagation::new(&ins, &knot_points)?;
+    let lat0 = knot_points[0].lat_rad;
+    let errors = sample(&ins, &propagation, lat0, seed)?;
+
+    let mut receiver = Receiver::new(s, seed);
+    let scanner = Scanner::new(s);
+    let survey: Vec<Geodetic> = s.plan.survey.iter().map(|p| Geodetic::new(p.lat_deg, p.lon_deg, p.height_m)).collect();
+    let scene = Scene::new(
+        &s.plan.local_frame(),
+        s.plan.terrain_height_m,
+        &survey,
+        s.scanner.retro_diameter_m,
+        super::mix64(seed ^ domain::SCENE),
+    );
+
+    // Scan lines: along the rows only, at the line rate from each row's start.
+    let mut lines = Vec::new();
+    let mut segments_json = Vec::new();
+    for seg in &motion.path.segments {
+        let first_line = lines.len();
+        if let SegmentKind::Row(_) = seg.kind {
+            let (t0_ns, t1_ns) = ((seg.t0_s * 1e9).round() as i64, (seg.t1_s.min(duration_s) * 1e9).round() as i64);
+            let mut j = 0i64;
+            loop {
+                let offset_ns = t0_ns + ((j as f64) * 1e9 / s.scanner.line_rate_hz).round() as i64;
+                if offset_ns > t1_ns {
+                    break;
+                }
+                lines.push(LineJob { index: lines.len() as u64, offset_ns });
+                j += 1;
+            }
+        }
+        segments_json.push(serde_json::json!({
+            "segment": seg.kind, "t0_s": seg.t0_s, "t1_s": seg.t1_s,
+            "first_line": first_line, "lines": lines.len() - first_line,
+        }));
+    }
+
+    let (sigma_h, sigma_v) = receiver.sigma_m();
+    let metadata = TapeMetadata {
+        scanner: Some(scanner.config.clone()),
+        gnss: Some(GnssConfig {
+            lever_arm_m: s.gnss.lever_arm_m,
+            sigma_horizontal_m: sigma_h,
+            sigma_vertical_m: sigma_v,
+        }),
+        mission: Some(MissionConfig {
+            name: s.name.clone(),
+            terrain_height_m: s.plan.terrain_height_m,
+            utm_epsg: s.plan.utm_epsg,
+        }),
+        records: Default::default(),
+    };
+    let options = WriterOptions {
+        compression: compression(s.tape.compression),
+        chunk_size: s.tape.chunk_size_bytes,
+        ..WriterOptions::default()
+    };
+    let tape_path = out_dir.join(OUTPUT_FILES[0]);
+    let mut tape = TapeWriter::create(&tape_path, &options, &metadata)?;
+
+    let gnss_dt_ns = (1e9 / s.gnss.rate_hz).round() as i64;
+    let frame = s.plan.local_frame();
+    let mut truth = TruthTable::default();
+    let mut report = SimReport {
+        files: Vec::new(),
+        duration_s,
+        ins_epochs: epochs,
+        gnss_fixes: 0,
+        gnss_no_fix: 0,
+        gnss_outliers: 0,
+        scan_lines: lines.len() as u64,
+        rows_flown: s.rows.len(),
+        elapsed_s: 0.0,
+    };
+    let mut outliers_s = Vec::new();
+    let half_dt_s = dt_ns as f64 * 0.5e-9;
+    let mut before = motion.state(-half_dt_s);
+    let mut noise_cache: (usize, Vec<[f64; 6]>) = (usize::MAX, Vec::new());
+    let (mut next_epoch, mut next_fix_ns, mut next_line) = (0u64, 0i64, 0usize);
+    let mut valid_fixes_ns: Vec<i64> = Vec::new();
+    let mut block_start = 0i64;
+    while block_start <= end_ns {
+        let block_end = (block_start + BLOCK_NS).min(end_ns + 1);
+        let mut messages: Vec<(i64, u8, Body)> = Vec::new();
+        valid_fixes_ns.clear();
+        // GNSS fixes of the block.
+        while next_fix_ns < block_end && !receiver.silent() {
+            let st = motion.state(next_fix_ns as f64 * 1e-9);
+            if let Some(fix) = receiver.fix(&st, &frame) {
+                let header = Header::at(UtcNs(s.start.0 + next_fix_ns), "gnss_antenna");
+                let valid = fix.status >= 0;
+                if valid {
+                    valid_fixes_ns.push(next_fix_ns);
+                    report.gnss_fixes += 1;
+                } else {
+                    report.gnss_no_fix += 1;
+                }
+                if fix.outlier {
+                    report.gnss_outliers += 1;
+                    outliers_s.push(next_fix_ns as f64 * 1e-9);
+                }
+                let (cov, ty) = if valid {
+                    ([sigma_h * sigma_h, 0.0, 0.0, 0.0, sigma_h * sigma_h, 0.0, 0.0, 0.0, sigma_v * sigma_v], 2)
+                } else {
+                    ([0.0; 9], 0)
+                };
+                let msg = NavSatFix {
+                    header,
+                    status: NavSatStatus { status: fix.status, service: NavSatStatus::SERVICE_GPS },
+                    latitude: fix.position.lat_deg,
+                    longitude: fix.position.lon_deg,
+                    altitude: fix.position.height_m,
+                    position_covariance: cov,
+                    position_covariance_type: ty,
+                };
+                messages.push((next_fix_ns, 3, Body::GnssFix(msg.into())));
+            }
+            next_fix_ns += gnss_dt_ns;
+        }
+        // INS epochs of the block.
+        while next_epoch < epochs && (next_epoch as i64) * dt_ns < block_end {
+            let m = next_epoch as usize;
+            let t_ns = next_epoch as i64 * dt_ns;
+            let t_s = t_ns as f64 * 1e-9;
+            let mid = motion.state(t_s);
+            let after = motion.state(t_s + half_dt_s);
+            let (rate_body, force_body) = imu_means(&before, &mid, &after);
+            let x = errors.at_epoch(&ins, m);
+            let k = m / ins.epochs_per_step;
+            if noise_cache.0 != k {
+                noise_cache = (k, ins.step_noise(seed, k));
+            }
+            let n = noise_cache.1[m % ins.epochs_per_step];
+            let body_from_enu = mid.enu_from_body.transpose();
+            let gyro =
+                rate_body + body_from_enu * Vector3::new(x[DRIFT_E] + n[0], x[DRIFT_N] + n[1], x[DRIFT_A] + n[2]);
+            let accel = force_body + body_from_enu * Vector3::new(x[ACC_E] + n[3], x[ACC_N] + n[4], x[ACC_U] + n[5]);
+            let psi = Vector3::new(x[PSI_E], x[PSI_N], x[PSI_A]);
+            let reported: Matrix3<f64> = Rotation3::new(-psi).matrix() * mid.enu_from_body;
+            let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(reported));
+            let stamp = UtcNs(s.start.0 + t_ns);
+            let mut unknown = [0.0; 9];
+            unknown[0] = -1.0;
+            let imu = Imu {
+                header: Header::at(stamp, "imu"),
+                orientation: Quaternion { x: q.i, y: q.j, z: q.k, w: q.w },
+                orientation_covariance: unknown,
+                angular_velocity: msg_vec(&gyro),
+                angular_velocity_covariance: unknown,
+                linear_acceleration: msg_vec(&accel),
+                linear_acceleration_covariance: unknown,
+            };
+            let g = mid.geodetic;
+            let fix = NavSatFix {
+                header: Header::at(stamp, "imu"),
+                status: NavSatStatus { status: NavSatStatus::STATUS_FIX, service: NavSatStatus::SERVICE_GPS },
+                latitude: g.lat_deg + x[LAT].to_degrees(),
+                longitude: g.lon_deg + x[LON].to_degrees(),
+                altitude: g.height_m + x[HEIGHT],
+                position_covariance: [0.0; 9],
+                position_covariance_type: 0,
+            };
+            let v = mid.velocity_enu_mps;
+            let vel = TwistStamped {
+                header: Header::at(stamp, "enu"),
+                twist: Twist {
+                    linear: MsgVector3 { x: v.x + x[VE], y: v.y + x[VN], z: v.z + x[VU] },
+                    angular: MsgVector3::default(),
+                },
+            };
+            messages.push((t_ns, 0, Body::Imu(imu.into())));
+            messages.push((t_ns, 1, Body::InsFix(fix.into())));
+            messages.push((t_ns, 2, Body::InsVelocity(vel.into())));
+            let (roll_deg, pitch_deg, heading_deg) = euler_deg(&mid.enu_from_body);
+            let prev_ns = t_ns - dt_ns;
+            truth.push(&TruthRow {
+                time_s: stamp.as_secs_f64(),
+                lat_deg: g.lat_deg,
+                lon_deg: g.lon_deg,
+                height_m: g.height_m,
+                vel_enu_mps: [v.x, v.y, v.z],
+                roll_deg,
+                pitch_deg,
+                heading_deg,
+                gnss_used: valid_fixes_ns.iter().any(|&f| f > prev_ns && f <= t_ns),
+            });
+            before = after;
+            next_epoch += 1;
+        }
+        // Scan lines of the block, rendered in parallel.
+        let first = next_line;
+        while next_line < lines.len() && lines[next_line].offset_ns < block_end {
+            next_line += 1;
+        }
+        let rendered: Vec<(i64, Body)> = lines[first..next_line]
+            .par_iter()
+            .map(|job| {
+                let st = motion.state(job.offset_ns as f64 * 1e-9);
+                let pixels = scanner.render(&scene, &st.position_tan_m, &st.tan_from_body(), seed, job.index);
+                let header = Header::at(UtcNs(s.start.0 + job.offset_ns), "scanner");
+                (job.offset_ns, Body::ScannerLine(ScanLine { header, pixels }.into()))
+            })
+            .collect();
+        messages.extend(rendered.into_iter().map(|(t, b)| (t, 4, b)));
+        messages.sort_by_key(|(t, order, _)| (*t, *order));
+        for (_, _, body) in &messages {
+            tape.write(body)?;
+        }
+        if block_start % 600_000_000_000 == 0 && block_start > 0 {
+            tracing::info!("simulated {:.0} of {:.0} s", block_start as f64 * 1e-9, duration_s);
+        }
+        block_start = block_end;
+    }
+    tape.finish()?;
+    report.files.push(tape_path);
+
+    let dir = |name: &str| out_dir.join(name);
+    truth.write_parquet(&dir(OUTPUT_FILES[1]))?;
+    truth.write_csv(&dir(OUTPUT_FILES[2]))?;
+    let text_files = [
+        (OUTPUT_FILES[3], crate::plan::output::survey_csv(&s.plan)),
+        (OUTPUT_FILES[4], toml::to_string(&s.plan_file).unwrap_or_default()),
+    ];
+    for (name, text) in text_files {
+        write_atomic(&dir(name), text.as_bytes()).map_err(|e| write_err(&dir(name), e))?;
+    }
+    let turn = motion.path.turn_figures();
+    let summary = serde_json::json!({
+        "scenario": s.name, "seed": seed, "start_time_s": s.start.as_secs_f64(), "duration_s": duration_s,
+        "ins_rate_hz": s.ins.rate_hz, "line_rate_hz": s.scanner.line_rate_hz, "ifov_rad": s.ifov_rad,
+        "rows": s.rows.clone().collect::<Vec<_>>(), "segments": segments_json,
+        "turn_rate_deg_s": turn.map(|t| t.0.to_degrees()), "turn_away_s": turn.map(|t| t.1),
+        "gnss": { "mode": s.gnss.mode, "sigma_horizontal_m": sigma_h, "sigma_vertical_m": sigma_v,
+                  "correlation_time_s": s.gnss_tau_s, "fixes": report.gnss_fixes, "no_fix": report.gnss_no_fix,
+                  "outliers_at_s": outliers_s },
+        "ins_epochs": epochs, "scan_lines": lines.len(),
+    });
+    let json = serde_json::to_string_pretty(&summary).unwrap_or_default() + "\n";
+    write_atomic(&dir(OUTPUT_FILES[5]), json.as_bytes()).map_err(|e| write_err(&dir(OUTPUT_FILES[5]), e))?;
+    for name in &OUTPUT_FILES[1..] {
+        report.files.push(dir(name));
+    }
+    report.elapsed_s = clock.elapsed().as_secs_f64();
+    Ok(report)
+}
