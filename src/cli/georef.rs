@@ -1,6 +1,80 @@
-//! `dovetail georef`: under construction.
+//! `dovetail georef TAPE --trajectory TRAJ --survey retro.csv --out DIR`: the scan lines of a
+//! tape georeferenced with a smoothed (or true) trajectory into strips, IGM and GLT files, the
+//! mosaic, and the retroreflector report; prints the summary as JSON and writes report.json.
+//! Must not: compute anything itself (that is `strips::run` and `georef`).
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+
+use crate::georef::retro::read_survey;
+use crate::georef::{DemTerrain, FlatTerrain, Terrain, TrajectoryTable};
+use crate::strips::{georeference_tape, GeorefOptions, Resampling};
+use crate::tape::{ReadOptions, Stream, Tape};
+
 #[derive(Debug, clap::Args)]
-pub struct GeorefArgs {}
-pub fn run(_a: &GeorefArgs) -> anyhow::Result<i32> {
-    anyhow::bail!("`dovetail georef` is not built yet")
+pub struct GeorefArgs {
+    /// The flight tape (MCAP).
+    pub tape: PathBuf,
+    /// trajectory.parquet from `dovetail process` (or truth.parquet, or either's CSV).
+    #[arg(long)]
+    pub trajectory: PathBuf,
+    /// Retroreflector survey CSV (tape contract); sightings are reported in DIR/retro.csv.
+    #[arg(long)]
+    pub survey: Option<PathBuf>,
+    /// Output folder.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Output pixel size, m.
+    #[arg(long, default_value_t = 1.0)]
+    pub pixel_size: f64,
+    #[arg(long, value_enum, default_value_t = Resampling::Nearest)]
+    pub resampling: Resampling,
+    /// DEM GeoTIFF of ellipsoidal heights (overrides the tape's flat terrain height).
+    #[arg(long)]
+    pub dem: Option<PathBuf>,
+    /// Output EPSG code (default: the mission's, else the UTM zone of the patch centre).
+    #[arg(long)]
+    pub epsg: Option<u32>,
+    /// Association gate for retroreflector sightings, m.
+    #[arg(long, default_value_t = 10.0)]
+    pub gate_m: f64,
+}
+
+pub fn run(a: &GeorefArgs) -> anyhow::Result<i32> {
+    if !(a.pixel_size > 0.0 && a.pixel_size.is_finite()) {
+        anyhow::bail!("--pixel-size must be a positive number of metres");
+    }
+    let poses = TrajectoryTable::read(&a.trajectory)?;
+    let has_sigmas = poses.sigma_up_m.iter().any(|s| *s > 0.0)
+        || poses.sigma_tilt_rad.iter().any(|s| *s > 0.0)
+        || a.trajectory.file_name().is_some_and(|n| n.to_string_lossy().starts_with("truth"));
+    let tape = Tape::open(&a.tape, &ReadOptions { required: vec![Stream::ScannerLine], ..ReadOptions::default() })?;
+    let terrain: Box<dyn Terrain> = match &a.dem {
+        Some(p) => Box::new(DemTerrain::read(p)?),
+        None => Box::new(FlatTerrain {
+            height_m: tape
+                .mission_config()
+                .context("the tape has no dovetail.mission record; give --dem")?
+                .terrain_height_m,
+        }),
+    };
+    let survey = match &a.survey {
+        Some(p) => read_survey(p)?,
+        None => Vec::new(),
+    };
+    let opts = GeorefOptions {
+        pixel_m: a.pixel_size,
+        resampling: a.resampling,
+        gate_m: a.gate_m,
+        has_sigmas,
+        epsg: a.epsg,
+        ..GeorefOptions::default()
+    };
+    let summary = georeference_tape(&a.tape, &poses, terrain.as_ref(), &survey, &a.out, &opts)?;
+    let json = serde_json::to_string_pretty(&summary)?;
+    crate::export::atomic::write_atomic(&a.out.join("report.json"), json.as_bytes())?;
+    println!("{json}");
+    let holes: u64 = summary.rows.iter().map(|r| r.hole_cells).sum();
+    Ok(if holes > 0 { crate::exit::DATA_LOSS } else { crate::exit::SUCCESS })
 }

@@ -1,0 +1,321 @@
+//! A small streaming GeoTIFF writer: classic little-endian TIFF, uncompressed, pixel-interleaved
+//! strips, with the GeoTIFF tags of the outputs contract (ModelPixelScale, ModelTiepoint at the
+//! outer corner, a GeoKey directory with RasterPixelIsArea and the projected EPSG code, and
+//! GDAL_NODATA).
+//!
+//! The header and directory come first and the pixel data follow in order, so rows are written
+//! as they are produced (an IGM never sits whole in memory); the file is written under a
+//! temporary name and renamed into place by [`GeoTiffWriter::finish`]. (The `tiff` crate's
+//! encoder borrows itself while a strip is open, which does not fit a push pipeline; the crate
+//! is used to read rasters back.) Must not: leave a partial file under the final name, or
+//! write more than 4 GiB (classic TIFF).
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use super::StripsError;
+use crate::export::atomic::temp_path;
+
+/// The sample type of a band.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SampleType {
+    U16,
+    I32,
+    F64,
+}
+
+impl SampleType {
+    fn bytes(self) -> u32 {
+        match self {
+            SampleType::U16 => 2,
+            SampleType::I32 => 4,
+            SampleType::F64 => 8,
+        }
+    }
+    fn format(self) -> u16 {
+        match self {
+            SampleType::U16 => 1,
+            SampleType::I32 => 2,
+            SampleType::F64 => 3,
+        }
+    }
+}
+
+/// A sample value the writer accepts.
+pub trait Sample: Copy {
+    const TYPE: SampleType;
+    fn put(self, out: &mut Vec<u8>);
+}
+impl Sample for u16 {
+    const TYPE: SampleType = SampleType::U16;
+    fn put(self, out: &mut Vec<u8>) {
+        out.extend_from_slice(&self.to_le_bytes());
+    }
+}
+impl Sample for i32 {
+    const TYPE: SampleType = SampleType::I32;
+    fn put(self, out: &mut Vec<u8>) {
+        out.extend_from_slice(&self.to_le_bytes());
+    }
+}
+impl Sample for f64 {
+    const TYPE: SampleType = SampleType::F64;
+    fn put(self, out: &mut Vec<u8>) {
+        out.extend_from_slice(&self.to_le_bytes());
+    }
+}
+
+/// Where a raster sits: the outer (top-left) corner and the pixel size in a projected CRS.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GeoRef {
+    pub epsg: u32,
+    pub left_m: f64,
+    pub top_m: f64,
+    pub pixel_m: f64,
+}
+
+/// A GeoTIFF being written row by row.
+pub struct GeoTiffWriter {
+    path: PathBuf,
+    tmp: PathBuf,
+    out: Option<BufWriter<File>>,
+    row_bytes: u64,
+    rows_left: u64,
+    ty: SampleType,
+    buf: Vec<u8>,
+}
+
+const ROWS_PER_STRIP: u32 = 16;
+
+struct Ifd {
+    entries: Vec<(u16, u16, u32, Vec<u8>)>,
+}
+
+impl Ifd {
+    fn short(&mut self, tag: u16, v: &[u16]) {
+        self.entries.push((tag, 3, v.len() as u32, v.iter().flat_map(|x| x.to_le_bytes()).collect()));
+    }
+    fn long(&mut self, tag: u16, v: &[u32]) {
+        self.entries.push((tag, 4, v.len() as u32, v.iter().flat_map(|x| x.to_le_bytes()).collect()));
+    }
+    fn double(&mut self, tag: u16, v: &[f64]) {
+        self.entries.push((tag, 12, v.len() as u32, v.iter().flat_map(|x| x.to_le_bytes()).collect()));
+    }
+    fn ascii(&mut self, tag: u16, s: &str) {
+        let mut b = s.as_bytes().to_vec();
+        b.push(0);
+        self.entries.push((tag, 2, b.len() as u32, b));
+    }
+}
+
+impl GeoTiffWriter {
+    /// Starts `path` (written as a temporary file until [`finish`](Self::finish)): `width` ×
+    /// `height` pixels of `bands` samples of type `ty`, georeferenced by `geo` when given.
+    pub fn create(
+        path: &Path,
+        width: u32,
+        height: u32,
+        bands: u16,
+        ty: SampleType,
+        geo: Option<&GeoRef>,
+        nodata: Option<&str>,
+    ) -> Result<Self, StripsError> {
+        let io = |e: std::io::Error| StripsError::Io { path: path.to_path_buf(), source: e };
+        let row_bytes = u64::from(width) * u64::from(bands) * u64::from(ty.bytes());
+        let total = row_bytes * u64::from(height);
+        if total + (1 << 20) > u64::from(u32::MAX) || width == 0 || height == 0 || bands == 0 {
+            return Err(StripsError::Raster {
+                path: path.to_path_buf(),
+                detail: format!("{width} × {height} × {bands} samples do not fit a classic TIFF (or are empty)"),
+            });
+        }
+        let strips = height.div_ceil(ROWS_PER_STRIP);
+        let mut ifd = Ifd { entries: Vec::new() };
+        ifd.long(256, &[width]);
+        ifd.long(257, &[height]);
+        ifd.short(258, &vec![(ty.bytes() * 8) as u16; bands as usize]);
+        ifd.short(259, &[1]);
+        ifd.short(262, &[1]);
+        ifd.long(273, &vec![0; strips as usize]); // patched below
+        ifd.short(277, &[bands]);
+        ifd.long(278, &[ROWS_PER_STRIP]);
+        let counts: Vec<u32> = (0..strips)
+            .map(|s| ((height - s * ROWS_PER_STRIP).min(ROWS_PER_STRIP) as u64 * row_bytes) as u32)
+            .collect();
+        ifd.long(279, &counts);
+        ifd.short(284, &[1]);
+        if bands > 1 {
+            ifd.short(338, &vec![0; bands as usize - 1]);
+        }
+        ifd.short(339, &vec![ty.format(); bands as usize]);
+        if let Some(g) = geo {
+            ifd.double(33550, &[g.pixel_m, g.pixel_m, 0.0]);
+            ifd.double(33922, &[0.0, 0.0, 0.0, g.left_m, g.top_m, 0.0]);
+            let epsg = u16::try_from(g.epsg).map_err(|_| StripsError::Raster {
+                path: path.to_path_buf(),
+                detail: format!("EPSG {} does not fit a GeoKey", g.epsg),
+            })?;
+            // GTModelType projected, GTRasterType PixelIsArea, ProjectedCSType, linear unit metre.
+            ifd.short(34735, &[1, 1, 0, 4, 1024, 0, 1, 1, 1025, 0, 1, 1, 3072, 0, 1, epsg, 3076, 0, 1, 9001]);
+        }
+        if let Some(nd) = nodata {
+            ifd.ascii(42113, nd);
+        }
+        ifd.entries.sort_by_key(|e| e.0);
+        // Lay out: header, IFD, out-of-line values, pixel data (8-byte aligned).
+        let n = ifd.entries.len() as u32;
+        let ifd_end = 8 + 2 + 12 * n + 4;
+        let mut extra = Vec::new();
+        let mut offsets = Vec::new();
+        for e in &ifd.entries {
+            if e.3.len() > 4 {
+                if extra.len() % 2 == 1 {
+                    extra.push(0);
+                }
+                offsets.push(Some(ifd_end + extra.len() as u32));
+                extra.extend_from_slice(&e.3);
+            } else {
+                offsets.push(None);
+            }
+        }
+        let data_start = (ifd_end + extra.len() as u32).div_ceil(8) * 8;
+        // Patch the strip offsets now that the data start is known.
+        let strip_offsets: Vec<u8> =
+            (0..strips).flat_map(|s| (data_start + s * ROWS_PER_STRIP * row_bytes as u32).to_le_bytes()).collect();
+        let pos = ifd.entries.iter().position(|e| e.0 == 273).unwrap_or(0);
+        if let Some(off) = offsets[pos] {
+            let at = (off - ifd_end) as usize;
+            extra[at..at + strip_offsets.len()].copy_from_slice(&strip_offsets);
+        } else {
+            ifd.entries[pos].3 = strip_offsets;
+        }
+        let mut head = Vec::with_capacity(data_start as usize);
+        head.extend_from_slice(b"II*\0");
+        head.extend_from_slice(&8u32.to_le_bytes());
+        head.extend_from_slice(&(n as u16).to_le_bytes());
+        for (e, off) in ifd.entries.iter().zip(&offsets) {
+            head.extend_from_slice(&e.0.to_le_bytes());
+            head.extend_from_slice(&e.1.to_le_bytes());
+            head.extend_from_slice(&e.2.to_le_bytes());
+            match off {
+                Some(o) => head.extend_from_slice(&o.to_le_bytes()),
+                None => {
+                    let mut v = e.3.clone();
+                    v.resize(4, 0);
+                    head.extend_from_slice(&v);
+                }
+            }
+        }
+        head.extend_from_slice(&0u32.to_le_bytes());
+        head.extend_from_slice(&extra);
+        head.resize(data_start as usize, 0);
+        let tmp = temp_path(path);
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(io)?;
+        }
+        let mut out = BufWriter::with_capacity(1 << 20, File::create(&tmp).map_err(io)?);
+        out.write_all(&head).map_err(io)?;
+        Ok(GeoTiffWriter {
+            path: path.to_path_buf(),
+            tmp,
+            out: Some(out),
+            row_bytes,
+            rows_left: u64::from(height),
+            ty,
+            buf: Vec::new(),
+        })
+    }
+
+    /// Appends whole rows (pixel-interleaved samples).
+    pub fn write_rows<T: Sample>(&mut self, samples: &[T]) -> Result<(), StripsError> {
+        let bytes = samples.len() as u64 * u64::from(self.ty.bytes());
+        if T::TYPE != self.ty || bytes % self.row_bytes != 0 || bytes / self.row_bytes > self.rows_left {
+            return Err(StripsError::Raster {
+                path: self.path.clone(),
+                detail: "rows of the wrong type or length, or more rows than the image holds".into(),
+            });
+        }
+        self.buf.clear();
+        for &s in samples {
+            s.put(&mut self.buf);
+        }
+        let path = self.path.clone();
+        let out = self
+            .out
+            .as_mut()
+            .ok_or_else(|| StripsError::Raster { path: path.clone(), detail: "writer finished".into() })?;
+        out.write_all(&self.buf).map_err(|e| StripsError::Io { path, source: e })?;
+        self.rows_left -= bytes / self.row_bytes;
+        Ok(())
+    }
+
+    /// Checks that every row was written, flushes and renames the file into place.
+    pub fn finish(mut self) -> Result<(), StripsError> {
+        let io = |p: &Path, e: std::io::Error| StripsError::Io { path: p.to_path_buf(), source: e };
+        if self.rows_left != 0 {
+            return Err(StripsError::Raster {
+                path: self.path.clone(),
+                detail: format!("{} rows missing", self.rows_left),
+            });
+        }
+        if let Some(out) = self.out.take() {
+            let file = out.into_inner().map_err(|e| io(&self.path, e.into_error()))?;
+            file.sync_all().map_err(|e| io(&self.path, e))?;
+        }
+        std::fs::rename(&self.tmp, &self.path).map_err(|e| io(&self.path, e))
+    }
+}
+
+impl Drop for GeoTiffWriter {
+    fn drop(&mut self) {
+        if self.out.take().is_some() {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+/// Writes a whole single- or multi-band raster at once.
+pub fn write_raster<T: Sample>(
+    path: &Path,
+    width: u32,
+    height: u32,
+    bands: u16,
+    samples: &[T],
+    geo: Option<&GeoRef>,
+    nodata: Option<&str>,
+) -> Result<(), StripsError> {
+    let mut w = GeoTiffWriter::create(path, width, height, bands, T::TYPE, geo, nodata)?;
+    w.write_rows(samples)?;
+    w.finish()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reads_back_with_the_tiff_crate() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("a.tif");
+        let geo = GeoRef { epsg: 32613, left_m: 382000.0, top_m: 3630000.0, pixel_m: 1.0 };
+        let data: Vec<u16> = (0..(7 * 40)).map(|i| i as u16).collect();
+        write_raster(&p, 7, 40, 1, &data, Some(&geo), Some("0")).unwrap();
+        let mut dec = tiff::decoder::Decoder::new(std::fs::File::open(&p).unwrap()).unwrap();
+        assert_eq!(dec.dimensions().unwrap(), (7, 40));
+        let tie = dec.get_tag(tiff::tags::Tag::Unknown(33922)).unwrap().into_f64_vec().unwrap();
+        assert_eq!(tie[3], 382000.0);
+        match dec.read_image().unwrap() {
+            tiff::decoder::DecodingResult::U16(v) => assert_eq!(v, data),
+            _ => panic!("type"),
+        }
+        let p3 = dir.path().join("b.tif");
+        let d3: Vec<f64> = (0..(5 * 3 * 3)).map(|i| i as f64 * 0.5).collect();
+        write_raster(&p3, 5, 3, 3, &d3, None, None).unwrap();
+        let mut dec = tiff::decoder::Decoder::new(std::fs::File::open(&p3).unwrap()).unwrap();
+        match dec.read_image().unwrap() {
+            tiff::decoder::DecodingResult::F64(v) => assert_eq!(v, d3),
+            _ => panic!("type"),
+        }
+    }
+}

@@ -1,0 +1,361 @@
+//! Georeferencing a tape into strips, in two streaming passes.
+//!
+//! Pass 1 reads only the line stamps, cuts the rows ([`super::rows`]), georeferences the two
+//! edge samples and the centre of every line to find each row's footprint, and lays the shared
+//! grid over them (UTM zone of the patch centre unless the mission names one). Pass 2 streams
+//! the lines again in blocks of `block_lines`: each block is georeferenced in parallel, its IGM
+//! rows appended to `row_NN.igm.tif`, its lines pushed through the strip rasterizer and the
+//! blob tracker. At the end of a row the strip and GLT are written and merged into the mosaic.
+//! Must not: hold more than a block of raw lines, or write a file in place.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use super::geotiff::{write_raster, GeoTiffWriter, SampleType};
+use super::grid::Grid;
+use super::raster::{Resampling, StripRaster};
+use super::rows::{find_rows, RowSpan};
+use super::StripsError;
+use crate::export::atomic::write_atomic;
+use crate::georef::retro::{retro_csv, BlobTracker, Sighting, SightingContext, SurveyPoint};
+use crate::georef::{LineGeoreferencer, PoseSource, ScannerGeometry, Terrain, Utm};
+use crate::tape::{Body, ReadOptions, Stream, Tape};
+
+/// Options of `dovetail georef`.
+#[derive(Debug, Clone)]
+pub struct GeorefOptions {
+    pub pixel_m: f64,
+    pub resampling: Resampling,
+    pub block_lines: usize,
+    pub min_row_lines: usize,
+    pub gate_m: f64,
+    /// The trajectory carries vertical and tilt sigmas.
+    pub has_sigmas: bool,
+    pub epsg: Option<u32>,
+}
+
+impl Default for GeorefOptions {
+    fn default() -> Self {
+        GeorefOptions {
+            pixel_m: 1.0,
+            resampling: Resampling::Nearest,
+            block_lines: 256,
+            min_row_lines: 200,
+            gate_m: 10.0,
+            has_sigmas: true,
+            epsg: None,
+        }
+    }
+}
+
+/// Per-row figures.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct RowSummary {
+    pub row: RowSpan,
+    pub grid_left_m: f64,
+    pub grid_top_m: f64,
+    pub cols: usize,
+    pub rows: usize,
+    pub defined_cells: u64,
+    pub hole_cells: u64,
+    pub missed_samples: u64,
+}
+
+/// What a run produced.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct GeorefSummary {
+    pub epsg: u32,
+    pub pixel_m: f64,
+    pub grid_left_m: f64,
+    pub grid_top_m: f64,
+    pub grid_cols: usize,
+    pub grid_rows: usize,
+    pub lines: usize,
+    pub lines_outside_rows: usize,
+    pub rows: Vec<RowSummary>,
+    #[serde(skip)]
+    pub sightings: Vec<Sighting>,
+    pub retro_count: usize,
+    pub retro_rms_horizontal_m: Option<f64>,
+    pub retro_normalized_range_rms: Option<f64>,
+    pub seconds: f64,
+}
+
+fn tape_lines(path: &Path) -> Result<Tape, StripsError> {
+    let opts = ReadOptions { required: vec![Stream::ScannerLine], ..ReadOptions::default() };
+    Ok(Tape::open(path, &opts)?)
+}
+
+/// Georeferences every row of a tape into `out` (strips/, mosaic.tif, mosaic.vrt, retro.csv).
+pub fn georeference_tape(
+    tape_path: &Path,
+    poses: &dyn PoseSource,
+    terrain: &dyn Terrain,
+    survey: &[SurveyPoint],
+    out: &Path,
+    opts: &GeorefOptions,
+) -> Result<GeorefSummary, StripsError> {
+    let started = Instant::now();
+    let tape = tape_lines(tape_path)?;
+    let scanner = ScannerGeometry::new(tape.scanner_config()?);
+    let mission_epsg = tape.mission_config().ok().and_then(|m| m.utm_epsg);
+    // Pass 1: stamps.
+    let mut stamps_s = Vec::new();
+    for m in tape.messages()? {
+        if let Body::ScannerLine(_) = m.body {
+            stamps_s.push(m.stamp.as_secs_f64());
+        }
+    }
+    let rows = find_rows(&stamps_s, poses, opts.min_row_lines);
+    if rows.is_empty() {
+        return Err(StripsError::Input(format!(
+            "{}: no flight row found among {} lines",
+            tape_path.display(),
+            stamps_s.len()
+        )));
+    }
+    // The patch centre: mean IMU position over the rows.
+    let (mut lat, mut lon, mut k) = (0.0, 0.0, 0.0);
+    for r in &rows {
+        for i in (r.first_line..r.end_line).step_by(50) {
+            let p = poses.pose_at(stamps_s[i])?;
+            lat += p.position.lat_deg;
+            lon += p.position.lon_deg;
+            k += 1.0;
+        }
+    }
+    let utm = match opts.epsg.or(mission_epsg) {
+        Some(e) => Utm::from_epsg(e)?,
+        None => Utm::of_point(lat / k, lon / k)?,
+    };
+    let georef = LineGeoreferencer { scanner: &scanner, terrain, utm };
+    let n = scanner.pixels;
+    let mut boxes = Vec::new();
+    for r in &rows {
+        let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+        for i in r.first_line..r.end_line {
+            let pose = poses.pose_at(stamps_s[i])?;
+            for s in [0.5, n as f64 / 2.0, n as f64 - 0.5] {
+                let p = georef.ground(&georef.ray(&pose, s));
+                if p.is_hit() {
+                    b = [b[0].min(p.east_m), b[1].min(p.north_m), b[2].max(p.east_m), b[3].max(p.north_m)];
+                }
+            }
+        }
+        boxes.push(b);
+    }
+    let all = boxes.iter().fold([f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY], |a, b| {
+        [a[0].min(b[0]), a[1].min(b[1]), a[2].max(b[2]), a[3].max(b[3])]
+    });
+    let px = opts.pixel_m;
+    let grid = Grid::covering(utm.epsg(), px, all[0] - px, all[1] - px, all[2] + px, all[3] + px);
+    let mut mosaic_dn = vec![0u16; grid.len()];
+    let mut mosaic_score = vec![f32::INFINITY; grid.len()];
+    let strips_dir = out.join("strips");
+    // Pass 2.
+    let mut row_summaries = Vec::new();
+    let mut sightings = Vec::new();
+    let mut row_of_line = vec![usize::MAX; stamps_s.len()];
+    for (k, r) in rows.iter().enumerate() {
+        row_of_line[r.first_line..r.end_line].fill(k);
+    }
+    let ctx = SightingContext {
+        georef: &georef,
+        poses,
+        stamps_s: &stamps_s,
+        survey,
+        gate_m: opts.gate_m,
+        has_sigmas: opts.has_sigmas,
+    };
+    struct Current {
+        k: usize,
+        raster: StripRaster,
+        igm: GeoTiffWriter,
+        blobs: BlobTracker,
+        block: Vec<(usize, Vec<u16>)>,
+        missed: u64,
+    }
+    let mut cur: Option<Current> = None;
+    let mut flush = |c: &mut Current| -> Result<(), StripsError> {
+        if c.block.is_empty() {
+            return Ok(());
+        }
+        let stamps: Vec<f64> = c.block.iter().map(|(i, _)| stamps_s[*i]).collect();
+        let ground = georef.block(poses, &stamps)?;
+        let mut igm = Vec::with_capacity(ground.len() * 3);
+        for p in &ground {
+            igm.extend_from_slice(&[p.east_m, p.north_m, p.height_m]);
+        }
+        c.igm.write_rows(&igm)?;
+        c.missed += ground.iter().filter(|p| !p.is_hit()).count() as u64;
+        for ((line, dn), g) in c.block.drain(..).zip(ground.chunks(n)) {
+            c.blobs.push(line, &dn);
+            c.raster.push_line(g.to_vec(), dn);
+        }
+        Ok(())
+    };
+    let mut finish_row = |c: Current,
+                          flush: &mut dyn FnMut(&mut Current) -> Result<(), StripsError>|
+     -> Result<(), StripsError> {
+        let mut c = c;
+        flush(&mut c)?;
+        let holes = c.raster.finish();
+        let r = &rows[c.k];
+        let name = format!("row_{:02}", r.number);
+        let w = c.raster.grid;
+        c.igm.finish()?;
+        write_raster(
+            &strips_dir.join(format!("{name}.tif")),
+            w.cols as u32,
+            w.rows as u32,
+            1,
+            &c.raster.dn,
+            Some(&w.georef()),
+            Some("0"),
+        )?;
+        let glt: Vec<i32> = c.raster.glt_line.iter().zip(&c.raster.glt_sample).flat_map(|(l, s)| [*l, *s]).collect();
+        write_raster(
+            &strips_dir.join(format!("{name}.glt.tif")),
+            w.cols as u32,
+            w.rows as u32,
+            2,
+            &glt,
+            Some(&w.georef()),
+            Some("-1"),
+        )?;
+        let (c0, r0) = w.offset_in(&grid);
+        for row in 0..w.rows {
+            for col in 0..w.cols {
+                let i = row * w.cols + col;
+                let j = (r0 + row) * grid.cols + c0 + col;
+                if c.raster.glt_line[i] >= 0 && c.raster.score[i] < mosaic_score[j] {
+                    mosaic_score[j] = c.raster.score[i];
+                    mosaic_dn[j] = c.raster.dn[i];
+                }
+            }
+        }
+        for b in c.blobs.finish() {
+            if let Some(s) = ctx.measure(&b, r.number)? {
+                sightings.push(s);
+            }
+        }
+        row_summaries.push(RowSummary {
+            row: r.clone(),
+            grid_left_m: w.left_m,
+            grid_top_m: w.top_m,
+            cols: w.cols,
+            rows: w.rows,
+            defined_cells: c.raster.defined(),
+            hole_cells: holes,
+            missed_samples: c.missed,
+        });
+        Ok(())
+    };
+    for m in tape.messages()? {
+        let Body::ScannerLine(line) = m.body else { continue };
+        let i = m.seq as usize;
+        let Some(&k) = row_of_line.get(i).filter(|k| **k != usize::MAX) else { continue };
+        if cur.as_ref().is_some_and(|c| c.k != k) {
+            if let Some(c) = cur.take() {
+                finish_row(c, &mut flush)?;
+            }
+        }
+        if cur.is_none() {
+            let r = &rows[k];
+            let b = boxes[k];
+            let w = grid.window(b[0] - px, b[1] - px, b[2] + px, b[3] + px);
+            let igm_path = strips_dir.join(format!("row_{:02}.igm.tif", r.number));
+            let igm = GeoTiffWriter::create(&igm_path, n as u32, r.lines() as u32, 3, SampleType::F64, None, None)?;
+            cur = Some(Current {
+                k,
+                raster: StripRaster::new(w, n, scanner.ifov_rad, opts.resampling),
+                igm,
+                blobs: BlobTracker::new(scanner.saturation_dn),
+                block: Vec::with_capacity(opts.block_lines),
+                missed: 0,
+            });
+        }
+        if let Some(c) = cur.as_mut() {
+            if line.pixels.len() != n {
+                return Err(StripsError::Input(format!("line {i} has {} samples, the scanner {n}", line.pixels.len())));
+            }
+            c.block.push((i, line.pixels));
+            if c.block.len() >= opts.block_lines {
+                flush(c)?;
+            }
+        }
+    }
+    if let Some(c) = cur.take() {
+        finish_row(c, &mut flush)?;
+    }
+    drop(finish_row);
+    write_raster(
+        &out.join("mosaic.tif"),
+        grid.cols as u32,
+        grid.rows as u32,
+        1,
+        &mosaic_dn,
+        Some(&grid.georef()),
+        Some("0"),
+    )?;
+    write_vrt(&out.join("mosaic.vrt"), &grid)?;
+    let csv_path = out.join("retro.csv");
+    write_atomic(&csv_path, retro_csv(&sightings).as_bytes())
+        .map_err(|e| StripsError::Io { path: csv_path, source: e })?;
+    let rms = (!sightings.is_empty()).then(|| {
+        (sightings.iter().map(|s| s.residual_e_m.powi(2) + s.residual_n_m.powi(2)).sum::<f64>()
+            / sightings.len() as f64)
+            .sqrt()
+    });
+    let nrms = (!sightings.is_empty()).then(|| {
+        (sightings.iter().map(|s| ((s.range_m - s.survey_range_m) / s.sigma_range_m.max(1e-9)).powi(2)).sum::<f64>()
+            / sightings.len() as f64)
+            .sqrt()
+    });
+    let in_rows: usize = rows.iter().map(|r| r.lines()).sum();
+    Ok(GeorefSummary {
+        epsg: utm.epsg(),
+        pixel_m: px,
+        grid_left_m: grid.left_m,
+        grid_top_m: grid.top_m,
+        grid_cols: grid.cols,
+        grid_rows: grid.rows,
+        lines: stamps_s.len(),
+        lines_outside_rows: stamps_s.len() - in_rows,
+        rows: row_summaries,
+        retro_count: sightings.len(),
+        sightings,
+        retro_rms_horizontal_m: rms,
+        retro_normalized_range_rms: nrms,
+        seconds: started.elapsed().as_secs_f64(),
+    })
+}
+
+/// mosaic.vrt: a GDAL VRT over mosaic.tif on the shared grid (the overlap rule, nadir-most
+/// wins, is already applied in mosaic.tif; a VRT cannot express it).
+fn write_vrt(path: &Path, grid: &Grid) -> Result<(), StripsError> {
+    let text = format!(
+        r#"<VRTDataset rasterXSize="{c}" rasterYSize="{r}">
+  <SRS dataAxisToSRSAxisMapping="1,2">EPSG:{epsg}</SRS>
+  <GeoTransform>{l:.6}, {p:.6}, 0.0, {t:.6}, 0.0, {np:.6}</GeoTransform>
+  <VRTRasterBand dataType="UInt16" band="1">
+    <NoDataValue>0</NoDataValue>
+    <SimpleSource>
+      <SourceFilename relativeToVRT="1">mosaic.tif</SourceFilename>
+      <SourceBand>1</SourceBand>
+      <SrcRect xOff="0" yOff="0" xSize="{c}" ySize="{r}"/>
+      <DstRect xOff="0" yOff="0" xSize="{c}" ySize="{r}"/>
+    </SimpleSource>
+  </VRTRasterBand>
+</VRTDataset>
+"#,
+        c = grid.cols,
+        r = grid.rows,
+        epsg = grid.epsg,
+        l = grid.left_m,
+        p = grid.pixel_m,
+        t = grid.top_m,
+        np = -grid.pixel_m
+    );
+    write_atomic(path, text.as_bytes()).map_err(|e| StripsError::Io { path: PathBuf::from(path), source: e })
+}
