@@ -308,3 +308,12 @@ fn slurm_array_on_a_single_node_cluster() {
     slurm.retain(|k, _| !k.starts_with("slurm/"));
     assert_eq!(slurm, local, "Slurm outputs differ from the local run");
 }
+
+#[test]
+fn the_sample_pipeline_names_the_committed_sample_tape() {
+    let p = dovetail::pipeline::config::Pipeline::load(&crate::support::repo_file("pipelines/sample-nightly.toml"))
+        .unwrap();
+    assert_eq!(p.tapes.len(), 1, "{:?}", p.tapes);
+    assert!(p.tapes[0].ends_with("sample-data/sim/tape.mcap"));
+    assert_eq!(p.tape_ids().unwrap(), vec!["tape".to_string()]);
+}
