@@ -264,5 +264,42 @@ pub fn euler_deg(enu_from_body: &Matrix3<f64>) -> (f64, f64, f64) {
     let heading = c[(1, 0)].atan2(c[(0, 0)]).to_degrees();
     let pitch = (-c[(2, 0)]).clamp(-1.0, 1.0).asin().to_degrees();
     let roll = c[(2, 1)].atan2(c[(2, 2)]).to_degrees();
-    (roll, pitch, if heading < 0.0 { heading + 360.0 } else { heading })
+    let heading = if heading < 0.0 { heading + 360.0 } else { heading };
+    (roll, pitch, if heading >= 360.0 { 0.0 } else { heading })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::run::motion;
+    use crate::sim::Scenario;
+
+    fn sample_motion() -> Motion {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/sim-sample.toml");
+        motion(&Scenario::load(&path).unwrap(), 1).unwrap()
+    }
+
+    #[test]
+    fn acceleration_is_the_derivative_of_velocity_and_flight_is_coordinated() {
+        let m = sample_motion();
+        // On row 0 (30 s), in the turn's reversal (120 s) and on row 1 (240 s).
+        for t in [30.0, 120.0, 240.0] {
+            let h = 1e-3;
+            let (a, b, c) = (m.state(t - h), m.state(t), m.state(t + h));
+            let v_tan = |s: &TruthState| s.enu_from_tan.transpose() * s.velocity_enu_mps;
+            let numeric = (v_tan(&c) - v_tan(&a)) / (2.0 * h);
+            let analytic = b.enu_from_tan.transpose() * b.acceleration_enu_mps2;
+            assert!((numeric - analytic).norm() < 1e-5, "t {t}: {numeric} vs {analytic}");
+            let f_body = b.enu_from_body.transpose() * b.specific_force_enu_mps2;
+            assert!(f_body.y.abs() < 1e-9, "sideslip force {}", f_body.y);
+            // Body rates from the attitude change agree with the mean over a short interval.
+            let (rate, _) = imu_means(&a, &b, &c);
+            let (rate_wide, _) = imu_means(&m.state(t - 0.01), &b, &m.state(t + 0.01));
+            assert!((rate - rate_wide).norm() < 1e-5, "{rate} vs {rate_wide}");
+        }
+        // In the reversal the aircraft banks up to the limit; on the rows it stays near level.
+        let (roll_turn, _, _) = euler_deg(&m.state(120.0).enu_from_body);
+        let (roll_row, _, _) = euler_deg(&m.state(30.0).enu_from_body);
+        assert!(roll_turn.abs() > 15.0 && roll_turn.abs() < 27.0 && roll_row.abs() < 5.0, "{roll_turn} {roll_row}");
+    }
 }
