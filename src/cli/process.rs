@@ -1,6 +1,75 @@
-//! `dovetail process`: under construction.
+//! `dovetail process TAPE --out DIR [--truth truth.parquet] [--csv]`: the trajectory stage —
+//! forward error-state filter and RTS smoother over a tape — and a summary of what it wrote.
+//! Must not: compute anything itself (`dovetail::smooth` does) or print errors (`main` does).
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+
+use crate::exit;
+use crate::smooth::{process, ProcessConfig, ProcessOptions};
+
 #[derive(Debug, clap::Args)]
-pub struct ProcessArgs {}
-pub fn run(_a: &ProcessArgs) -> anyhow::Result<i32> {
-    anyhow::bail!("`dovetail process` is not built yet")
+#[command(after_help = "Writes into DIR: trajectory.parquet (trajectory.csv with --csv), \
+trajectory.sbet, trajectory.smrmsg and trajectory.sbet.json (Applanix layout, GPS time), \
+report.json and report.html with PNG plots (see shared/contracts/outputs.md).\n\nExit codes: 0 done; \
+1 error (unreadable tape, failed filter step: the message names the stamp); 3 done with data loss \
+(no GNSS at all, GNSS gaps bridged, fixes rejected by the gate, or tape messages lost).")]
+pub struct ProcessArgs {
+    /// The flight tape (MCAP).
+    pub tape: PathBuf,
+    /// Output folder (created if missing; files are replaced atomically).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// A truth table (truth.parquet or .csv) to compare against (errors and NEES in the report).
+    #[arg(long, value_name = "FILE")]
+    pub truth: Option<PathBuf>,
+    /// Also write trajectory.csv.
+    #[arg(long)]
+    pub csv: bool,
+    /// LASERNAV II parameter file (default: the built-in pipelines/lasernav-ii.toml figures).
+    #[arg(long, value_name = "FILE")]
+    pub lasernav: Option<PathBuf>,
+    /// Print the report as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn run(a: &ProcessArgs) -> anyhow::Result<i32> {
+    let mut config = ProcessConfig::default();
+    if let Some(p) = &a.lasernav {
+        config.lasernav = crate::ins::params::LasernavParams::load(p)?;
+    }
+    let options =
+        ProcessOptions { tape: a.tape.clone(), out: a.out.clone(), truth: a.truth.clone(), csv: a.csv, config };
+    let outcome = process(&options).with_context(|| format!("processing {}", a.tape.display()))?;
+    for w in &outcome.warnings {
+        tracing::warn!("{}: {w}", a.tape.display());
+    }
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&outcome.report)?);
+    } else {
+        let r = &outcome.report;
+        println!("processed {} into {}", a.tape.display(), a.out.display());
+        println!(
+            "  epochs {}, fixes applied {}, rejected {}, gaps {}",
+            r["counts"]["epochs"],
+            r["counts"]["fixes_applied"],
+            r["counts"]["fixes_rejected"],
+            r["gaps"].as_array().map_or(0, |g| g.len())
+        );
+        if let Some(t) = r.get("truth") {
+            let c = &t["comparison"];
+            println!("  vs truth: RMS e/n/u m {}, r/p/h deg {}", fmt3(&c["rms"], 0), fmt3(&c["rms"], 3));
+            println!("  NEES in 95% band: {:.3} of epochs", t["nees"]["fraction_in_band"].as_f64().unwrap_or(0.0));
+        }
+        for w in &outcome.warnings {
+            println!("  warning: {w}");
+        }
+    }
+    Ok(if outcome.data_loss { exit::DATA_LOSS } else { exit::SUCCESS })
+}
+
+fn fmt3(v: &serde_json::Value, from: usize) -> String {
+    (from..from + 3).map(|i| format!("{:.4e}", v[i].as_f64().unwrap_or(f64::NAN))).collect::<Vec<_>>().join(" ")
 }

@@ -1,1 +1,162 @@
-//! Placeholder: tape post-processing (issue 8).
+//! Tape post-processing (issue 8): from the INS solution and the GNSS fixes of a flight tape,
+//! the best position and attitude at every INS epoch with honest 1-sigma figures.
+//!
+//! The data path: [`ingest`] reads the INS epochs and the GNSS fixes in stamp order;
+//! [`model`] builds the error-state system along the recorded trajectory (the 16-state
+//! LASERNAV II extended model, the INS's baro-inertial loop, and three Gauss–Markov states for
+//! the correlated part of the GNSS error: 19 states); [`forward`] runs the error-state Kalman
+//! filter, applying each fix at its own stamp with χ² gating and keeping checkpoints only;
+//! [`backward`] is the fixed-interval RTS smoother, recomputing the predictions between
+//! checkpoints so memory stays per epoch a few dozen numbers; [`solution`] subtracts the
+//! smoothed error from the INS (position, velocity, and attitude through the ψ angles) and
+//! answers pose queries at any stamp; [`output`] writes the trajectory table and SBET/smrmsg;
+//! [`report`] and [`truth`] write the QA report and compare against a truth table.
+//! Must not: parse command lines (that is `cli/process.rs`) or feed corrections back into the
+//! INS (the error state is open loop: the recorded trajectory is the linearization point).
+
+pub mod backward;
+pub mod forward;
+pub mod ingest;
+pub mod model;
+pub mod output;
+pub mod report;
+pub mod run;
+pub mod solution;
+pub mod truth;
+
+use std::path::PathBuf;
+
+pub use ingest::{GnssFix, Ingested, InsEpoch};
+pub use run::{process, smooth_epochs, Outcome, ProcessOptions, Smoothed};
+pub use solution::{Pose, Solution};
+
+/// Errors of tape post-processing.
+#[derive(Debug, thiserror::Error)]
+pub enum SmoothError {
+    #[error(transparent)]
+    Tape(#[from] crate::tape::TapeError),
+    #[error("{path}: {detail}")]
+    Input { path: PathBuf, detail: String },
+    #[error("the error model failed at {time_s:.3} s: {source}")]
+    Model { time_s: f64, source: crate::ins::InsError },
+    #[error("the filter failed at {time_s:.3} s (node {node}): {source}")]
+    Filter { time_s: f64, node: usize, source: crate::kf::KfError },
+    #[error("cannot write {path}: {detail}")]
+    Write { path: PathBuf, detail: String },
+    #[error("cannot read {path}: {detail}")]
+    Read { path: PathBuf, detail: String },
+}
+
+/// How the trajectory is processed. Defaults: the LASERNAV II alignment figures and
+/// post-processed DGPS error model (see docs in `model`).
+#[derive(Debug, Clone)]
+pub struct ProcessConfig {
+    /// LASERNAV II instrument parameters (`pipelines/lasernav-ii.toml`).
+    pub lasernav: crate::ins::params::LasernavParams,
+    pub vertical: crate::ins::extended::VerticalConfig,
+    /// The INS's baro-inertial loop: natural frequency rad/s and damping (None: pure inertial
+    /// vertical channel, as `ExtendedModel` alone).
+    pub baro_loop: Option<(f64, f64)>,
+    /// Initial 1σ after alignment: position m, velocity m/s, tilt rad, azimuth rad.
+    pub initial_position_m: f64,
+    pub initial_velocity_mps: f64,
+    pub initial_tilt_rad: f64,
+    pub initial_azimuth_rad: f64,
+    /// GNSS error model: correlation time of its Gauss–Markov part, s, and the white fraction
+    /// of each fix's variance (the rest is Gauss–Markov).
+    pub gnss_correlation_time_s: f64,
+    pub gnss_white_fraction: f64,
+    /// χ² gate probability of a 3-D innovation (a fix whose NIS exceeds the quantile is rejected).
+    pub gate_probability: f64,
+    /// A GNSS gap longer than this is listed in the report, s.
+    pub gap_threshold_s: f64,
+    /// Longest run of nodes between smoother checkpoints (bounds the backward buffer).
+    pub max_checkpoint_nodes: usize,
+}
+
+impl Default for ProcessConfig {
+    fn default() -> Self {
+        ProcessConfig {
+            lasernav: crate::ins::params::LasernavParams::builtin(),
+            vertical: crate::ins::extended::VerticalConfig {
+                height_p0_m: 1.0,
+                v_up_p0_mps: 0.01,
+                ..Default::default()
+            },
+            baro_loop: Some((0.05, 0.7)),
+            initial_position_m: 1.0,
+            initial_velocity_mps: 0.01,
+            initial_tilt_rad: 0.06e-3,
+            initial_azimuth_rad: 0.3e-3,
+            gnss_correlation_time_s: 300.0,
+            gnss_white_fraction: 0.2,
+            gate_probability: 0.999_999,
+            gap_threshold_s: 2.5,
+            max_checkpoint_nodes: 200,
+        }
+    }
+}
+
+/// χ² quantile with `dof` degrees of freedom at probability `p` (Wilson–Hilferty, accurate to
+/// ≲ 1% for dof ≥ 3 in the upper tail; the gate does not need more).
+pub fn chi2_quantile(dof: usize, p: f64) -> f64 {
+    let k = dof as f64;
+    let z = normal_quantile(p);
+    let a = 2.0 / (9.0 * k);
+    k * (1.0 - a + z * a.sqrt()).powi(3)
+}
+
+/// Standard normal quantile (Acklam's rational approximation, |ε| < 1.2e-9).
+pub fn normal_quantile(p: f64) -> f64 {
+    const A: [f64; 6] = [
+        -3.969683028665376e+01,
+        2.209460984245205e+02,
+        -2.759285104469687e+02,
+        1.383577518672690e+02,
+        -3.066479806614716e+01,
+        2.506628277459239e+00,
+    ];
+    const B: [f64; 5] = [
+        -5.447609879822406e+01,
+        1.615858368580409e+02,
+        -1.556989798598866e+02,
+        6.680131188771972e+01,
+        -1.328068155288572e+01,
+    ];
+    const C: [f64; 6] = [
+        -7.784894002430293e-03,
+        -3.223964580411365e-01,
+        -2.400758277161838e+00,
+        -2.549732539343734e+00,
+        4.374664141464968e+00,
+        2.938163982698783e+00,
+    ];
+    const D: [f64; 4] = [7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e+00, 3.754408661907416e+00];
+    let tail = |q: f64| {
+        (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5])
+            / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
+    };
+    if p < 0.02425 {
+        tail((-2.0 * p.ln()).sqrt())
+    } else if p > 1.0 - 0.02425 {
+        -tail((-2.0 * (1.0 - p).ln()).sqrt())
+    } else {
+        let q = p - 0.5;
+        let r = q * q;
+        (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q
+            / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn chi2_quantiles_match_tables() {
+        // Tables (Abramowitz & Stegun 26.8): χ²₃(0.999) = 16.266, χ²₆(0.975) = 14.449, χ²₆(0.025) = 1.2373.
+        assert!((chi2_quantile(3, 0.999) - 16.266).abs() < 0.3, "{}", chi2_quantile(3, 0.999));
+        assert!((chi2_quantile(6, 0.975) - 14.449).abs() < 0.05);
+        assert!((chi2_quantile(6, 0.025) - 1.2373).abs() < 0.05, "{}", chi2_quantile(6, 0.025));
+    }
+}

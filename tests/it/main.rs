@@ -9,3 +9,4 @@ mod ins;
 mod study;
 mod pipeline;
 mod sim;
+mod smooth;

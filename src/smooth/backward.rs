@@ -1,0 +1,152 @@
+//! The backward pass: the fixed-interval Rauch–Tung–Striebel smoother over every node, with
+//! checkpoint recomputation. Between two checkpoints of the forward run no fix was applied,
+//! so the filtered estimates there are predictions from the earlier checkpoint: they are
+//! recomputed (same Φ, same Qd, same arithmetic, so bit-identical to the forward pass) into a
+//! buffer of at most `max_checkpoint_nodes` covariances, and the RTS steps
+//! x_k|K = x_k|k + C(x_k+1|K − x_k+1|k), P_k|K = P_k|k + C(P_k+1|K − P_k+1|k)Cᵀ run back
+//! through them (`kf::filter::RtsWorkspace`, C from a Cholesky solve).
+//!
+//! Per epoch only what the outputs need is kept ([`EpochEstimate`]): the smoothed position,
+//! velocity and ψ errors, the packed 6×6 covariance of (δlat, δlon, δh, ψ_E, ψ_N, ψ_A), the
+//! velocity variances and the filtered 1σ for the sawtooth plot. On the way the pass checks
+//! that no smoothed variance exceeds its filtered one and measures the forward–smoother
+//! separation |x_f − x_s| against √(P_f − P_s) (the covariance of that difference).
+//! Must not: hold more than one checkpoint interval of covariances.
+
+use nalgebra::DMatrix;
+
+use crate::ins::state::*;
+use crate::kf::filter::{predict_with, Estimate, RtsWorkspace};
+
+use super::forward::{transition, ForwardRun, StepBuffers, NONE};
+use super::ingest::InsEpoch;
+use super::model::{System, N};
+use super::SmoothError;
+
+/// The states of the packed covariance, in order.
+pub const COV6: [usize; 6] = [LAT, LON, HEIGHT, PSI_E, PSI_N, PSI_A];
+
+/// Index into a packed (upper, column-major) 6×6 covariance.
+pub fn packed(i: usize, j: usize) -> usize {
+    let (i, j) = if i <= j { (i, j) } else { (j, i) };
+    j * (j + 1) / 2 + i
+}
+
+/// What the smoother keeps per INS epoch.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct EpochEstimate {
+    /// Smoothed errors: δlat rad, δlon rad, δh m.
+    pub dpos: [f64; 3],
+    /// Smoothed velocity errors, ENU, m/s.
+    pub dvel_enu_mps: [f64; 3],
+    /// Smoothed ψ (E, N, Up), rad.
+    pub psi_rad: [f64; 3],
+    /// Packed covariance of [`COV6`].
+    pub cov6: [f64; 21],
+    /// Velocity error variances, ENU, (m/s)².
+    pub vel_var: [f64; 3],
+    /// Filtered 1σ: δlat rad, δlon rad, δh m, ψ_E, ψ_N, ψ_A rad.
+    pub filtered_sigma: [f32; 6],
+}
+
+/// Checks and statistics of the backward pass.
+#[derive(Debug, Clone, Default)]
+pub struct BackwardStats {
+    /// Nodes where some smoothed variance exceeded the filtered one (relative tolerance 1e-6).
+    pub consistency_violations: usize,
+    pub worst_variance_ratio: f64,
+    /// Nodes where |x_f − x_s| > 3√(P_f − P_s) on a position or attitude state, and the
+    /// largest normalized separation.
+    pub separation_exceed: usize,
+    pub max_separation_sigma: f64,
+    pub nodes: usize,
+}
+
+fn keep(est: &Estimate<f64>, filtered: &Estimate<f64>) -> EpochEstimate {
+    let x = &est.x;
+    let mut cov6 = [0.0; 21];
+    for (a, &i) in COV6.iter().enumerate() {
+        for (b, &j) in COV6.iter().enumerate().skip(a) {
+            cov6[packed(a, b)] = est.p[(i, j)];
+        }
+    }
+    EpochEstimate {
+        dpos: [x[LAT], x[LON], x[HEIGHT]],
+        dvel_enu_mps: [x[VE], x[VN], x[VU]],
+        psi_rad: [x[PSI_E], x[PSI_N], x[PSI_A]],
+        cov6,
+        vel_var: [est.p[(VE, VE)], est.p[(VN, VN)], est.p[(VU, VU)]],
+        filtered_sigma: COV6.map(|i| filtered.p[(i, i)].max(0.0).sqrt() as f32),
+    }
+}
+
+fn check(stats: &mut BackwardStats, filtered: &Estimate<f64>, smoothed: &Estimate<f64>) {
+    stats.nodes += 1;
+    let mut violated = false;
+    let mut exceed = false;
+    for i in 0..N {
+        let (pf, ps) = (filtered.p[(i, i)], smoothed.p[(i, i)]);
+        if ps > pf * (1.0 + 1e-6) + 1e-300 {
+            violated = true;
+            stats.worst_variance_ratio = stats.worst_variance_ratio.max(ps / pf);
+        }
+    }
+    for i in COV6 {
+        let var = filtered.p[(i, i)] - smoothed.p[(i, i)];
+        let d = (filtered.x[i] - smoothed.x[i]).abs();
+        if var > 0.0 {
+            let s = d / var.sqrt();
+            stats.max_separation_sigma = stats.max_separation_sigma.max(s);
+            exceed |= s > 3.0;
+        }
+    }
+    stats.consistency_violations += violated as usize;
+    stats.separation_exceed += exceed as usize;
+}
+
+/// Runs the smoother; returns one estimate per INS epoch.
+pub fn run(
+    system: &System,
+    epochs: &[InsEpoch],
+    fwd: &ForwardRun,
+) -> Result<(Vec<EpochEstimate>, BackwardStats), SmoothError> {
+    let nodes = &fwd.nodes;
+    let mut out = vec![EpochEstimate::default(); epochs.len()];
+    let mut stats = BackwardStats { worst_variance_ratio: 1.0, ..Default::default() };
+    let cps = &fwd.checkpoints;
+    let Some(last) = cps.last() else { return Ok((out, stats)) };
+    let mut smoothed = last.est.clone();
+    if nodes[last.node].epoch != NONE {
+        out[nodes[last.node].epoch as usize] = keep(&smoothed, &last.est);
+    }
+    let mut buf = StepBuffers::new();
+    let mut ws = RtsWorkspace::new(&DMatrix::<f64>::identity(N, N));
+    // Recomputed chain of one interval: (Φ from node i, filtered at i, predicted at i+1).
+    let mut phis: Vec<DMatrix<f64>> = Vec::new();
+    let mut chain: Vec<Estimate<f64>> = Vec::new();
+    for j in (0..cps.len() - 1).rev() {
+        let (a, b) = (cps[j].node, cps[j + 1].node);
+        phis.clear();
+        chain.clear();
+        chain.push(cps[j].est.clone());
+        for i in a..b {
+            transition(system, epochs, nodes, i, &mut buf)?;
+            let pred = predict_with(&buf.sys, &chain[chain.len() - 1], &mut buf.scratch);
+            phis.push(buf.sys.phi.clone());
+            chain.push(pred);
+        }
+        // chain[i − a] is filtered at node i for a ≤ i < b; chain[b − a] is predicted at b.
+        for i in (a..b).rev() {
+            let k = i - a;
+            ws.set_phi(&phis[k]);
+            let err = |source| SmoothError::Filter { time_s: nodes[i].t.as_secs_f64(), node: i, source };
+            let s = ws.step(i, &chain[k], &chain[k + 1], &smoothed).map_err(err)?;
+            check(&mut stats, &chain[k], &s);
+            if nodes[i].epoch != NONE {
+                out[nodes[i].epoch as usize] = keep(&s, &chain[k]);
+            }
+            smoothed = s;
+        }
+    }
+    Ok((out, stats))
+}

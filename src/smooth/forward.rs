@@ -1,0 +1,201 @@
+//! The forward pass: the error-state Kalman filter over the node sequence — every INS epoch,
+//! plus a node at each GNSS fix stamp that falls between two epochs (a fix is applied at its
+//! own stamp: propagate to it, update, continue). Each fix is gated by its normalized
+//! innovation squared against the χ² quantile (3 dof); a rejected fix changes nothing and is
+//! listed. The filter keeps only checkpoints — its estimate after each accepted fix and at
+//! most every `max_checkpoint_nodes` nodes — which is all the backward pass needs.
+//!
+//! Must not: store a covariance per epoch (that is what makes a 4-hour tape fit), or snap a
+//! fix to the nearest epoch.
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::kf::filter::{predict_with, update_with, Estimate};
+use crate::kf::model::Discrete;
+use crate::time::UtcNs;
+
+use super::ingest::{GnssFix, InsEpoch};
+use super::model::{NodePoint, System, N};
+use super::{chi2_quantile, ProcessConfig, SmoothError};
+
+/// No index.
+pub const NONE: u32 = u32::MAX;
+
+/// One node of the filter's time grid.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Node {
+    pub t: UtcNs,
+    /// The INS epoch at this node, or [`NONE`].
+    pub epoch: u32,
+    /// The GNSS fix at this node, or [`NONE`].
+    pub fix: u32,
+    /// For a fix between epochs: the epoch before it (the point is interpolated towards the next).
+    pub before: u32,
+}
+
+/// Merges epochs and fixes into the node sequence; fixes outside the INS span are dropped
+/// (returned as the count).
+pub fn build_nodes(epochs: &[InsEpoch], fixes: &[GnssFix]) -> (Vec<Node>, usize) {
+    let mut nodes = Vec::with_capacity(epochs.len() + fixes.len());
+    let (first, last) = (epochs[0].t, epochs[epochs.len() - 1].t);
+    let mut fi = 0;
+    let mut outside = 0;
+    for (k, e) in epochs.iter().enumerate() {
+        while fi < fixes.len() && fixes[fi].t <= e.t {
+            let f = &fixes[fi];
+            if f.t < first {
+                outside += 1;
+            } else if f.t == e.t {
+                nodes.push(Node { t: e.t, epoch: k as u32, fix: fi as u32, before: k as u32 });
+            } else {
+                nodes.push(Node { t: f.t, epoch: NONE, fix: fi as u32, before: k as u32 - 1 });
+            }
+            fi += 1;
+        }
+        if nodes.last().is_some_and(|n| n.epoch == k as u32) {
+            continue;
+        }
+        nodes.push(Node { t: e.t, epoch: k as u32, fix: NONE, before: k as u32 });
+    }
+    outside += fixes.iter().skip(fi).filter(|f| f.t > last).count();
+    (nodes, outside)
+}
+
+/// The linearization point of a node.
+pub fn node_point(epochs: &[InsEpoch], n: &Node) -> NodePoint {
+    if n.epoch != NONE {
+        return NodePoint::at_epoch(&epochs[n.epoch as usize]);
+    }
+    let (a, b) = (&epochs[n.before as usize], &epochs[n.before as usize + 1]);
+    let u = n.t.seconds_since(a.t) / b.t.seconds_since(a.t);
+    NodePoint::between(a, b, u)
+}
+
+/// The filter's estimate at a checkpoint node (after its update, if any).
+#[derive(Debug, Clone)]
+pub struct Checkpoint {
+    pub node: usize,
+    pub est: Estimate<f64>,
+}
+
+/// One GNSS fix as the filter saw it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Innovation {
+    pub fix: u32,
+    pub time_s: f64,
+    /// Innovation z − Hx⁻, north, east, up, m, and its predicted 1σ √S_ii.
+    pub innovation_m: [f64; 3],
+    pub sigma_m: [f64; 3],
+    pub nis: f64,
+    pub accepted: bool,
+}
+
+/// Everything the forward pass hands to the backward pass and the report.
+#[derive(Debug, Clone)]
+pub struct ForwardRun {
+    pub nodes: Vec<Node>,
+    pub checkpoints: Vec<Checkpoint>,
+    pub innovations: Vec<Innovation>,
+    /// Per epoch: a fix was applied since the previous epoch (inclusive of this stamp).
+    pub gnss_used: Vec<bool>,
+    pub gate: f64,
+    pub fixes_outside: usize,
+}
+
+/// Reusable buffers of one propagation step.
+pub struct StepBuffers {
+    pub sys: Discrete<f64>,
+    pub scratch: DMatrix<f64>,
+}
+
+impl StepBuffers {
+    pub fn new() -> Self {
+        let z = || DMatrix::zeros(N, N);
+        StepBuffers {
+            sys: Discrete { dt_s: 0.0, phi: z(), qd: z(), h: DMatrix::zeros(0, N), r: DMatrix::zeros(0, 0) },
+            scratch: z(),
+        }
+    }
+}
+
+impl Default for StepBuffers {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// Fills `buf.sys` with Φ, Qd from node `i` to node `i + 1`.
+pub fn transition(
+    system: &System,
+    epochs: &[InsEpoch],
+    nodes: &[Node],
+    i: usize,
+    buf: &mut StepBuffers,
+) -> Result<(), SmoothError> {
+    let p = node_point(epochs, &nodes[i]);
+    let dt = nodes[i + 1].t.seconds_since(nodes[i].t);
+    buf.sys.dt_s = dt;
+    let StepBuffers { sys, scratch } = buf;
+    system
+        .transition_into(&p, dt, &mut sys.phi, &mut sys.qd, scratch)
+        .map_err(|source| SmoothError::Model { time_s: nodes[i].t.as_secs_f64(), source })
+}
+
+/// Runs the forward filter.
+pub fn run(
+    config: &ProcessConfig,
+    system: &System,
+    epochs: &[InsEpoch],
+    fixes: &[GnssFix],
+) -> Result<ForwardRun, SmoothError> {
+    let (nodes, fixes_outside) = build_nodes(epochs, fixes);
+    let gate = chi2_quantile(3, config.gate_probability);
+    let mut est = Estimate { x: DVector::zeros(N), p: system.p0(config, epochs[0].lat_rad) };
+    let mut checkpoints = Vec::with_capacity(fixes.len() + nodes.len() / config.max_checkpoint_nodes.max(1) + 2);
+    let mut innovations = Vec::with_capacity(fixes.len());
+    let mut gnss_used = vec![false; epochs.len()];
+    let mut pending_used = false;
+    let mut buf = StepBuffers::new();
+    let mut last_cp = 0usize;
+    for i in 0..nodes.len() {
+        if i > 0 {
+            transition(system, epochs, &nodes, i - 1, &mut buf)?;
+            est = predict_with(&buf.sys, &est, &mut buf.scratch);
+        }
+        let node = nodes[i];
+        let mut updated = false;
+        if node.fix != NONE {
+            let fix = &fixes[node.fix as usize];
+            let point = node_point(epochs, &node);
+            let m = system.measurement(&point, fix);
+            let err = |source| SmoothError::Filter { time_s: node.t.as_secs_f64(), node: i, source };
+            let (post, nis) = update_with(i, &est, &m.h, &m.r, &m.z).map_err(err)?;
+            let nis = nis.map(|(v, _)| v).unwrap_or(0.0);
+            let hx = crate::kf::linalg::mul_vec(&m.h, &est.x);
+            let s = crate::kf::linalg::mul(&m.h, &crate::kf::linalg::mul_adj(&est.p, &m.h)) + &m.r;
+            let accepted = nis.is_finite() && nis <= gate;
+            innovations.push(Innovation {
+                fix: node.fix,
+                time_s: node.t.as_secs_f64(),
+                innovation_m: [0, 1, 2].map(|k| m.z[k] - hx[k]),
+                sigma_m: [0, 1, 2].map(|k| s[(k, k)].max(0.0).sqrt()),
+                nis,
+                accepted,
+            });
+            if accepted {
+                est = post;
+                updated = true;
+                pending_used = true;
+            }
+        }
+        if node.epoch != NONE {
+            gnss_used[node.epoch as usize] = pending_used;
+            pending_used = false;
+        }
+        if i == 0 || updated || i - last_cp >= config.max_checkpoint_nodes || i + 1 == nodes.len() {
+            checkpoints.push(Checkpoint { node: i, est: est.clone() });
+            last_cp = i;
+        }
+    }
+    Ok(ForwardRun { nodes, checkpoints, innovations, gnss_used, gate, fixes_outside })
+}

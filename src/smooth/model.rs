@@ -1,0 +1,249 @@
+//! The error-state system the smoother runs, built along the recorded trajectory.
+//!
+//! State (19): the 16 states of `ins::extended` (layout in `ins::state`: δlat, δlon, δv_N,
+//! δv_E, ψ_E, ψ_N, ψ_A, gyro drifts, accelerometer biases, δh, δv_U, E_U, baro bias — every
+//! error *computed minus true*), then the Gauss–Markov part of the GNSS error (fix minus true
+//! antenna, m) east, north, up at [`GM_E`], [`GM_N`], [`GM_U`]. F is the extended model's at
+//! the INS point of the node (specific force f_enu = enu_from_body · f_body), plus the INS's
+//! baro-inertial loop (δh' −= k₁(δh − b), δv_U' −= k₂(δh − b), k₁ = 2ζω, k₂ = ω² + 2g/R), plus
+//! −1/τ on the GNSS states. Φ = I + FΔ + (FΔ)²/2 and Qd = G Qc Gᵀ Δ over the short steps
+//! between nodes (≤ one INS interval, 20 ms at 50 Hz; the neglected terms are O(Δ³) in Φ and
+//! O(Δ²) in Qd, far below the model's own accuracy).
+//!
+//! GNSS measurement (rows north, east, up, metres): z = (INS position + enu_from_body ·
+//! lever_arm_flu) − fix. With enu_from_body_INS = (I − [ψ×]) enu_from_body_true and a =
+//! enu_from_body · lever arm, z = δp + a × ψ − e_gnss + v: H has the metres-per-radian of
+//! WGS-84 on δlat, δlon, 1 on δh, [a×] on ψ and −1 on the GNSS states; the white part of the
+//! fix variance goes to R. Must not: run the filter or touch files.
+
+use nalgebra::{DMatrix, DVector, Matrix3, Quaternion, UnitQuaternion, Vector3};
+
+use crate::geo::{WGS84_A_M, WGS84_F};
+use crate::ins::extended::{ExtendedModel, NavPoint3};
+use crate::ins::state::*;
+use crate::ins::{EARTH_RADIUS_M, GRAVITY_MPS2};
+use crate::kf::linalg::mul_into;
+
+use super::ingest::{GnssFix, GnssSetup, InsEpoch};
+use super::ProcessConfig;
+
+/// GNSS Gauss–Markov error, east, north, up (m).
+pub const GM_E: usize = 16;
+pub const GM_N: usize = 17;
+pub const GM_U: usize = 18;
+/// Size of the smoother's state.
+pub const N: usize = 19;
+
+/// WGS-84 meridian and prime-vertical radii plus height: metres per radian of latitude and of
+/// longitude, at latitude `lat_rad` and height `height_m`.
+pub fn wgs84_metres_per_rad(lat_rad: f64, height_m: f64) -> (f64, f64) {
+    let e2 = WGS84_F * (2.0 - WGS84_F);
+    let s = lat_rad.sin();
+    let w = (1.0 - e2 * s * s).sqrt();
+    let m = WGS84_A_M * (1.0 - e2) / (w * w * w) + height_m;
+    let n = WGS84_A_M / w + height_m;
+    (m, n * lat_rad.cos())
+}
+
+/// The INS attitude as a rotation matrix enu_from_body (FLU).
+pub fn enu_from_flu(e: &InsEpoch) -> Matrix3<f64> {
+    let [x, y, z, w] = e.q_enu_from_flu;
+    UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z)).to_rotation_matrix().into_inner()
+}
+
+/// A node's linearization point: the INS point and attitude (interpolated between epochs
+/// for a fix that falls between them).
+#[derive(Debug, Clone, Copy)]
+pub struct NodePoint {
+    pub nav: NavPoint3,
+    pub enu_from_flu: Matrix3<f64>,
+}
+
+impl NodePoint {
+    /// The point of an INS epoch.
+    pub fn at_epoch(e: &InsEpoch) -> Self {
+        let r = enu_from_flu(e);
+        let f = r * Vector3::from(e.accel_flu_mps2);
+        NodePoint {
+            nav: NavPoint3 {
+                lat_rad: e.lat_rad,
+                lon_rad: e.lon_rad,
+                height_m: e.height_m,
+                v_enu_mps: e.v_enu_mps,
+                f_enu_mps2: [f.x, f.y, f.z],
+            },
+            enu_from_flu: r,
+        }
+    }
+
+    /// Between epochs `a` and `b` at fraction `u` ∈ [0, 1] (linear position and velocity,
+    /// slerped attitude; specific force of the nearer epoch).
+    pub fn between(a: &InsEpoch, b: &InsEpoch, u: f64) -> Self {
+        let pa = Self::at_epoch(a);
+        let pb = Self::at_epoch(b);
+        let lerp = |x: f64, y: f64| x + (y - x) * u;
+        let qa = UnitQuaternion::from_matrix(&pa.enu_from_flu);
+        let qb = UnitQuaternion::from_matrix(&pb.enu_from_flu);
+        let q = qa.try_slerp(&qb, u, 1e-12).unwrap_or(qa);
+        let near = if u < 0.5 { pa } else { pb };
+        NodePoint {
+            nav: NavPoint3 {
+                lat_rad: lerp(a.lat_rad, b.lat_rad),
+                lon_rad: lerp(a.lon_rad, b.lon_rad),
+                height_m: lerp(a.height_m, b.height_m),
+                v_enu_mps: [0, 1, 2].map(|i| lerp(a.v_enu_mps[i], b.v_enu_mps[i])),
+                f_enu_mps2: near.nav.f_enu_mps2,
+            },
+            enu_from_flu: q.to_rotation_matrix().into_inner(),
+        }
+    }
+}
+
+/// The system: the extended model and the configuration it was built with.
+#[derive(Debug, Clone)]
+pub struct System {
+    pub model: ExtendedModel,
+    k1_per_s: f64,
+    k2_per_s2: f64,
+    gm_tau_s: f64,
+    /// Steady 1σ of the GNSS Gauss–Markov states (E, N, U), m.
+    pub gm_sigma_m: [f64; 3],
+    white_fraction: f64,
+    /// G Qc Gᵀ, 19×19.
+    q: DMatrix<f64>,
+    pub lever_arm_flu_m: Vector3<f64>,
+    /// Configured sigmas when a fix has no covariance: horizontal, vertical, m.
+    pub sigma_default_m: (f64, f64),
+}
+
+/// A GNSS measurement ready for the update.
+#[derive(Debug, Clone)]
+pub struct Measurement {
+    pub h: DMatrix<f64>,
+    pub r: DMatrix<f64>,
+    pub z: DVector<f64>,
+}
+
+impl System {
+    /// The system for `config` and the receiver `gnss` (its lever arm and default sigmas).
+    pub fn new(config: &ProcessConfig, gnss: &GnssSetup) -> Self {
+        let model = ExtendedModel::new(&config.lasernav, config.vertical);
+        let (k1_per_s, k2_per_s2) = match config.baro_loop {
+            Some((w, zeta)) => (2.0 * zeta * w, w * w + 2.0 * GRAVITY_MPS2 / EARTH_RADIUS_M),
+            None => (0.0, 0.0),
+        };
+        let wf = config.gnss_white_fraction.clamp(0.0, 1.0);
+        let gm = (1.0 - wf).sqrt();
+        let (sh, sv) = (gnss.sigma_horizontal_m, gnss.sigma_vertical_m);
+        let gm_sigma_m = [sh * gm, sh * gm, sv * gm];
+        let tau = config.gnss_correlation_time_s.max(1e-3);
+        let mut q = DMatrix::zeros(N, N);
+        q.view_mut((0, 0), (N16, N16)).copy_from(&model.process_noise());
+        for (k, i) in [GM_E, GM_N, GM_U].into_iter().enumerate() {
+            q[(i, i)] = 2.0 * gm_sigma_m[k].powi(2) / tau;
+        }
+        System {
+            model,
+            k1_per_s,
+            k2_per_s2,
+            gm_tau_s: tau,
+            gm_sigma_m,
+            white_fraction: wf,
+            q,
+            lever_arm_flu_m: Vector3::from(gnss.lever_arm_flu_m),
+            sigma_default_m: (sh, sv),
+        }
+    }
+
+    /// Initial covariance at latitude `lat_rad`.
+    pub fn p0(&self, config: &ProcessConfig, lat_rad: f64) -> DMatrix<f64> {
+        let p16 = self.model.p0(
+            lat_rad,
+            config.initial_position_m,
+            config.initial_velocity_mps,
+            config.initial_tilt_rad,
+            config.initial_azimuth_rad,
+        );
+        let mut p = DMatrix::zeros(N, N);
+        p.view_mut((0, 0), (N16, N16)).copy_from(&p16);
+        for (k, i) in [GM_E, GM_N, GM_U].into_iter().enumerate() {
+            p[(i, i)] = self.gm_sigma_m[k].powi(2);
+        }
+        p
+    }
+
+    /// F (19×19) at a node.
+    pub fn f(&self, p: &NodePoint) -> Result<DMatrix<f64>, crate::ins::InsError> {
+        let f16 = self.model.f(&p.nav)?;
+        let mut f = DMatrix::zeros(N, N);
+        f.view_mut((0, 0), (N16, N16)).copy_from(&f16);
+        f[(HEIGHT, HEIGHT)] -= self.k1_per_s;
+        f[(HEIGHT, BARO_BIAS)] += self.k1_per_s;
+        f[(VU, HEIGHT)] -= self.k2_per_s2;
+        f[(VU, BARO_BIAS)] += self.k2_per_s2;
+        for i in [GM_E, GM_N, GM_U] {
+            f[(i, i)] = -1.0 / self.gm_tau_s;
+        }
+        Ok(f)
+    }
+
+    /// Φ = I + FΔ + (FΔ)²/2 and Qd = QΔ from node point `p` over `dt_s`, into `phi`, `qd`
+    /// (`scratch` is N×N).
+    pub fn transition_into(
+        &self,
+        p: &NodePoint,
+        dt_s: f64,
+        phi: &mut DMatrix<f64>,
+        qd: &mut DMatrix<f64>,
+        scratch: &mut DMatrix<f64>,
+    ) -> Result<(), crate::ins::InsError> {
+        let mut fd = self.f(p)?;
+        fd *= dt_s;
+        mul_into(scratch, &fd, &fd);
+        phi.fill_with_identity();
+        *phi += &fd;
+        phi.zip_apply(&*scratch, |a, b| *a += 0.5 * b);
+        qd.copy_from(&self.q);
+        *qd *= dt_s;
+        Ok(())
+    }
+
+    /// The measurement of `fix` at node point `p`.
+    pub fn measurement(&self, p: &NodePoint, fix: &GnssFix) -> Measurement {
+        let (m_lat, m_lon) = wgs84_metres_per_rad(p.nav.lat_rad, p.nav.height_m);
+        let a = p.enu_from_flu * self.lever_arm_flu_m; // antenna from IMU point, ENU, m
+        let z = DVector::from_row_slice(&[
+            (p.nav.lat_rad - fix.lat_deg.to_radians()) * m_lat + a.y,
+            (p.nav.lon_rad - fix.lon_deg.to_radians()) * m_lon + a.x,
+            p.nav.height_m + a.z - fix.height_m,
+        ]);
+        let mut h = DMatrix::zeros(3, N);
+        h[(0, LAT)] = m_lat;
+        h[(1, LON)] = m_lon;
+        h[(2, HEIGHT)] = 1.0;
+        // a × ψ, rows north, east, up (ENU components 1, 0, 2).
+        h[(0, PSI_E)] += a.z;
+        h[(0, PSI_A)] -= a.x;
+        h[(1, PSI_A)] += a.y;
+        h[(1, PSI_N)] -= a.z;
+        h[(2, PSI_N)] += a.x;
+        h[(2, PSI_E)] -= a.y;
+        h[(0, GM_N)] = -1.0;
+        h[(1, GM_E)] = -1.0;
+        h[(2, GM_U)] = -1.0;
+        // Covariance, ENU → NEU order, white part only (the Gauss–Markov part is in the state).
+        let cov = match fix.cov_enu_m2 {
+            Some(c) => {
+                let idx = [1usize, 0, 2];
+                DMatrix::from_fn(3, 3, |i, j| c[idx[i] * 3 + idx[j]])
+            }
+            None => {
+                let (sh, sv) = self.sigma_default_m;
+                DMatrix::from_diagonal(&DVector::from_row_slice(&[sh * sh, sh * sh, sv * sv]))
+            }
+        };
+        let mut r = cov * self.white_fraction.max(1e-6);
+        crate::kf::linalg::hermitian_part_in_place(&mut r);
+        Measurement { h, r, z }
+    }
+}

@@ -1,0 +1,326 @@
+//! One tape through the trajectory stage: ingest, forward filter, RTS smoother, corrected
+//! trajectory, outputs and report ([`process`]); and the in-memory core the benchmark and the
+//! tests call without a tape ([`smooth_epochs`]).
+//!
+//! Data loss (exit code 3 in the CLI) is: no GNSS fix at all, a GNSS gap longer than the
+//! threshold bridged, fixes rejected by the gate, or messages the tape reader lost.
+//! Must not: print; the CLI decides what the user sees.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use serde_json::{json, Value};
+
+use super::backward::{self, BackwardStats, EpochEstimate};
+use super::forward::{self, ForwardRun};
+use super::ingest::{GnssFix, GnssSetup, Ingested, InsEpoch};
+use super::model::System;
+use super::report::{figure, innovation_stats, sha256_file, Figure};
+use super::solution::{correct, Solution};
+use super::truth::{compare, nees, Table};
+use super::{chi2_quantile, output, ProcessConfig, SmoothError};
+
+/// What `dovetail process` was asked to do.
+#[derive(Debug, Clone)]
+pub struct ProcessOptions {
+    pub tape: PathBuf,
+    pub out: PathBuf,
+    pub truth: Option<PathBuf>,
+    pub csv: bool,
+    pub config: ProcessConfig,
+}
+
+/// The smoother's result over a set of epochs.
+#[derive(Debug, Clone)]
+pub struct Smoothed {
+    pub forward: ForwardRun,
+    pub estimates: Vec<EpochEstimate>,
+    pub stats: BackwardStats,
+    pub solution: Solution,
+}
+
+/// Forward filter + RTS smoother + correction over epochs and fixes held in memory.
+pub fn smooth_epochs(
+    config: &ProcessConfig,
+    gnss: &GnssSetup,
+    epochs: &[InsEpoch],
+    fixes: &[GnssFix],
+) -> Result<Smoothed, SmoothError> {
+    let system = System::new(config, gnss);
+    let fwd = forward::run(config, &system, epochs, fixes)?;
+    let (estimates, stats) = backward::run(&system, epochs, &fwd)?;
+    let poses = epochs.iter().zip(&estimates).zip(&fwd.gnss_used).map(|((e, s), &u)| correct(e, s, u)).collect();
+    Ok(Smoothed { forward: fwd, estimates, stats, solution: Solution { poses } })
+}
+
+/// A GNSS gap: no fix for longer than the threshold (from the INS start / to the INS end too).
+fn gaps(epochs: &[InsEpoch], fixes: &[GnssFix], threshold_s: f64) -> Vec<(f64, f64)> {
+    let t0 = epochs[0].t.as_secs_f64();
+    let t1 = epochs[epochs.len() - 1].t.as_secs_f64();
+    let mut times: Vec<f64> = vec![t0];
+    times.extend(fixes.iter().map(|f| f.t.as_secs_f64()).filter(|t| *t >= t0 && *t <= t1));
+    times.push(t1);
+    times.windows(2).filter(|w| w[1] - w[0] > threshold_s).map(|w| (w[0], w[1])).collect()
+}
+
+/// The outcome of [`process`].
+#[derive(Debug, Clone)]
+pub struct Outcome {
+    pub report: Value,
+    pub warnings: Vec<String>,
+    pub data_loss: bool,
+}
+
+/// Processes one tape into `options.out`.
+pub fn process(options: &ProcessOptions) -> Result<Outcome, SmoothError> {
+    let start = Instant::now();
+    let config = &options.config;
+    let mut warnings = Vec::new();
+    let ing = Ingested::read(&options.tape)?;
+    let t_read = start.elapsed().as_secs_f64();
+    let gnss = match ing.gnss {
+        Some(g) => g,
+        None => {
+            let (sh, sv) = ing
+                .fixes
+                .iter()
+                .find_map(|f| f.cov_enu_m2.map(|c| (c[0].max(c[4]).sqrt(), c[8].sqrt())))
+                .unwrap_or((1.0, 1.5));
+            warnings.push(format!(
+                "the tape has no valid `dovetail.gnss` record: lever arm taken as 0, sigmas {sh} m / {sv} m"
+            ));
+            GnssSetup { lever_arm_flu_m: [0.0; 3], sigma_horizontal_m: sh, sigma_vertical_m: sv }
+        }
+    };
+    if ing.fixes.is_empty() {
+        warnings.push("the tape holds no GNSS fix: the trajectory is the unaided INS, sigmas grow with time".into());
+    }
+    let sm = smooth_epochs(config, &gnss, &ing.epochs, &ing.fixes)?;
+    let t_smooth = start.elapsed().as_secs_f64() - t_read;
+    let poses = &sm.solution.poses;
+    std::fs::create_dir_all(&options.out)
+        .map_err(|e| SmoothError::Write { path: options.out.clone(), detail: e.to_string() })?;
+    output::write_parquet(&options.out.join("trajectory.parquet"), poses)?;
+    if options.csv {
+        output::write_csv(&options.out.join("trajectory.csv"), poses)?;
+    }
+    output::write_sbet(&options.out, poses)?;
+    let gap_list = gaps(&ing.epochs, &ing.fixes, config.gap_threshold_s);
+    let rejected: Vec<Value> = sm
+        .forward
+        .innovations
+        .iter()
+        .filter(|i| !i.accepted)
+        .map(|i| {
+            json!({"time_s": i.time_s, "nis": i.nis, "innovation_north_east_up_m": i.innovation_m,
+            "tape_index": ing.fixes[i.fix as usize].index})
+        })
+        .collect();
+    if !rejected.is_empty() {
+        warnings.push(format!("{} GNSS fixes rejected by the χ² gate", rejected.len()));
+    }
+    let long: Vec<_> = gap_list.iter().filter(|g| !ing.fixes.is_empty() || g.1 > g.0).collect();
+    if !ing.fixes.is_empty() && !long.is_empty() {
+        warnings.push(format!("{} GNSS gaps longer than {} s bridged by the INS", long.len(), config.gap_threshold_s));
+    }
+    let t0 = ing.epochs[0].t.as_secs_f64();
+    let mut report = json!({
+        "inputs": inputs(options)?,
+        "config": {
+            "states": super::model::N,
+            "gate_probability": config.gate_probability,
+            "gate_nis": sm.forward.gate,
+            "gnss_correlation_time_s": config.gnss_correlation_time_s,
+            "gnss_white_fraction": config.gnss_white_fraction,
+            "baro_loop_radps_damping": config.baro_loop,
+            "lever_arm_flu_m": gnss.lever_arm_flu_m,
+            "sigma_horizontal_m": gnss.sigma_horizontal_m,
+            "sigma_vertical_m": gnss.sigma_vertical_m,
+        },
+        "counts": {
+            "messages": ing.counts,
+            "epochs": ing.epochs.len(),
+            "fixes": ing.fixes.len(),
+            "fixes_outside_ins_span": sm.forward.fixes_outside,
+            "fixes_applied": sm.forward.innovations.iter().filter(|i| i.accepted).count(),
+            "fixes_rejected": rejected.len(),
+            "nodes": sm.forward.nodes.len(),
+            "checkpoints": sm.forward.checkpoints.len(),
+        },
+        "gaps": gap_list.iter().map(|g| json!({"start_s": g.0, "end_s": g.1, "duration_s": g.1 - g.0,
+            "start_from_first_epoch_s": g.0 - t0})).collect::<Vec<_>>(),
+        "gating": {"gate_nis": sm.forward.gate, "rejected": rejected},
+        "consistency": {
+            "nodes_checked": sm.stats.nodes,
+            "smoothed_variance_above_filtered_nodes": sm.stats.consistency_violations,
+            "worst_smoothed_over_filtered_variance": sm.stats.worst_variance_ratio,
+            "forward_smoother_separation_over_3sigma_nodes": sm.stats.separation_exceed,
+            "max_forward_smoother_separation_sigma": sm.stats.max_separation_sigma,
+            "note": "separation: |x_filtered - x_smoothed| against sqrt(P_filtered - P_smoothed), position and psi states",
+        },
+        "innovations": innovation_stats(&sm.forward.innovations),
+        "tape_problems": ing.problems,
+        "tape_data_loss": ing.data_loss,
+    });
+    let mut figures = plots(&sm, t0);
+    if let Some(truth_path) = &options.truth {
+        let truth = Table::read(truth_path)?;
+        let traj = table_of(&sm.solution);
+        let cmp = compare(&traj, &truth);
+        let ne = nees(&traj, &truth, &cmp, &sm.estimates);
+        let (lo, hi) = (chi2_quantile(6, 0.025), chi2_quantile(6, 0.975));
+        let inside = ne.iter().filter(|(_, q)| *q >= lo && *q <= hi).count() as f64 / ne.len().max(1) as f64;
+        let mean = ne.iter().map(|x| x.1).sum::<f64>() / ne.len().max(1) as f64;
+        report["truth"] = json!({
+            "comparison": cmp,
+            "components": super::truth::COMPONENTS,
+            "nees": {"dof": 6, "band_95": [lo, hi], "fraction_in_band": inside, "mean": mean, "epochs": ne.len()},
+        });
+        figures.extend(truth_plots(&cmp, &sm, t0, &ne));
+    }
+    report["warnings"] = json!(warnings);
+    let data_loss =
+        ing.fixes.is_empty() || !rejected.is_empty() || gap_list.iter().any(|_| !ing.fixes.is_empty()) || ing.data_loss;
+    report["data_loss"] = json!(data_loss);
+    report["timings_s"] =
+        json!({"read": t_read, "filter_and_smoother": t_smooth, "total": start.elapsed().as_secs_f64()});
+    super::report::write(&options.out, &report, &figures)?;
+    Ok(Outcome { report, warnings, data_loss })
+}
+
+fn inputs(options: &ProcessOptions) -> Result<Value, SmoothError> {
+    let one = |p: &Path| -> Result<Value, SmoothError> {
+        let bytes = std::fs::metadata(p).map(|m| m.len()).unwrap_or(0);
+        Ok(json!({"path": p.display().to_string(), "bytes": bytes, "sha256": sha256_file(p)?}))
+    };
+    Ok(json!({"tape": one(&options.tape)?, "truth": options.truth.as_deref().map(one).transpose()?}))
+}
+
+/// The solution as a comparison table.
+pub fn table_of(s: &Solution) -> Table {
+    let p = &s.poses;
+    Table {
+        cols: vec![
+            p.iter().map(|x| x.t.as_secs_f64()).collect(),
+            p.iter().map(|x| x.lat_rad.to_degrees()).collect(),
+            p.iter().map(|x| x.lon_rad.to_degrees()).collect(),
+            p.iter().map(|x| x.height_m).collect(),
+            p.iter().map(|x| x.roll_rad.to_degrees()).collect(),
+            p.iter().map(|x| x.pitch_rad.to_degrees()).collect(),
+            p.iter().map(|x| x.heading_rad.to_degrees()).collect(),
+        ],
+    }
+}
+
+fn plots(sm: &Smoothed, t0: f64) -> Vec<Figure> {
+    let poses = &sm.solution.poses;
+    let ts = |i: usize| poses[i].t.as_secs_f64() - t0;
+    let n = poses.len();
+    let (m_lat, m_lon) = super::model::wgs84_metres_per_rad(poses[0].lat_rad, poses[0].height_m);
+    let pos = ["east", "north", "up"];
+    let fsig = |i: usize, k: usize| {
+        let f = &sm.estimates[i].filtered_sigma;
+        match k {
+            0 => f[1] as f64 * m_lon,
+            1 => f[0] as f64 * m_lat,
+            _ => f[2] as f64,
+        }
+    };
+    let mut s = Vec::new();
+    for (k, name) in pos.iter().enumerate() {
+        s.push((format!("filtered {name}"), (0..n).map(|i| (ts(i), fsig(i, k))).collect()));
+        s.push((format!("smoothed {name}"), (0..n).map(|i| (ts(i), poses[i].sigma_enu_m[k])).collect()));
+    }
+    let mut a = Vec::new();
+    for (k, name) in ["psi east", "psi north", "psi up"].iter().enumerate() {
+        a.push((
+            format!("filtered {name}"),
+            (0..n).map(|i| (ts(i), (sm.estimates[i].filtered_sigma[3 + k] as f64).to_degrees())).collect(),
+        ));
+    }
+    for (k, name) in ["roll", "pitch", "heading"].iter().enumerate() {
+        a.push((format!("smoothed {name}"), (0..n).map(|i| (ts(i), poses[i].sigma_rph_rad[k].to_degrees())).collect()));
+    }
+    let inn = &sm.forward.innovations;
+    let mut iv = Vec::new();
+    for (k, name) in ["north", "east", "up"].iter().enumerate() {
+        iv.push((format!("innovation {name}"), inn.iter().map(|i| (i.time_s - t0, i.innovation_m[k])).collect()));
+    }
+    iv.push(("+3 sigma (up)".into(), inn.iter().map(|i| (i.time_s - t0, 3.0 * i.sigma_m[2])).collect()));
+    iv.push(("-3 sigma (up)".into(), inn.iter().map(|i| (i.time_s - t0, -3.0 * i.sigma_m[2])).collect()));
+    let nis = vec![
+        ("NIS".to_string(), inn.iter().map(|i| (i.time_s - t0, i.nis.max(1e-6))).collect()),
+        ("gate".to_string(), inn.iter().map(|i| (i.time_s - t0, sm.forward.gate)).collect::<Vec<_>>()),
+    ];
+    let (lat0, lon0) = (poses[0].lat_rad, poses[0].lon_rad);
+    let track = vec![(
+        "smoothed track".to_string(),
+        poses.iter().map(|p| ((p.lon_rad - lon0) * m_lon, (p.lat_rad - lat0) * m_lat)).collect(),
+    )];
+    vec![
+        figure(
+            "sigma_position.png",
+            "Position 1-sigma: filtered (sawtooth) and smoothed",
+            "time since start, s",
+            "m",
+            s,
+            true,
+        ),
+        figure("sigma_attitude.png", "Attitude 1-sigma", "time since start, s", "deg", a, true),
+        figure(
+            "innovations.png",
+            "GNSS innovations (z - Hx) with the up 3-sigma bound",
+            "time since start, s",
+            "m",
+            iv,
+            false,
+        ),
+        figure(
+            "nis.png",
+            "Normalized innovation squared and the chi-square gate",
+            "time since start, s",
+            "NIS",
+            nis,
+            true,
+        ),
+        figure("track.png", "Track (east, north from the first epoch)", "east, m", "north, m", track, false),
+    ]
+}
+
+fn truth_plots(cmp: &super::truth::Comparison, sm: &Smoothed, t0: f64, ne: &[(f64, f64)]) -> Vec<Figure> {
+    let poses = &sm.solution.poses;
+    let mut p = Vec::new();
+    let mut a = Vec::new();
+    for (k, name) in super::truth::COMPONENTS.iter().enumerate() {
+        let series: Vec<(f64, f64)> = cmp.errors.iter().map(|(t, e)| (t - t0, e[k])).collect();
+        if k < 3 {
+            p.push((format!("error {name}"), series));
+        } else {
+            a.push((format!("error {name}"), series));
+        }
+    }
+    let sig = |k: usize, deg: bool| -> Vec<(f64, f64)> {
+        cmp.rows
+            .iter()
+            .map(|&i| {
+                let q = &poses[i];
+                let s = if deg { q.sigma_rph_rad[k].to_degrees() } else { q.sigma_enu_m[k] };
+                (q.t.as_secs_f64() - t0, 3.0 * s)
+            })
+            .collect()
+    };
+    p.push(("3 sigma up".into(), sig(2, false)));
+    a.push(("3 sigma heading".into(), sig(2, true)));
+    vec![
+        figure("errors_position.png", "Position error vs truth", "time since start, s", "m", p, false),
+        figure("errors_attitude.png", "Attitude error vs truth", "time since start, s", "deg", a, false),
+        figure(
+            "nees.png",
+            "NEES (6 dof) vs truth",
+            "time since start, s",
+            "NEES",
+            vec![("NEES".into(), ne.iter().map(|(t, q)| (t - t0, q.max(1e-6))).collect())],
+            true,
+        ),
+    ]
+}
