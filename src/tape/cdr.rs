@@ -6,12 +6,11 @@
 //! Must not: look at channels, stamps order or topics' names beyond labelling problems.
 
 use byteorder::{BigEndian, LittleEndian};
-use serde::de::DeserializeOwned;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::error::TapeProblem;
-use super::msg::{Image, Imu, NavSatFix, NavSatStatus, TwistStamped, Vector3};
-use super::{Body, ScanLine, Stream};
+use super::msg::{Header, Imu, NavSatFix, NavSatStatus, TwistStamped, Vector3};
+use super::{Body, ScanLine, Stream, TapeMessage};
 use crate::time::UtcNs;
 
 /// CDR payloads may be padded to a multiple of 4 bytes; more trailing bytes than this hint at
@@ -27,7 +26,7 @@ pub fn encode<T: Serialize>(msg: &T) -> Result<Vec<u8>, String> {
 
 /// Deserializes a CDR payload with its encapsulation header; returns the message and the
 /// number of bytes left over after it.
-pub fn decode<T: DeserializeOwned>(data: &[u8]) -> Result<(T, usize), String> {
+pub fn decode<'de, T: Deserialize<'de>>(data: &'de [u8]) -> Result<(T, usize), String> {
     let Some((head, body)) = data.split_first_chunk::<4>() else {
         return Err(format!("payload of {} bytes is shorter than the 4-byte CDR header", data.len()));
     };
@@ -65,10 +64,10 @@ impl Ctx<'_> {
         }
     }
 
-    fn vector(&self, field: &str, v: &Vector3) -> Result<(), TapeProblem> {
-        self.finite(&format!("{field}.x"), v.x)?;
-        self.finite(&format!("{field}.y"), v.y)?;
-        self.finite(&format!("{field}.z"), v.z)
+    fn vector(&self, fields: [&str; 3], v: &Vector3) -> Result<(), TapeProblem> {
+        self.finite(fields[0], v.x)?;
+        self.finite(fields[1], v.y)?;
+        self.finite(fields[2], v.z)
     }
 
     fn range(&self, field: &str, value: f64, limit: f64) -> Result<(), TapeProblem> {
@@ -106,8 +105,8 @@ fn check_imu(c: &Ctx, m: &Imu) -> Result<(), TapeProblem> {
     if (norm - 1.0).abs() > 1e-3 {
         return Err(c.out_of_range("orientation (quaternion norm)", norm));
     }
-    c.vector("angular_velocity", &m.angular_velocity)?;
-    c.vector("linear_acceleration", &m.linear_acceleration)
+    c.vector(["angular_velocity.x", "angular_velocity.y", "angular_velocity.z"], &m.angular_velocity)?;
+    c.vector(["linear_acceleration.x", "linear_acceleration.y", "linear_acceleration.z"], &m.linear_acceleration)
 }
 
 fn check_gnss(c: &Ctx, m: &NavSatFix) -> Result<(), TapeProblem> {
@@ -123,22 +122,54 @@ fn check_gnss(c: &Ctx, m: &NavSatFix) -> Result<(), TapeProblem> {
         return Err(c.out_of_range("position_covariance_type", f64::from(m.position_covariance_type)));
     }
     if m.position_covariance_type > 0 {
-        for (i, v) in m.position_covariance.iter().enumerate() {
-            c.finite(&format!("position_covariance[{i}]"), *v)?;
+        if let Some(i) = m.position_covariance.iter().position(|v| !v.is_finite()) {
+            c.finite(&format!("position_covariance[{i}]"), m.position_covariance[i])?;
         }
     }
     Ok(())
 }
 
-fn scan_line(c: &Ctx, m: Image) -> Result<ScanLine, TapeProblem> {
+/// A `sensor_msgs/Image` decoded without copying its samples or its encoding name.
+#[derive(Deserialize)]
+struct ImageView<'a> {
+    header: Header,
+    height: u32,
+    width: u32,
+    encoding: EncodingName,
+    is_bigendian: u8,
+    step: u32,
+    #[serde(borrow)]
+    data: &'a [u8],
+}
+
+/// An image encoding: `None` for `mono16`, else the name found.
+struct EncodingName(Option<String>);
+
+impl<'de> Deserialize<'de> for EncodingName {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = EncodingName;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("an image encoding name")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<EncodingName, E> {
+                Ok(EncodingName((v != "mono16").then(|| v.to_string())))
+            }
+        }
+        d.deserialize_str(V)
+    }
+}
+
+fn scan_line(c: &Ctx, m: ImageView) -> Result<ScanLine, TapeProblem> {
     let bad = |detail: String| TapeProblem::ImageLayout {
         index: c.index,
         topic: c.topic.to_string(),
         stamp: c.stamp,
         detail,
     };
-    if m.encoding != "mono16" {
-        return Err(bad(format!("encoding is `{}`, expected `mono16`", m.encoding)));
+    if let EncodingName(Some(name)) = &m.encoding {
+        return Err(bad(format!("encoding is `{name}`, expected `mono16`")));
     }
     if m.height != 1 || m.width == 0 {
         return Err(bad(format!("image is {}x{} (width x height), expected one line", m.width, m.height)));
@@ -161,8 +192,8 @@ fn scan_line(c: &Ctx, m: Image) -> Result<ScanLine, TapeProblem> {
     Ok(ScanLine { header: m.header, pixels })
 }
 
-fn decode_checked<'t, T: DeserializeOwned>(
-    data: &[u8],
+fn decode_checked<'d, 't, T: Deserialize<'d>>(
+    data: &'d [u8],
     index: u64,
     topic: &'t str,
     stamp_of: impl Fn(&T) -> UtcNs,
@@ -173,58 +204,60 @@ fn decode_checked<'t, T: DeserializeOwned>(
     Ok((m, Ctx { index, topic, stamp }, trailing))
 }
 
-/// Decodes and checks message `index` of `stream` (on `topic`). On success also returns a
-/// warning when unexpected bytes follow the message.
-pub fn decode_body(
+/// A decoded, checked message (boxed, so it moves as a pointer from here to the reader's
+/// caller), and a warning when unexpected bytes follow it.
+pub type Decoded = (Box<TapeMessage>, Option<Box<TapeProblem>>);
+
+/// Decodes and checks message `index` of `stream` (on `topic`, recorded at `log_time_ns`).
+pub fn decode_message(
     stream: Stream,
     data: &[u8],
     index: u64,
     topic: &str,
-) -> Result<(Body, Option<TapeProblem>), TapeProblem> {
-    let (body, ctx, trailing) = match stream {
+    log_time_ns: u64,
+) -> Result<Decoded, Box<TapeProblem>> {
+    let message = |stamp: UtcNs, body: Body| Box::new(TapeMessage { index, seq: 0, stamp, log_time_ns, body });
+    let (msg, ctx, trailing) = match stream {
         Stream::Imu => {
             let (m, c, t) = decode_checked::<Imu>(data, index, topic, |m| m.header.stamp.utc())?;
             check_imu(&c, &m)?;
-            (Body::Imu(m), c, t)
+            (message(c.stamp, Body::Imu(m)), c, t)
         }
         Stream::InsFix => {
             let (m, c, t) = decode_checked::<NavSatFix>(data, index, topic, |m| m.header.stamp.utc())?;
             c.position(&m)?;
-            (Body::InsFix(m), c, t)
+            (message(c.stamp, Body::InsFix(m)), c, t)
         }
         Stream::InsVelocity => {
             let (m, c, t) = decode_checked::<TwistStamped>(data, index, topic, |m| m.header.stamp.utc())?;
-            c.vector("twist.linear", &m.twist.linear)?;
-            (Body::InsVelocity(m), c, t)
+            c.vector(["twist.linear.x", "twist.linear.y", "twist.linear.z"], &m.twist.linear)?;
+            (message(c.stamp, Body::InsVelocity(m)), c, t)
         }
         Stream::GnssFix => {
             let (m, c, t) = decode_checked::<NavSatFix>(data, index, topic, |m| m.header.stamp.utc())?;
             check_gnss(&c, &m)?;
-            (Body::GnssFix(m), c, t)
+            (message(c.stamp, Body::GnssFix(m)), c, t)
         }
         Stream::ScannerLine => {
-            let (m, c, t) = decode_checked::<Image>(data, index, topic, |m| m.header.stamp.utc())?;
+            let (m, c, t) = decode_checked::<ImageView>(data, index, topic, |m| m.header.stamp.utc())?;
             let line = scan_line(&c, m)?;
-            (Body::ScannerLine(line), c, t)
+            (message(c.stamp, Body::ScannerLine(line)), c, t)
         }
     };
-    let nanosec = body.header().stamp.nanosec;
+    let nanosec = msg.body.header().stamp.nanosec;
     if nanosec >= 1_000_000_000 {
-        return Err(ctx.out_of_range("header.stamp.nanosec", f64::from(nanosec)));
+        return Err(Box::new(ctx.out_of_range("header.stamp.nanosec", f64::from(nanosec))));
     }
-    let warning = (trailing > MAX_PADDING).then(|| TapeProblem::TrailingBytes {
-        index,
-        topic: topic.to_string(),
-        stamp: ctx.stamp,
-        count: trailing,
+    let warning = (trailing > MAX_PADDING).then(|| {
+        Box::new(TapeProblem::TrailingBytes { index, topic: topic.to_string(), stamp: ctx.stamp, count: trailing })
     });
-    Ok((body, warning))
+    Ok((msg, warning))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::tape::msg::Header;
+    use crate::tape::msg::Image;
 
     #[test]
     fn imu_round_trips_through_cdr() {
@@ -242,8 +275,11 @@ mod tests {
     fn short_payloads_are_problems_not_panics() {
         let bytes = encode(&NavSatFix::default()).unwrap();
         for cut in 0..bytes.len() {
-            let r = decode_body(Stream::GnssFix, &bytes[..cut], 3, "/gnss/fix");
-            assert!(matches!(r, Err(TapeProblem::Decode { index: 3, .. })), "cut {cut}: {r:?}");
+            let r = decode_message(Stream::GnssFix, &bytes[..cut], 3, "/gnss/fix", 0);
+            assert!(
+                matches!(r.as_ref().err().map(|e| &**e), Some(TapeProblem::Decode { index: 3, .. })),
+                "cut {cut}: {r:?}"
+            );
         }
     }
 
@@ -251,15 +287,20 @@ mod tests {
     fn image_step_mismatch_is_named() {
         let mut img = Image::mono16_line(Header::default(), &[1, 2, 3]);
         img.step = 8;
-        let r = decode_body(Stream::ScannerLine, &encode(&img).unwrap(), 0, "/scanner/line");
-        assert!(matches!(r, Err(TapeProblem::ImageLayout { ref detail, .. }) if detail.contains("step")), "{r:?}");
+        let r = decode_message(Stream::ScannerLine, &encode(&img).unwrap(), 0, "/scanner/line", 0);
+        assert!(
+            matches!(r.as_ref().err().map(|e| &**e), Some(TapeProblem::ImageLayout { detail, .. }) if detail.contains("step")),
+            "{r:?}"
+        );
     }
 
     #[test]
     fn nan_fields_are_named() {
         let mut m = TwistStamped::default();
         m.twist.linear.y = f64::NAN;
-        let r = decode_body(Stream::InsVelocity, &encode(&m).unwrap(), 9, "/ins/velocity");
-        assert!(matches!(r, Err(TapeProblem::NonFinite { index: 9, ref field, .. }) if field == "twist.linear.y"));
+        let r = decode_message(Stream::InsVelocity, &encode(&m).unwrap(), 9, "/ins/velocity", 0);
+        assert!(
+            matches!(r.as_ref().err().map(|e| &**e), Some(TapeProblem::NonFinite { index: 9, field, .. }) if field == "twist.linear.y")
+        );
     }
 }

@@ -7,44 +7,25 @@
 //!
 //! Must not: decode, or reorder beyond the window (that would need the whole tape in memory).
 
-use std::cmp::{Ordering, Reverse};
-use std::collections::BinaryHeap;
+use std::collections::VecDeque;
+use std::sync::Arc;
 
 use super::error::TapeProblem;
 use super::{Stream, TapeMessage};
 
-/// A held message, ordered by (stamp, file index).
+/// A held message and its sort key.
 struct Held {
-    topic: std::sync::Arc<str>,
-    msg: TapeMessage,
-}
-
-impl Held {
-    fn key(&self) -> (i64, u64) {
-        (self.msg.stamp.0, self.msg.index)
-    }
-}
-
-impl PartialEq for Held {
-    fn eq(&self, other: &Self) -> bool {
-        self.key() == other.key()
-    }
-}
-impl Eq for Held {}
-impl PartialOrd for Held {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
-    }
-}
-impl Ord for Held {
-    fn cmp(&self, other: &Self) -> Ordering {
-        self.key().cmp(&other.key())
-    }
+    key: (i64, u64),
+    topic: Arc<str>,
+    /// Boxed: a queue of small entries shifts cheaply, and a message is moved once in, once out.
+    msg: Box<TapeMessage>,
 }
 
 /// The reorder buffer.
 pub(crate) struct Merger {
-    heap: BinaryHeap<Reverse<Held>>,
+    /// The held messages sorted by (stamp, file index). Tapes are nearly in order, so a new
+    /// message almost always goes at the back: O(1), where a heap would sift every time.
+    queue: VecDeque<Held>,
     window_ns: i64,
     /// The newest stamp seen so far.
     newest: Option<i64>,
@@ -55,7 +36,7 @@ pub(crate) struct Merger {
     seq: [u64; 5],
 }
 
-fn slot(s: Stream) -> usize {
+fn stream_slot(s: Stream) -> usize {
     match s {
         Stream::Imu => 0,
         Stream::InsFix => 1,
@@ -68,7 +49,7 @@ fn slot(s: Stream) -> usize {
 impl Merger {
     pub(crate) fn new(window_ns: i64) -> Self {
         Merger {
-            heap: BinaryHeap::new(),
+            queue: VecDeque::new(),
             window_ns: window_ns.max(0),
             newest: None,
             frontier: None,
@@ -79,7 +60,7 @@ impl Merger {
 
     /// Takes in a message in file order; returns a problem if it is out of order beyond the
     /// window (then it is dropped when it can no longer be placed in order).
-    pub(crate) fn push(&mut self, topic: std::sync::Arc<str>, msg: TapeMessage) -> Option<TapeProblem> {
+    pub(crate) fn push(&mut self, topic: Arc<str>, msg: Box<TapeMessage>) -> Option<TapeProblem> {
         let stamp = msg.stamp.0;
         let newest = self.newest.map_or(stamp, |n| n.max(stamp));
         self.newest = Some(newest);
@@ -94,22 +75,29 @@ impl Merger {
             dropped,
         });
         if !dropped {
-            self.heap.push(Reverse(Held { topic, msg }));
+            let held = Held { key: (stamp, msg.index), topic, msg };
+            match self.queue.back() {
+                Some(last) if last.key > held.key => {
+                    let at = self.queue.partition_point(|h| h.key < held.key);
+                    self.queue.insert(at, held);
+                }
+                _ => self.queue.push_back(held),
+            }
         }
         problem
     }
 
     /// Passes on the oldest held message if it is at least one window older than the newest,
     /// or (when `draining`, at the end of the tape) any held message.
-    pub(crate) fn pop(&mut self, draining: bool) -> Option<Result<TapeMessage, TapeProblem>> {
-        let Reverse(oldest) = self.heap.peek()?;
-        let ready = draining || self.newest.is_some_and(|n| n.saturating_sub(oldest.msg.stamp.0) >= self.window_ns);
+    pub(crate) fn pop(&mut self, draining: bool) -> Option<Result<Box<TapeMessage>, TapeProblem>> {
+        let oldest = self.queue.front()?.key.0;
+        let ready = draining || self.newest.is_some_and(|n| n.saturating_sub(oldest) >= self.window_ns);
         if !ready {
             return None;
         }
-        let Reverse(Held { topic, mut msg }) = self.heap.pop()?;
+        let Held { topic, mut msg, .. } = self.queue.pop_front()?;
         self.frontier = Some(msg.stamp.0);
-        let s = slot(msg.body.stream());
+        let s = stream_slot(msg.body.stream());
         if let Some((stamp, first_index)) = self.last[s] {
             if stamp == msg.stamp.0 {
                 return Some(Err(TapeProblem::DuplicateStamp {
@@ -129,7 +117,7 @@ impl Merger {
     /// How many messages are held.
     #[cfg(test)]
     pub(crate) fn held(&self) -> usize {
-        self.heap.len()
+        self.queue.len()
     }
 }
 
@@ -149,9 +137,9 @@ mod tests {
     fn run(stamps_ms: &[i64], window_ms: i64) -> (Vec<(u64, u64)>, Vec<TapeProblem>, usize) {
         let mut m = Merger::new(window_ms * 1_000_000);
         let (mut out, mut problems, mut most_held) = (Vec::new(), Vec::new(), 0);
-        let topic: std::sync::Arc<str> = "/ins/velocity".into();
+        let topic: Arc<str> = "/ins/velocity".into();
         for (i, &s) in stamps_ms.iter().enumerate() {
-            problems.extend(m.push(topic.clone(), msg(i as u64, s)));
+            problems.extend(m.push(topic.clone(), Box::new(msg(i as u64, s))));
             most_held = most_held.max(m.held());
             while let Some(r) = m.pop(false) {
                 match r {

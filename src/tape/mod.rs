@@ -17,6 +17,7 @@ pub mod msg;
 pub mod reader;
 mod scan;
 pub mod schema;
+pub mod stream;
 mod summary;
 pub mod topics;
 pub mod writer;
@@ -24,7 +25,8 @@ pub mod writer;
 pub use error::{fmt_stamp, TapeError, TapeProblem};
 pub use metadata::{GnssConfig, MissionConfig, ScannerConfig, TapeMetadata};
 pub use msg::{Header, Image, Imu, MsgType, NavSatFix, NavSatStatus, Quaternion, Time, Twist, TwistStamped, Vector3};
-pub use reader::{ChannelInfo, MessageStream, ReadOptions, Tape};
+pub use reader::{ChannelInfo, ReadOptions, Tape};
+pub use stream::MessageStream;
 pub use topics::{Resolution, TopicNames};
 pub use writer::{Compression, TapeWriter, WriterOptions};
 

@@ -1,33 +1,24 @@
-//! The tape reader. [`Tape::open`] reads what the tape holds (header, channels, metadata),
-//! finds the streams and checks each found channel's encodings and schema layout — fatal
-//! [`TapeError`]s. [`Tape::messages`] then streams the messages of the found channels from the
-//! start of the file: decoded, checked, merged in stamp order within the reorder window;
-//! whatever is lost on the way (a cut, a bad payload, a late or repeated stamp) is a
-//! [`TapeProblem`] kept on the stream and logged once as a warning.
+//! Opening a tape. [`Tape::open`] reads what the tape holds (header, channels, metadata),
+//! finds the streams and checks each found channel's encodings and schema layout — failures
+//! are fatal [`TapeError`]s; invalid metadata records become [`TapeProblem`]s. Typed access to
+//! the metadata configurations says what is missing. [`Tape::messages`] hands over to
+//! `stream`, which delivers the messages.
 //!
-//! Must not: load the tape whole, or deliver a message that failed a check.
+//! Must not: read messages, or accept a channel whose layout differs from the contract's.
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::HashMap;
 use std::fs::File;
-use std::io::BufReader;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use mcap::records::{op, Record};
-
-use super::cdr::decode_body;
 use super::error::{TapeError, TapeProblem};
-use super::merge::Merger;
 use super::metadata::{ScannerConfig, TapeMetadata, GNSS_RECORD, MISSION_RECORD, SCANNER_RECORD};
-use super::scan::{Scanner, Stop};
 use super::schema::check_layout;
+use super::stream::MessageStream;
 pub use super::summary::ChannelInfo;
 use super::summary::{read_index, TapeIndex};
 use super::topics::{resolve, Resolution, TopicNames};
-use super::{GnssConfig, MissionConfig, Stream, TapeMessage, REORDER_WINDOW_NS};
-
-/// Warnings logged per kind of problem before the rest are only counted.
-const LOGGED_PER_KIND: u64 = 20;
+use super::{GnssConfig, MissionConfig, Stream, REORDER_WINDOW_NS};
 
 /// How to read a tape.
 #[derive(Debug, Clone)]
@@ -123,7 +114,8 @@ impl Tape {
         })
     }
 
-    /// Streams the messages of the found channels in stamp order.
+    /// Streams the messages of the found channels in stamp order (reading the file on a
+    /// second thread while this one decodes).
     pub fn messages(&self) -> Result<MessageStream, TapeError> {
         let file = File::open(&self.path).map_err(|source| TapeError::Io { path: self.path.clone(), source })?;
         let mut channels = HashMap::new();
@@ -133,20 +125,8 @@ impl Tape {
                 channels.insert(*id, (*stream, topic.clone()));
             }
         }
-        Ok(MessageStream {
-            path: self.path.clone(),
-            scanner: Scanner::new(BufReader::with_capacity(1 << 20, file)),
-            channels,
-            known: self.channels.iter().map(|c| c.id).collect(),
-            merger: Merger::new(self.options.reorder_window_ns),
-            next_index: 0,
-            ended: false,
-            raw_counts: BTreeMap::new(),
-            problems: Vec::new(),
-            problem_counts: BTreeMap::new(),
-            log: self.options.log_problems,
-            max_kept: self.options.max_kept_problems,
-        })
+        let known = self.channels.iter().map(|c| c.id).collect();
+        Ok(MessageStream::start(&self.path, file, channels, known, &self.options))
     }
 
     /// The scanner configuration, or an error saying it is missing or invalid.
@@ -202,154 +182,4 @@ fn check_channel(path: &Path, stream: Stream, c: &ChannelInfo) -> Result<(), Tap
         expected: expected.schema_name().to_string(),
         detail,
     })
-}
-
-/// The decoded messages of a tape in stamp order; problems are kept as they are found.
-pub struct MessageStream {
-    path: PathBuf,
-    scanner: Scanner<BufReader<File>>,
-    channels: HashMap<u16, (Stream, Arc<str>)>,
-    known: Vec<u16>,
-    merger: Merger,
-    next_index: u64,
-    ended: bool,
-    raw_counts: BTreeMap<u16, u64>,
-    problems: Vec<TapeProblem>,
-    problem_counts: BTreeMap<&'static str, u64>,
-    log: bool,
-    max_kept: usize,
-}
-
-impl MessageStream {
-    /// The problems found so far (at most `max_kept_problems`; see [`Self::problem_counts`]).
-    pub fn problems(&self) -> &[TapeProblem] {
-        &self.problems
-    }
-
-    /// How many problems of each kind were found so far, kept or not.
-    pub fn problem_counts(&self) -> &BTreeMap<&'static str, u64> {
-        &self.problem_counts
-    }
-
-    /// Whether anything was lost so far.
-    pub fn data_loss(&self) -> bool {
-        !self.problem_counts.is_empty()
-    }
-
-    /// Message records seen per channel id (all channels, decoded or not).
-    pub fn raw_counts(&self) -> &BTreeMap<u16, u64> {
-        &self.raw_counts
-    }
-
-    /// Message records seen so far, in file order.
-    pub fn messages_seen(&self) -> u64 {
-        self.next_index
-    }
-
-    fn report(&mut self, p: TapeProblem) {
-        let n = self.problem_counts.entry(p.kind()).or_insert(0);
-        *n += 1;
-        if self.log && *n <= LOGGED_PER_KIND {
-            tracing::warn!("{}: {p}", self.path.display());
-            if *n == LOGGED_PER_KIND {
-                tracing::warn!("{}: further `{}` problems are counted, not logged", self.path.display(), p.kind());
-            }
-        }
-        if self.problems.len() < self.max_kept {
-            self.problems.push(p);
-        }
-    }
-
-    /// Reads one record from the file into the merger.
-    fn read_one(&mut self) {
-        let index = self.next_index;
-        let channels = &self.channels;
-        let mut taken: Option<Taken> = None;
-        let mut end_of_data = false;
-        let step = self.scanner.step(|opcode, body| match opcode {
-            op::MESSAGE => {
-                taken = Some(match mcap::parse_record(opcode, body) {
-                    Ok(Record::Message { header, data }) => {
-                        let decoded = channels
-                            .get(&header.channel_id)
-                            .map(|(stream, topic)| (topic.clone(), decode_body(*stream, &data, index, topic)));
-                        Taken::Message { channel_id: header.channel_id, log_time_ns: header.log_time, decoded }
-                    }
-                    _ => Taken::Unparsed,
-                })
-            }
-            op::DATA_END => end_of_data = true,
-            _ => {}
-        });
-        match step {
-            Ok(more) => self.ended = !more || end_of_data,
-            Err(Stop::Io(e)) => {
-                let offset = self.scanner.offset();
-                self.report(TapeProblem::Corrupt { offset, messages: index, detail: e.to_string(), resumed: false });
-                self.ended = true;
-            }
-            Err(Stop::Truncated { offset }) => {
-                self.report(TapeProblem::Truncated { offset, messages: index });
-                self.ended = true;
-            }
-            Err(Stop::Corrupt { offset, detail, resumable }) => {
-                self.report(TapeProblem::Corrupt { offset, messages: index, detail, resumed: resumable });
-                self.ended = !resumable;
-            }
-        }
-        let Some(taken) = taken else { return };
-        self.next_index += 1;
-        let (channel_id, log_time_ns, decoded) = match taken {
-            Taken::Unparsed => {
-                let offset = self.scanner.offset();
-                let detail = format!("message record {index} is shorter than its header");
-                return self.report(TapeProblem::Corrupt { offset, messages: index, detail, resumed: true });
-            }
-            Taken::Message { channel_id, log_time_ns, decoded } => (channel_id, log_time_ns, decoded),
-        };
-        *self.raw_counts.entry(channel_id).or_insert(0) += 1;
-        match decoded {
-            None if !self.known.contains(&channel_id) => self.report(TapeProblem::UnknownChannel { index, channel_id }),
-            None => {}
-            Some((_, Err(p))) => self.report(p),
-            Some((topic, Ok((body, warning)))) => {
-                if let Some(w) = warning {
-                    self.report(w);
-                }
-                let msg = TapeMessage { index, seq: 0, stamp: body.stamp(), log_time_ns, body };
-                if let Some(p) = self.merger.push(topic, msg) {
-                    self.report(p);
-                }
-            }
-        }
-    }
-}
-
-/// What one message record gave.
-enum Taken {
-    Message {
-        channel_id: u16,
-        log_time_ns: u64,
-        decoded: Option<(Arc<str>, Result<(super::Body, Option<TapeProblem>), TapeProblem>)>,
-    },
-    Unparsed,
-}
-
-impl Iterator for MessageStream {
-    type Item = TapeMessage;
-
-    fn next(&mut self) -> Option<TapeMessage> {
-        loop {
-            while let Some(r) = self.merger.pop(self.ended) {
-                match r {
-                    Ok(m) => return Some(m),
-                    Err(p) => self.report(p),
-                }
-            }
-            if self.ended {
-                return None;
-            }
-            self.read_one();
-        }
-    }
 }

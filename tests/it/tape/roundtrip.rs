@@ -60,3 +60,31 @@ fn the_writer_is_deterministic() {
     let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
     assert_eq!(names.len(), 2, "no temporary files left: {names:?}");
 }
+
+#[test]
+fn topics_a_recorder_renamed_are_found_by_type_but_fixes_never_for_one_another() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("renamed.mcap");
+    let flight = Flight { seconds: 2.0, ..Flight::default() };
+    let mut topics = dovetail::tape::TopicNames::default();
+    topics.imu = "/novatel/imu".into();
+    topics.ins_fix = "/novatel/fix".into();
+    topics.scanner_line = "/cam/line".into();
+    flight.write(&path, &WriterOptions { topics: topics.clone(), ..WriterOptions::default() });
+    let (tape, read, problems) = read_all(&path, &ReadOptions::default());
+    assert!(problems.is_empty());
+    assert_eq!(read.len(), flight.messages().len());
+    let found = &tape.resolution.found;
+    assert_eq!((found[&Stream::Imu].topic.as_str(), found[&Stream::Imu].by_type), ("/novatel/imu", true));
+    assert_eq!(found[&Stream::InsFix].topic, "/novatel/fix", "the only NavSatFix channel besides /gnss/fix");
+    assert_eq!((found[&Stream::GnssFix].topic.as_str(), found[&Stream::GnssFix].by_type), ("/gnss/fix", false));
+    assert_eq!(found[&Stream::ScannerLine].topic, "/cam/line");
+    // With /gnss/fix renamed too, neither fix topic can be told apart: /ins/fix is missing.
+    topics.gnss_fix = "/novatel/gnss".into();
+    flight.write(&path, &WriterOptions { topics, ..WriterOptions::default() });
+    let err = dovetail::tape::Tape::open(&path, &ReadOptions::default()).unwrap_err().to_string();
+    assert!(err.contains("no channel for ins_fix") && err.contains("/novatel/gnss"), "{err}");
+    let tape = dovetail::tape::Tape::open(&path, &super::quiet()).unwrap();
+    assert!(!tape.resolution.found.contains_key(&Stream::GnssFix));
+    assert!(tape.resolution.notes.iter().any(|n| n.contains("not guessing")), "{:?}", tape.resolution.notes);
+}

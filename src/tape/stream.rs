@@ -1,0 +1,289 @@
+//! Streaming a tape's messages. A reading thread scans the file (I/O, decompression, record
+//! parsing) and hands over batches of raw payloads of the wanted channels through a bounded
+//! channel; the caller's thread decodes and checks each payload and merges the messages in
+//! stamp order within the reorder window. The two halves cost about the same, so on two cores
+//! the stream runs near the speed of bare record iteration, and memory stays at a few batches
+//! plus one window of messages whatever the tape's length. Everything lost on the way (a cut,
+//! a corrupt record, a bad payload, a late or repeated stamp) becomes a [`TapeProblem`] kept on
+//! the stream and logged once as a warning.
+//!
+//! Must not: deliver a message that failed a check, or buffer more than the bounded batches.
+
+use std::collections::{BTreeMap, HashMap, HashSet};
+use std::fs::File;
+use std::io::BufReader;
+use std::path::{Path, PathBuf};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
+use std::sync::Arc;
+
+use mcap::records::{op, Record};
+
+use super::cdr::decode_message;
+use super::error::TapeProblem;
+use super::merge::Merger;
+use super::reader::ReadOptions;
+use super::scan::{Scanner, Stop};
+use super::{Stream, TapeMessage};
+
+/// Warnings logged per kind of problem before the rest are only counted.
+const LOGGED_PER_KIND: u64 = 20;
+/// A batch is sent when it holds this many records or payload bytes.
+const BATCH_RECORDS: usize = 2048;
+const BATCH_BYTES: usize = 1 << 20;
+/// Batches in flight between the reading thread and the caller.
+const BATCHES_IN_FLIGHT: usize = 2;
+
+/// One message record as the reading thread found it.
+enum Item {
+    /// A message of a wanted channel; its payload is `data[start..end]` of the batch.
+    Wanted { index: u64, channel_id: u16, log_time_ns: u64, start: usize, end: usize },
+    /// A message of a channel no stream uses.
+    Other { index: u64, channel_id: u16 },
+    /// A problem of the container (the last item of the stream unless resumable).
+    Problem(TapeProblem),
+}
+
+#[derive(Default)]
+struct Batch {
+    data: Vec<u8>,
+    items: Vec<Item>,
+    last: bool,
+}
+
+/// Scans `file` and sends batches until the end, a fatal problem, or a dropped receiver;
+/// batches the caller is done with come back through `spent` to be filled again.
+fn read_file(file: File, wanted: HashSet<u16>, tx: SyncSender<Batch>, spent: Receiver<Batch>) {
+    let mut scanner = Scanner::new(BufReader::with_capacity(1 << 20, file));
+    let mut index = 0u64;
+    loop {
+        let mut batch = match spent.try_recv() {
+            Ok(mut b) => {
+                b.data.clear();
+                b.items.clear();
+                b
+            }
+            Err(_) => Batch { data: Vec::with_capacity(BATCH_BYTES + (64 << 10)), ..Batch::default() },
+        };
+        while batch.items.len() < BATCH_RECORDS && batch.data.len() < BATCH_BYTES && !batch.last {
+            let mut end_of_data = false;
+            let Batch { data, items, .. } = &mut batch;
+            let step = scanner.step(|opcode, body| match opcode {
+                op::MESSAGE => {
+                    let item = match mcap::parse_record(opcode, body) {
+                        Ok(Record::Message { header, data: payload }) if wanted.contains(&header.channel_id) => {
+                            let start = data.len();
+                            data.extend_from_slice(&payload);
+                            let (channel_id, log_time_ns, end) = (header.channel_id, header.log_time, data.len());
+                            Item::Wanted { index, channel_id, log_time_ns, start, end }
+                        }
+                        Ok(Record::Message { header, .. }) => Item::Other { index, channel_id: header.channel_id },
+                        _ => Item::Problem(TapeProblem::Decode {
+                            index,
+                            topic: "?".to_string(),
+                            detail: "the message record is shorter than its header".to_string(),
+                        }),
+                    };
+                    items.push(item);
+                    index += 1;
+                }
+                op::DATA_END => end_of_data = true,
+                _ => {}
+            });
+            let messages = index;
+            match step {
+                Ok(more) => batch.last = !more || end_of_data,
+                Err(Stop::Io(e)) => {
+                    let offset = scanner.offset();
+                    let p = TapeProblem::Corrupt { offset, messages, detail: e.to_string(), resumed: false };
+                    batch.items.push(Item::Problem(p));
+                    batch.last = true;
+                }
+                Err(Stop::Truncated { offset }) => {
+                    batch.items.push(Item::Problem(TapeProblem::Truncated { offset, messages }));
+                    batch.last = true;
+                }
+                Err(Stop::Corrupt { offset, detail, resumable }) => {
+                    let p = TapeProblem::Corrupt { offset, messages, detail, resumed: resumable };
+                    batch.items.push(Item::Problem(p));
+                    batch.last = !resumable;
+                }
+            }
+        }
+        let last = batch.last;
+        if tx.send(batch).is_err() || last {
+            return;
+        }
+    }
+}
+
+/// The decoded messages of a tape in stamp order; problems are kept as they are found.
+pub struct MessageStream {
+    path: PathBuf,
+    rx: Receiver<Batch>,
+    spent: SyncSender<Batch>,
+    batch: Batch,
+    next_item: usize,
+    channels: HashMap<u16, (Stream, Arc<str>)>,
+    known: Vec<u16>,
+    merger: Merger,
+    ended: bool,
+    seen: u64,
+    raw_counts: BTreeMap<u16, u64>,
+    problems: Vec<TapeProblem>,
+    problem_counts: BTreeMap<&'static str, u64>,
+    log: bool,
+    max_kept: usize,
+}
+
+impl MessageStream {
+    /// Starts reading `file` (the tape at `path`) on a new thread.
+    pub(crate) fn start(
+        path: &Path,
+        file: File,
+        channels: HashMap<u16, (Stream, Arc<str>)>,
+        known: Vec<u16>,
+        options: &ReadOptions,
+    ) -> Self {
+        let (tx, rx) = sync_channel(BATCHES_IN_FLIGHT);
+        let (spent, spent_rx) = sync_channel(BATCHES_IN_FLIGHT + 1);
+        let wanted: HashSet<u16> = channels.keys().copied().collect();
+        std::thread::spawn(move || read_file(file, wanted, tx, spent_rx));
+        MessageStream {
+            path: path.to_path_buf(),
+            rx,
+            spent,
+            batch: Batch::default(),
+            next_item: 0,
+            channels,
+            known,
+            merger: Merger::new(options.reorder_window_ns),
+            ended: false,
+            seen: 0,
+            raw_counts: BTreeMap::new(),
+            problems: Vec::new(),
+            problem_counts: BTreeMap::new(),
+            log: options.log_problems,
+            max_kept: options.max_kept_problems,
+        }
+    }
+
+    /// The problems found so far (at most `max_kept_problems`; see [`Self::problem_counts`]).
+    pub fn problems(&self) -> &[TapeProblem] {
+        &self.problems
+    }
+
+    /// How many problems of each kind were found so far, kept or not.
+    pub fn problem_counts(&self) -> &BTreeMap<&'static str, u64> {
+        &self.problem_counts
+    }
+
+    /// Whether anything was lost so far.
+    pub fn data_loss(&self) -> bool {
+        !self.problem_counts.is_empty()
+    }
+
+    /// Message records seen per channel id (all channels, decoded or not).
+    pub fn raw_counts(&self) -> &BTreeMap<u16, u64> {
+        &self.raw_counts
+    }
+
+    /// Message records seen so far, in file order.
+    pub fn messages_seen(&self) -> u64 {
+        self.seen
+    }
+
+    fn report(&mut self, p: TapeProblem) {
+        let n = self.problem_counts.entry(p.kind()).or_insert(0);
+        *n += 1;
+        if self.log && *n <= LOGGED_PER_KIND {
+            tracing::warn!("{}: {p}", self.path.display());
+            if *n == LOGGED_PER_KIND {
+                tracing::warn!("{}: further `{}` problems are counted, not logged", self.path.display(), p.kind());
+            }
+        }
+        if self.problems.len() < self.max_kept {
+            self.problems.push(p);
+        }
+    }
+
+    /// Takes the next item into the merger; false when the file has no more.
+    fn take_item(&mut self) -> bool {
+        while self.next_item >= self.batch.items.len() {
+            if self.batch.last {
+                return false;
+            }
+            match self.rx.recv() {
+                Ok(b) => {
+                    let done = std::mem::replace(&mut self.batch, b);
+                    let _ = self.spent.try_send(done); // recycled when the reader has room
+                }
+                Err(_) => {
+                    let detail = "the reading thread stopped unexpectedly".to_string();
+                    self.report(TapeProblem::Corrupt { offset: 0, messages: self.seen, detail, resumed: false });
+                    return false;
+                }
+            }
+            self.next_item = 0;
+        }
+        let i = self.next_item;
+        self.next_item += 1;
+        let (index, channel_id, log_time_ns, start, end) = match &mut self.batch.items[i] {
+            Item::Problem(p) => {
+                let p = std::mem::replace(p, TapeProblem::Metadata { record: String::new(), detail: String::new() });
+                if matches!(p, TapeProblem::Decode { .. }) {
+                    self.seen += 1;
+                }
+                self.report(p);
+                return true;
+            }
+            Item::Other { index, channel_id } => {
+                let (index, channel_id) = (*index, *channel_id);
+                self.seen += 1;
+                *self.raw_counts.entry(channel_id).or_insert(0) += 1;
+                if !self.known.contains(&channel_id) {
+                    self.report(TapeProblem::UnknownChannel { index, channel_id });
+                }
+                return true;
+            }
+            Item::Wanted { index, channel_id, log_time_ns, start, end } => {
+                (*index, *channel_id, *log_time_ns, *start, *end)
+            }
+        };
+        self.seen += 1;
+        *self.raw_counts.entry(channel_id).or_insert(0) += 1;
+        let Some((stream, topic)) = self.channels.get(&channel_id) else { return true };
+        let data = self.batch.data.get(start..end).unwrap_or_default();
+        match decode_message(*stream, data, index, topic, log_time_ns) {
+            Ok((msg, warning)) => {
+                let topic = topic.clone();
+                if let Some(w) = warning {
+                    self.report(*w);
+                }
+                if let Some(p) = self.merger.push(topic, msg) {
+                    self.report(p);
+                }
+            }
+            Err(p) => self.report(*p),
+        }
+        true
+    }
+}
+
+impl Iterator for MessageStream {
+    type Item = TapeMessage;
+
+    fn next(&mut self) -> Option<TapeMessage> {
+        loop {
+            while let Some(r) = self.merger.pop(self.ended) {
+                match r {
+                    Ok(m) => return Some(*m),
+                    Err(p) => self.report(p),
+                }
+            }
+            if self.ended {
+                return None;
+            }
+            self.ended = !self.take_item();
+        }
+    }
+}
