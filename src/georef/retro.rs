@@ -163,12 +163,14 @@ impl BlobTracker {
         self.open = still_open;
     }
 
-    /// Closes every blob and returns those at least 2 samples wide.
-    pub fn finish(&mut self) -> Vec<Blob> {
+    /// Closes every blob and returns those at least 2 samples wide that lie whole inside the
+    /// swath of `pixels` samples (a disc cut by the swath edge has a biased centroid).
+    pub fn finish(&mut self, pixels: usize) -> Vec<Blob> {
         self.done.append(&mut self.open);
         std::mem::take(&mut self.done)
             .into_iter()
             .filter(|b| b.chords.iter().any(|c| c.right - c.left >= 1.3))
+            .filter(|b| b.chords.iter().all(|c| c.left > 1.0 && c.right < pixels as f64 - 1.0))
             .collect()
     }
 }
@@ -288,8 +290,7 @@ impl SightingContext<'_> {
             .map_err(|e| GeorefError::Invalid { what: "retroreflector range", detail: e.to_string() })?;
         // Centroid standard error from the circle fit, as an angle at the scanner.
         let sigma_centre_m = rms / ((pts.len() as f64 / 2.0).max(1.0)).sqrt();
-        let sigma_centroid_rad =
-            (sigma_centre_m * phi.sin() / range_m).max(g.scanner.ifov_rad / 12f64.sqrt() / (pts.len() as f64).sqrt());
+        let sigma_centroid_rad = sigma_centre_m * phi.sin() / range_m;
         let sigma_phi = sigma_centroid_rad.hypot(pose.sigma_tilt_rad);
         let sigma_h = if self.has_sigmas { pose.sigma_up_m } else { SIGMA_HEIGHT_DEFAULT_M };
         let sigma_range_m = crate::navaid::retro::slant_range_sigma_m(h, phi, sigma_h, sigma_phi.min(1.0))
@@ -361,7 +362,7 @@ mod tests {
         t.push(1, &l);
         t.push(2, &l);
         t.push(3, &bg);
-        let blobs = t.finish();
+        let blobs = t.finish(20);
         assert_eq!(blobs.len(), 1);
         assert_eq!(blobs[0].chords.len(), 2);
         // No lit neighbours: the chord is put a third of a sample inside [8, 11).

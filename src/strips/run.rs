@@ -234,7 +234,7 @@ pub fn georeference_tape(
                 }
             }
         }
-        for b in c.blobs.finish() {
+        for b in c.blobs.finish(n) {
             if let Some(s) = ctx.measure(&b, r.number)? {
                 sightings.push(s);
             }
@@ -338,6 +338,7 @@ fn write_vrt(path: &Path, grid: &Grid) -> Result<(), StripsError> {
         r#"<VRTDataset rasterXSize="{c}" rasterYSize="{r}">
   <SRS dataAxisToSRSAxisMapping="1,2">EPSG:{epsg}</SRS>
   <GeoTransform>{l:.6}, {p:.6}, 0.0, {t:.6}, 0.0, {np:.6}</GeoTransform>
+  <Metadata><MDI key="AREA_OR_POINT">Area</MDI></Metadata>
   <VRTRasterBand dataType="UInt16" band="1">
     <NoDataValue>0</NoDataValue>
     <SimpleSource>

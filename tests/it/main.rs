@@ -10,3 +10,4 @@ mod study;
 mod pipeline;
 mod sim;
 mod smooth;
+mod georef;
