@@ -126,13 +126,16 @@ pub fn run(
     let mut chain: Vec<Estimate<f64>> = Vec::new();
     for j in (0..cps.len() - 1).rev() {
         let (a, b) = (cps[j].node, cps[j + 1].node);
-        phis.clear();
         chain.clear();
         chain.push(cps[j].est.clone());
         for i in a..b {
             transition(system, epochs, nodes, i, &mut buf)?;
             let pred = predict_with(&buf.sys, &chain[chain.len() - 1], &mut buf.scratch);
-            phis.push(buf.sys.phi.clone());
+            if phis.len() <= i - a {
+                phis.push(buf.sys.phi.clone());
+            } else {
+                phis[i - a].copy_from(&buf.sys.phi);
+            }
             chain.push(pred);
         }
         // chain[i − a] is filtered at node i for a ≤ i < b; chain[b − a] is predicted at b.
