@@ -100,6 +100,16 @@ unsafe fn real_product_avx2(c: &mut [f64], a: &[f64], b: &[f64], r: usize, k: us
 
 #[inline(always)]
 fn real_product_portable(c: &mut [f64], a: &[f64], b: &[f64], r: usize, k: usize, cn: usize, b_transposed: bool) {
+    match (r, k) {
+        (12, 12) if b_transposed => real_product_square::<12, true>(c, a, b, cn),
+        (12, 12) => real_product_square::<12, false>(c, a, b, cn),
+        (15, 15) if b_transposed => real_product_square::<15, true>(c, a, b, cn),
+        (15, 15) => real_product_square::<15, false>(c, a, b, cn),
+        _ => {}
+    }
+    if (r == 12 || r == 15) && k == r {
+        return;
+    }
     match r {
         2 => real_product_fixed::<2>(c, a, b, k, cn, b_transposed),
         3 => real_product_fixed::<3>(c, a, b, k, cn, b_transposed),
@@ -118,6 +128,23 @@ fn real_product_portable(c: &mut [f64], a: &[f64], b: &[f64], r: usize, k: usize
                 }
             }
         }
+    }
+}
+
+/// Square inner dimension known too (k = R): the whole column loop unrolls.
+#[inline(always)]
+fn real_product_square<const R: usize, const BT: bool>(c: &mut [f64], a: &[f64], b: &[f64], cn: usize) {
+    let a: &[f64] = &a[..R * R];
+    for j in 0..cn {
+        let mut acc = [0.0f64; R];
+        for l in 0..R {
+            let blj = if BT { b[l * cn + j] } else { b[j * R + l] };
+            let a_col: &[f64; R] = a[l * R..(l + 1) * R].try_into().expect("column of R");
+            for i in 0..R {
+                acc[i] += a_col[i] * blj;
+            }
+        }
+        c[j * R..(j + 1) * R].copy_from_slice(&acc);
     }
 }
 
