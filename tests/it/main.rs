@@ -2,12 +2,12 @@
 
 mod support;
 
-mod kf;
-mod tape;
-mod plan;
+mod georef;
 mod ins;
-mod study;
+mod kf;
 mod pipeline;
+mod plan;
 mod sim;
 mod smooth;
-mod georef;
+mod study;
+mod tape;
