@@ -26,13 +26,106 @@ pub struct Estimate<T: Scalar> {
     pub p: DMatrix<T>,
 }
 
-/// Everything the forward pass produced, one entry per step k = 1..K.
+/// Everything the forward pass produced, one entry per step k = 1..K. The estimates are kept
+/// compactly — states and the lower triangles of the (exactly Hermitian) covariances in four
+/// contiguous arrays — and unpacked on demand, so a long run costs ≈ 60 % of the memory of
+/// full matrices and no per-step allocation.
 #[derive(Debug, Clone)]
 pub struct FilterRun<T: Scalar> {
-    pub predicted: Vec<Estimate<T>>,
-    pub filtered: Vec<Estimate<T>>,
+    n: usize,
+    predicted_x: Vec<T>,
+    predicted_p: Vec<T>,
+    filtered_x: Vec<T>,
+    filtered_p: Vec<T>,
     /// Normalized innovation squared yᴴS⁻¹y, and the number of components used, per step.
     pub nis: Vec<Option<(f64, usize)>>,
+}
+
+/// Which of the two stored estimates of a step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stored {
+    Predicted,
+    Filtered,
+}
+
+impl<T: Scalar> FilterRun<T> {
+    fn with_capacity(n: usize, steps: usize) -> Self {
+        let tri = n * (n + 1) / 2;
+        FilterRun {
+            n,
+            predicted_x: Vec::with_capacity(steps * n),
+            predicted_p: Vec::with_capacity(steps * tri),
+            filtered_x: Vec::with_capacity(steps * n),
+            filtered_p: Vec::with_capacity(steps * tri),
+            nis: Vec::with_capacity(steps),
+        }
+    }
+
+    fn push(&mut self, predicted: &Estimate<T>, filtered: &Estimate<T>, nis: Option<(f64, usize)>) {
+        let n = self.n;
+        for (xs, ps, e) in [
+            (&mut self.predicted_x, &mut self.predicted_p, predicted),
+            (&mut self.filtered_x, &mut self.filtered_p, filtered),
+        ] {
+            xs.extend_from_slice(e.x.as_slice());
+            let p = e.p.as_slice();
+            for j in 0..n {
+                ps.extend_from_slice(&p[j * n + j..(j + 1) * n]);
+            }
+        }
+        self.nis.push(nis);
+    }
+
+    /// Number of steps K.
+    pub fn len(&self) -> usize {
+        self.nis.len()
+    }
+
+    /// True for a run of no steps.
+    pub fn is_empty(&self) -> bool {
+        self.nis.is_empty()
+    }
+
+    /// Unpacks the estimate of step index `k` (0-based, step k + 1) into `out` (n, n×n).
+    pub fn load_into(&self, which: Stored, k: usize, out: &mut Estimate<T>) {
+        let n = self.n;
+        let tri = n * (n + 1) / 2;
+        let (xs, ps) = match which {
+            Stored::Predicted => (&self.predicted_x, &self.predicted_p),
+            Stored::Filtered => (&self.filtered_x, &self.filtered_p),
+        };
+        out.x.as_mut_slice().copy_from_slice(&xs[k * n..(k + 1) * n]);
+        let src = &ps[k * tri..(k + 1) * tri];
+        let dst = out.p.as_mut_slice();
+        let mut idx = 0;
+        for j in 0..n {
+            for i in j..n {
+                let v = src[idx];
+                dst[j * n + i] = v;
+                if i != j {
+                    dst[i * n + j] = v.conjugate();
+                }
+                idx += 1;
+            }
+        }
+    }
+
+    /// The estimate of step index `k` (0-based).
+    pub fn at(&self, which: Stored, k: usize) -> Estimate<T> {
+        let mut e = Estimate { x: DVector::zeros(self.n), p: DMatrix::zeros(self.n, self.n) };
+        self.load_into(which, k, &mut e);
+        e
+    }
+
+    /// Every predicted estimate x(k|k−1), P(k|k−1), k = 1..K.
+    pub fn predicted(&self) -> Vec<Estimate<T>> {
+        (0..self.len()).map(|k| self.at(Stored::Predicted, k)).collect()
+    }
+
+    /// Every filtered estimate x(k|k), P(k|k), k = 1..K.
+    pub fn filtered(&self) -> Vec<Estimate<T>> {
+        (0..self.len()).map(|k| self.at(Stored::Filtered, k)).collect()
+    }
 }
 
 /// One time update: x⁻ = Φx, P⁻ = ΦPΦᴴ + Qd (exactly Hermitian: ΦPΦᴴ is formed that way and
@@ -114,19 +207,14 @@ pub fn forward<T: Scalar>(
     p0: &DMatrix<T>,
     z: &[Vec<Option<T>>],
 ) -> Result<FilterRun<T>, KfError> {
-    let prior = Estimate { x: x0.clone(), p: p0.clone() };
-    let mut run = FilterRun {
-        predicted: Vec::with_capacity(z.len()),
-        filtered: Vec::with_capacity(z.len()),
-        nis: Vec::with_capacity(z.len()),
-    };
+    let mut prior = Estimate { x: x0.clone(), p: p0.clone() };
+    let mut run = FilterRun::with_capacity(x0.len(), z.len());
     let mut scratch = DMatrix::<T>::zeros(x0.len(), x0.len());
     for (k0, zk) in z.iter().enumerate() {
-        let pred = predict_with(sys, run.filtered.last().unwrap_or(&prior), &mut scratch);
+        let pred = predict_with(sys, &prior, &mut scratch);
         let (post, nis) = update(sys, k0 + 1, &pred, zk)?;
-        run.predicted.push(pred);
-        run.nis.push(nis);
-        run.filtered.push(post);
+        run.push(&pred, &post, nis);
+        prior = post;
     }
     Ok(run)
 }
@@ -191,16 +279,20 @@ impl<T: Scalar> RtsWorkspace<T> {
 
 /// Fixed-interval RTS smoother over a forward run: x_k|K, P_k|K for k = 1..K.
 pub fn smooth<T: Scalar>(sys: &Discrete<T>, run: &FilterRun<T>) -> Result<Vec<Estimate<T>>, KfError> {
-    let kk = run.filtered.len();
+    let kk = run.len();
     let mut out: Vec<Estimate<T>> = Vec::with_capacity(kk);
     if kk == 0 {
         return Ok(out);
     }
-    out.push(run.filtered[kk - 1].clone());
+    out.push(run.at(Stored::Filtered, kk - 1));
     let mut ws = RtsWorkspace::new(&sys.phi);
+    let mut filtered = run.at(Stored::Filtered, 0);
+    let mut predicted_next = run.at(Stored::Predicted, 0);
     for k in (0..kk - 1).rev() {
+        run.load_into(Stored::Filtered, k, &mut filtered);
+        run.load_into(Stored::Predicted, k + 1, &mut predicted_next);
         let next = out.last().expect("non-empty");
-        let s = ws.step(k + 1, &run.filtered[k], &run.predicted[k + 1], next)?;
+        let s = ws.step(k + 1, &filtered, &predicted_next, next)?;
         out.push(s);
     }
     out.reverse();

@@ -450,7 +450,7 @@ proptest! {
         let z: Vec<Vec<Option<f64>>> = zs.iter().map(|v| vec![Some(*v)]).collect();
         let run = forward(&sys, &DVector::zeros(3), &DMatrix::identity(3, 3), &z).unwrap();
         let sm = smooth(&sys, &run).unwrap();
-        for (fe, se) in run.filtered.iter().zip(&sm) {
+        for (fe, se) in run.filtered().iter().zip(&sm) {
             let min = (&fe.p - &se.p).symmetric_eigenvalues().min();
             prop_assert!(min >= -1e-10 * fe.p.amax(), "λmin(P_f − P_s) = {min:e}");
         }

@@ -76,25 +76,26 @@ fn run_t<T: Scalar>(a: &RunArgs, m: &Model) -> Result<i32> {
     let run =
         forward(&d, &s.x0, s.p0()?, &table.rows).with_context(|| format!("filtering {}", a.measurements.display()))?;
     let smoothed = if a.smooth { Some(smooth(&d, &run)?) } else { None };
+    let (predicted, filtered) = (run.predicted(), run.filtered());
     if let Some(dir) = &a.sawtooth {
         let st = Sawtooth {
             dt_s: d.dt_s,
-            predicted: run.predicted.iter().map(|e| &e.p).collect(),
-            updated: run.filtered.iter().map(|e| &e.p).collect(),
+            predicted: predicted.iter().map(|e| &e.p).collect(),
+            updated: filtered.iter().map(|e| &e.p).collect(),
             names: state_names(s.x0.len()),
         };
         st.write(dir, &format!("Sawtooth covariance: {}", m.file.display()))?;
     }
     let mut v = json!({
-        "filtered": estimates_json(&run.filtered),
-        "predicted": estimates_json(&run.predicted),
+        "filtered": estimates_json(&filtered),
+        "predicted": estimates_json(&predicted),
         "nis": run.nis.iter().map(|n| n.map(|(v, _)| v)).collect::<Vec<_>>(),
     });
     if let Some(sm) = &smoothed {
         v["smoothed"] = estimates_json(sm);
     }
     if !a.common.emit_json(&v)? {
-        let k = run.filtered.len();
+        let k = filtered.len();
         let updates = run.nis.iter().filter(|n| n.is_some()).count();
         let (nis_sum, dof) = run.nis.iter().flatten().fold((0.0, 0usize), |acc, (v, m)| (acc.0 + v, acc.1 + m));
         println!("model {}: {k} steps, {updates} measurement updates", m.file.display());
@@ -104,7 +105,7 @@ fn run_t<T: Scalar>(a: &RunArgs, m: &Model) -> Result<i32> {
                 sci(nis_sum / dof as f64)
             );
         }
-        let last = &run.filtered[k - 1];
+        let last = &filtered[k - 1];
         print_estimate("filtered x(K|K)", last);
         if let Some(sm) = &smoothed {
             print_estimate("smoothed x(1|K)", &sm[0]);
@@ -142,24 +143,25 @@ fn covariance_t<T: Scalar>(a: &CovarianceArgs, m: &Model) -> Result<i32> {
         })
         .collect();
     let run = forward(&d, &DVector::zeros(s.x0.len()), s.p0()?, &z)?;
+    let (predicted, filtered) = (run.predicted(), run.filtered());
     if let Some(dir) = &a.sawtooth {
         let st = Sawtooth {
             dt_s: d.dt_s,
-            predicted: run.predicted.iter().map(|e| &e.p).collect(),
-            updated: run.filtered.iter().map(|e| &e.p).collect(),
+            predicted: predicted.iter().map(|e| &e.p).collect(),
+            updated: filtered.iter().map(|e| &e.p).collect(),
             names: state_names(s.x0.len()),
         };
         st.write(dir, &format!("Sawtooth covariance: {} (update every {} steps)", m.file.display(), a.update_every))?;
     }
     let v = json!({
-        "predicted": {"P": run.predicted.iter().map(|e| json_matrix(&e.p)).collect::<Vec<_>>()},
-        "filtered": {"P": run.filtered.iter().map(|e| json_matrix(&e.p)).collect::<Vec<_>>()},
+        "predicted": {"P": predicted.iter().map(|e| json_matrix(&e.p)).collect::<Vec<_>>()},
+        "filtered": {"P": filtered.iter().map(|e| json_matrix(&e.p)).collect::<Vec<_>>()},
     });
     if !a.common.emit_json(&v)? {
-        let last = &run.filtered[run.filtered.len() - 1];
+        let last = &filtered[filtered.len() - 1];
         println!("model {}: {} steps, update every {} steps", m.file.display(), a.steps, a.update_every);
         for i in 0..last.p.nrows() {
-            let peak = run.predicted.iter().map(|e| e.p[(i, i)].real()).fold(0.0, f64::max).sqrt();
+            let peak = predicted.iter().map(|e| e.p[(i, i)].real()).fold(0.0, f64::max).sqrt();
             println!("  x{}: final σ {}  largest predicted σ {}", i + 1, sci(last.p[(i, i)].real().sqrt()), sci(peak));
         }
     }

@@ -42,7 +42,7 @@ fn fingerprint<T: Scalar>(model: &Model) -> Result<Vec<(f64, f64)>, KfError> {
     let z: Vec<Vec<Option<T>>> = sf.z.iter().map(|z| z.iter().map(|v| Some(*v)).collect()).collect();
     let run = forward(&d, &s.x0, s.p0()?, &z)?;
     let sm = smooth(&d, &run)?;
-    for e in run.predicted.iter().chain(&run.filtered).chain(&sm) {
+    for e in run.predicted().iter().chain(&run.filtered()).chain(&sm) {
         put(&DMatrix::from_column_slice(e.x.len(), 1, e.x.as_slice()));
         put(&e.p);
     }
@@ -105,7 +105,7 @@ pub fn at_a_glance() -> Row {
             let run: FilterRun<f64> = forward(&d, &s.x0, &p0, &z)?;
             let sm = smooth(&d, &run)?;
             let truth = &sf.x[1..];
-            let (fs, ss) = (worst_sigma(&run.filtered, truth), worst_sigma(&sm, truth));
+            let (fs, ss) = (worst_sigma(&run.filtered(), truth), worst_sigma(&sm, truth));
             let end = &sf.x[steps];
             Ok((
             line_sigma < 5.0 && fs < 5.0 && ss < 5.0,
@@ -130,7 +130,7 @@ fn smoother_check<T: Scalar>(m: &Model) -> Result<(bool, String, serde_json::Val
     let run = forward(&d, &s.x0, s.p0()?, &z)?;
     let sm = smooth(&d, &run)?;
     let mut worst = f64::INFINITY;
-    for (f, s) in run.filtered.iter().zip(&sm) {
+    for (f, s) in run.filtered().iter().zip(&sm) {
         let diff = &f.p - &s.p;
         let d = definiteness(&diff);
         let scale = f.p.iter().map(|v| v.modulus()).fold(0.0, f64::max);

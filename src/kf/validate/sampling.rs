@@ -9,7 +9,7 @@ use serde_json::json;
 use super::numerics::real;
 use super::{case_model, cell, Cell, Row};
 use crate::kf::expm::Method;
-use crate::kf::filter::{forward, predict, Estimate};
+use crate::kf::filter::{forward, predict, Estimate, Stored};
 use crate::kf::linalg::mul_vec;
 use crate::kf::model::Discrete;
 use crate::kf::scalar::{Scalar, C64};
@@ -214,12 +214,12 @@ pub fn monte_carlo_covariance() -> Row {
                 .iter()
                 .map(|r| {
                     let z: Vec<Vec<Option<f64>>> = r.z.iter().map(|z| z.iter().map(|v| Some(*v)).collect()).collect();
-                    forward(&d, &s.x0, &p0, &z).map(|run| &run.filtered[steps - 1].x - &r.x[steps])
+                    forward(&d, &s.x0, &p0, &z).map(|run| run.at(Stored::Filtered, steps - 1).x - &r.x[steps])
                 })
                 .collect::<Result<_, _>>()?;
             let run0 = forward(&d, &s.x0, &p0, &vec![vec![Some(0.0); 2]; steps])?;
             let refs: Vec<&DVector<f64>> = errors.iter().collect();
-            let filter_err = covariance_rel(&sample_covariance(&refs), &run0.filtered[steps - 1].p);
+            let filter_err = covariance_rel(&sample_covariance(&refs), &run0.at(Stored::Filtered, steps - 1).p);
             Ok((
             state_err <= 0.05 && filter_err <= 0.05,
             format!(
