@@ -5,3 +5,4 @@ pub mod atomic;
 pub mod plot;
 pub mod sawtooth;
 pub mod text;
+pub mod trajectory;

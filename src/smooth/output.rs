@@ -20,26 +20,8 @@ use crate::time::UtcNs;
 use super::solution::Pose;
 use super::SmoothError;
 
-/// The trajectory table's columns, in order (outputs.md).
-pub const COLUMNS: [&str; 17] = [
-    "time_s",
-    "lat_deg",
-    "lon_deg",
-    "height_m",
-    "vel_e_mps",
-    "vel_n_mps",
-    "vel_u_mps",
-    "roll_deg",
-    "pitch_deg",
-    "heading_deg",
-    "sigma_e_m",
-    "sigma_n_m",
-    "sigma_u_m",
-    "sigma_roll_deg",
-    "sigma_pitch_deg",
-    "sigma_heading_deg",
-    "gnss_used",
-];
+/// The trajectory table's columns, in order (outputs.md), shared with every other writer.
+pub use crate::export::trajectory::COLUMNS;
 
 /// GPS − UTC, s, from each UTC date (year, month, day) on: the IERS leap seconds since the GPS
 /// epoch 1980-01-06.
