@@ -3,7 +3,7 @@
 //! sawtooth CSV and PNG.
 //! Must not: print per-step tables to a terminal (they go to --json or files).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
@@ -53,8 +53,22 @@ fn estimates_json<T: Scalar>(e: &[Estimate<T>]) -> Value {
     json!({"x": e.iter().map(|e| json_vector(&e.x)).collect::<Vec<_>>(), "P": e.iter().map(|e| json_matrix(&e.p)).collect::<Vec<_>>()})
 }
 
-fn state_names(n: usize) -> Vec<String> {
-    (1..=n).map(|i| format!("x{i}")).collect()
+/// Writes sawtooth.csv and sawtooth.png of a run's predicted and filtered covariances.
+fn write_sawtooth<T: Scalar>(
+    dir: &Path,
+    dt_s: f64,
+    predicted: &[Estimate<T>],
+    filtered: &[Estimate<T>],
+    title: &str,
+) -> Result<()> {
+    let n = filtered.first().map_or(0, |e| e.x.len());
+    let st = Sawtooth {
+        dt_s,
+        predicted: predicted.iter().map(|e| &e.p).collect(),
+        updated: filtered.iter().map(|e| &e.p).collect(),
+        names: (1..=n).map(|i| format!("x{i}")).collect(),
+    };
+    Ok(st.write(dir, title)?)
 }
 
 pub fn run(a: &RunArgs) -> Result<i32> {
@@ -78,13 +92,7 @@ fn run_t<T: Scalar>(a: &RunArgs, m: &Model) -> Result<i32> {
     let smoothed = if a.smooth { Some(smooth(&d, &run)?) } else { None };
     let (predicted, filtered) = (run.predicted(), run.filtered());
     if let Some(dir) = &a.sawtooth {
-        let st = Sawtooth {
-            dt_s: d.dt_s,
-            predicted: predicted.iter().map(|e| &e.p).collect(),
-            updated: filtered.iter().map(|e| &e.p).collect(),
-            names: state_names(s.x0.len()),
-        };
-        st.write(dir, &format!("Sawtooth covariance: {}", m.file.display()))?;
+        write_sawtooth(dir, d.dt_s, &predicted, &filtered, &format!("Sawtooth covariance: {}", m.file.display()))?;
     }
     let mut v = json!({
         "filtered": estimates_json(&filtered),
@@ -145,13 +153,8 @@ fn covariance_t<T: Scalar>(a: &CovarianceArgs, m: &Model) -> Result<i32> {
     let run = forward(&d, &DVector::zeros(s.x0.len()), s.p0()?, &z)?;
     let (predicted, filtered) = (run.predicted(), run.filtered());
     if let Some(dir) = &a.sawtooth {
-        let st = Sawtooth {
-            dt_s: d.dt_s,
-            predicted: predicted.iter().map(|e| &e.p).collect(),
-            updated: filtered.iter().map(|e| &e.p).collect(),
-            names: state_names(s.x0.len()),
-        };
-        st.write(dir, &format!("Sawtooth covariance: {} (update every {} steps)", m.file.display(), a.update_every))?;
+        let title = format!("Sawtooth covariance: {} (update every {} steps)", m.file.display(), a.update_every);
+        write_sawtooth(dir, d.dt_s, &predicted, &filtered, &title)?;
     }
     let v = json!({
         "predicted": {"P": predicted.iter().map(|e| json_matrix(&e.p)).collect::<Vec<_>>()},

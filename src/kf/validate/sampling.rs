@@ -11,7 +11,7 @@ use super::{case_model, cell, Cell, Row};
 use crate::kf::expm::Method;
 use crate::kf::filter::{forward, predict, Estimate, Stored};
 use crate::kf::linalg::mul_vec;
-use crate::kf::model::Discrete;
+use crate::kf::model::{Discrete, System};
 use crate::kf::scalar::{Scalar, C64};
 use crate::kf::simulate::{ensemble, sample_covariance, sample_function, stationarity, NoiseFactors};
 use crate::kf::KfError;
@@ -33,14 +33,20 @@ fn covariance_z(sample: &DMatrix<f64>, want: &DMatrix<f64>, count: usize) -> f64
     worst
 }
 
+/// Case `k` (real), its discrete system and the noise factors its sample functions draw with.
+fn sampled_case(k: usize) -> Result<(System<f64>, Discrete<f64>, NoiseFactors<f64>), KfError> {
+    let s = real(k);
+    let d = s.discrete(Method::Pade)?;
+    let factors = NoiseFactors::new(&d, s.p0()?)?;
+    Ok((s, d, factors))
+}
+
 fn noise_row(function: &'static str, measurement: bool) -> Row {
     let check = |k: usize| {
         cell(
             k,
             (|| {
-                let s = real(k);
-                let d = s.discrete(Method::Pade)?;
-                let factors = NoiseFactors::new(&d, s.p0()?)?;
+                let (s, d, factors) = sampled_case(k)?;
                 let steps = 20_000;
                 let sf = sample_function(&d, &s.x0, &factors, steps, SEED);
                 let (draws, want, name) = if measurement { (&sf.v, &d.r, "R") } else { (&sf.w, &d.qd, "Qd") };
@@ -77,9 +83,7 @@ pub fn recursion() -> Row {
         cell(
             k,
             (|| {
-                let s = real(k);
-                let d = s.discrete(Method::Pade)?;
-                let factors = NoiseFactors::new(&d, s.p0()?)?;
+                let (s, d, factors) = sampled_case(k)?;
                 let steps = 50;
                 let sf = sample_function(&d, &s.x0, &factors, steps, SEED);
                 // Rebuild every component from x(0) and the recorded noises.
@@ -106,9 +110,7 @@ pub fn seed_handling() -> Row {
         cell(
             k,
             (|| {
-                let s = real(k);
-                let d = s.discrete(Method::Pade)?;
-                let factors = NoiseFactors::new(&d, s.p0()?)?;
+                let (s, d, factors) = sampled_case(k)?;
                 let a = sample_function(&d, &s.x0, &factors, 100, SEED);
                 let b = sample_function(&d, &s.x0, &factors, 100, SEED);
                 let c = sample_function(&d, &s.x0, &factors, 100, SEED + 1);
