@@ -17,7 +17,7 @@
 //! ([`ExtendedModel::baro_height`], [`ExtendedModel::gnss_height`]). The tape smoother builds
 //! F(t) and G·Qc·Gᵀ here and discretizes with `kf::discretize`. Must not: run a filter.
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{DMatrix, DVector, Matrix3};
 
 use super::model::{fill_horizontal, metres_per_rad, FrameRates, NavPoint};
 use super::params::LasernavParams;
@@ -33,6 +33,12 @@ pub struct NavPoint3 {
     pub v_enu_mps: [f64; 3],
     /// Specific force in ENU (≈ [0, 0, +g] at rest).
     pub f_enu_mps2: [f64; 3],
+    /// The attitude enu_from_body (body axes forward-left-up) of a strapdown INS. `Some`: the
+    /// gyro drifts and accelerometer biases are fixed in the body (states DRIFT_E/N/A and
+    /// ACC_E/N/U hold the body x, y, z components) and enter the level-frame rows through this
+    /// rotation, so a turn separates a tilt from the bias it was levelled against. `None`: the
+    /// briefing's local-level platform (instrument errors fixed in E, N, A).
+    pub enu_from_body: Option<Matrix3<f64>>,
 }
 
 impl NavPoint3 {
@@ -47,6 +53,13 @@ impl NavPoint3 {
         }
     }
 }
+
+/// The level-frame rows (E, N, U) of the velocity errors and of the ψ angles, in state order.
+const V_ROWS: [usize; 3] = [VE, VN, VU];
+const PSI_ROWS: [usize; 3] = [PSI_E, PSI_N, PSI_A];
+/// The instrument-error columns: accelerometer biases and gyro drifts, x (E), y (N), z (A/U).
+const ACC_COLS: [usize; 3] = [ACC_E, ACC_N, ACC_U];
+const DRIFT_COLS: [usize; 3] = [DRIFT_E, DRIFT_N, DRIFT_A];
 
 /// Vertical-channel figures the LASERNAV II file does not hold (they belong to the aiding).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -116,7 +129,39 @@ impl ExtendedModel {
         f[(VU, VE)] = 2.0 * EARTH_RATE_RADPS * cos_lat + 2.0 * ve / r;
         f[(VU, VN)] = 2.0 * vn / r;
         f[(BARO_BIAS, BARO_BIAS)] = -1.0 / self.vertical.baro_bias_tau_s;
+        if let Some(c) = p.enu_from_body {
+            for (i, (&v, &psi)) in V_ROWS.iter().zip(&PSI_ROWS).enumerate() {
+                for j in 0..3 {
+                    f[(v, ACC_COLS[j])] = c[(i, j)];
+                    f[(psi, DRIFT_COLS[j])] = c[(i, j)];
+                }
+            }
+        }
         Ok(f)
+    }
+
+    /// The initial covariance after a levelling alignment: [`Self::p0`] with the tilts
+    /// absorbing the level-frame accelerometer bias at the start (ψ_E = ψ⁰_E − b_N/g,
+    /// ψ_N = ψ⁰_N + b_E/g, b = the bias in E, N at the attitude `p.enu_from_body`), so that
+    /// δv' = 0 when the flight begins: the INS cannot tell a tilt from a bias while it
+    /// stands, and an alignment leaves exactly that correlation.
+    pub fn p0_levelled(
+        &self,
+        p: &NavPoint3,
+        position_m: f64,
+        velocity_mps: f64,
+        tilt_rad: f64,
+        azimuth_rad: f64,
+    ) -> DMatrix<f64> {
+        let independent = self.p0(p.lat_rad, position_m, velocity_mps, tilt_rad, azimuth_rad);
+        let c = p.enu_from_body.unwrap_or_else(Matrix3::identity);
+        let mut t = DMatrix::identity(N16, N16);
+        for j in 0..3 {
+            t[(PSI_E, ACC_COLS[j])] = -c[(1, j)] / GRAVITY_MPS2;
+            t[(PSI_N, ACC_COLS[j])] = c[(0, j)] / GRAVITY_MPS2;
+        }
+        let p = &t * independent * t.transpose();
+        (&p + p.transpose()) * 0.5
     }
 
     /// Noise input G (16×5) and intensity Qc (5×5): angle random walk on ψ, vertical

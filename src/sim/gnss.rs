@@ -58,7 +58,7 @@ impl Receiver {
             mode: g.mode,
             lever_arm_m: Vector3::from(g.lever_arm_m),
             sigma_m: [h, h, v],
-            white_fraction: g.white_fraction,
+            white_fraction: s.gnss_white_fraction,
             tau_s: s.gnss_tau_s,
             dropouts: g.dropouts.clone(),
             style: g.dropout_style,

@@ -2,9 +2,11 @@
 //! (`ins::extended`, 16 states) along the true trajectory, with the INS's baro-inertial loop
 //! closing the vertical channel.
 //!
-//! The instrument errors (gyro drift, accelerometer biases) and the initial position,
-//! velocity, tilt and height errors are drawn once from the model's P0 (levelled: the tilts
-//! cancel the horizontal accelerometer biases, as an alignment leaves them); the state is then
+//! The INS is strapdown: gyro drifts and accelerometer biases are fixed in the body frame
+//! (`NavPoint3::enu_from_body` is set at every knot) and appear as such in the IMU output.
+//! They and the initial position, velocity, tilt and height errors are drawn once from the
+//! model's P0 (levelled: the tilts cancel the level-frame accelerometer biases at the start,
+//! as an alignment leaves them); the state is then
 //! propagated knot to knot (every `error_step_s`) with Φ = e^(FΔ) at the knot's trajectory
 //! point (`kf::discretize::transition`), driven by the same white gyro and vertical
 //! accelerometer noise that appears in the IMU output at the INS rate (so the random walk of
@@ -92,17 +94,12 @@ impl InsErrorModel {
         Ok((f, g, qc))
     }
 
-    /// The initial covariance at latitude `lat_rad`, after a levelling alignment: the tilts
-    /// cancel the horizontal accelerometer biases (ψ_E = −E_N/g, ψ_N = E_E/g, so that
-    /// δv' = 0 at the start) up to the independent tilt σ.
-    pub fn p0(&self, lat_rad: f64) -> DMatrix<f64> {
+    /// The initial covariance at the first trajectory point, after a levelling alignment
+    /// (`ExtendedModel::p0_levelled`: the tilts cancel the level-frame accelerometer bias, so
+    /// that δv' = 0 at the start) up to the independent tilt σ.
+    pub fn p0(&self, start: &NavPoint3) -> DMatrix<f64> {
         let [pos, vel, tilt, az] = self.initial;
-        let independent = self.model.p0(lat_rad, pos, vel, tilt, az);
-        let mut t = DMatrix::identity(N16, N16);
-        t[(PSI_E, ACC_N)] = -1.0 / GRAVITY_MPS2;
-        t[(PSI_N, ACC_E)] = 1.0 / GRAVITY_MPS2;
-        let p = &t * independent * t.transpose();
-        (&p + p.transpose()) * 0.5
+        self.model.p0_levelled(start, pos, vel, tilt, az)
     }
 
     /// The white noise of the INS epochs of propagation step `k` (regenerated identically by
@@ -133,7 +130,7 @@ pub struct Propagation {
 }
 
 impl Propagation {
-    /// Steps between consecutive `knots` (trajectory points every `model.step_s`).
+    /// One step per trajectory point of `knots` (the points at the middle of each step).
     pub fn new(model: &InsErrorModel, knots: &[NavPoint3]) -> Result<Propagation, SimError> {
         let dt = model.step_s;
         let mut phi = Vec::with_capacity(knots.len());
@@ -156,9 +153,15 @@ pub struct ErrorSample {
     pub knots: Vec<DVector<f64>>,
 }
 
-/// Draws the initial errors from P0 and propagates them through `prop` with the seed's noise.
-pub fn sample(model: &InsErrorModel, prop: &Propagation, lat0_rad: f64, seed: u64) -> Result<ErrorSample, SimError> {
-    let p0 = model.p0(lat0_rad);
+/// Draws the initial errors from P0 (levelled at the trajectory point `start`) and propagates
+/// them through `prop` with the seed's noise.
+pub fn sample(
+    model: &InsErrorModel,
+    prop: &Propagation,
+    start: &NavPoint3,
+    seed: u64,
+) -> Result<ErrorSample, SimError> {
+    let p0 = model.p0(start);
     let l = cholesky_semidefinite(&p0, 1e-300).map_err(|f| SimError::Kf {
         time_s: 0.0,
         source: crate::kf::KfError::Factorization { step: 0, what: "P0", index: f.index, pivot: f.pivot },
@@ -197,13 +200,14 @@ impl ErrorSample {
 }
 
 /// The covariance the model predicts at every knot: P ← Φ P Φᵀ + Qd with Qd from Van Loan
-/// (`kf::discretize`), from P0 — what a seeded ensemble of [`sample`] must match.
+/// (`kf::discretize`), from P0 levelled at `start` — what a seeded ensemble of [`sample`]
+/// started there must match.
 pub fn predicted_covariance(
     model: &InsErrorModel,
     knots: &[NavPoint3],
-    lat0_rad: f64,
+    start: &NavPoint3,
 ) -> Result<Vec<DMatrix<f64>>, SimError> {
-    let mut p = model.p0(lat0_rad);
+    let mut p = model.p0(start);
     let mut out = Vec::with_capacity(knots.len() + 1);
     out.push(p.clone());
     for (k, pt) in knots.iter().enumerate() {

@@ -100,13 +100,16 @@ pub fn nav_point(st: &TruthState) -> NavPoint3 {
         height_m: st.geodetic.height_m,
         v_enu_mps: [v.x, v.y, v.z],
         f_enu_mps2: [f.x, f.y, f.z],
+        enu_from_body: Some(st.enu_from_body),
     }
 }
 
-/// Trajectory points at the error model's knots, covering `epochs` INS epochs.
+/// The trajectory point at the middle of each propagation step (knot k to k + 1), covering
+/// `epochs` INS epochs: F taken at a step's start would lag a turn's rotating specific force by
+/// half a step, an error the smoother then reads as a heading error.
 pub fn knots(m: &Motion, model: &InsErrorModel, epochs: u64) -> Vec<NavPoint3> {
     let n = (epochs as usize).div_ceil(model.epochs_per_step) + 1;
-    (0..n).map(|k| nav_point(&m.state(k as f64 * model.step_s))).collect()
+    (0..n).map(|k| nav_point(&m.state((k as f64 + 0.5) * model.step_s))).collect()
 }
 
 fn compression(c: CompressionKey) -> Compression {
@@ -132,8 +135,7 @@ pub fn simulate(s: &Scenario, seed: u64, out_dir: &Path) -> Result<SimReport, Si
     let ins = InsErrorModel::new(s);
     let knot_points = knots(&motion, &ins, epochs);
     let propagation = Propagation::new(&ins, &knot_points)?;
-    let lat0 = knot_points[0].lat_rad;
-    let errors = sample(&ins, &propagation, lat0, seed)?;
+    let errors = sample(&ins, &propagation, &nav_point(&motion.state(0.0)), seed)?;
 
     let mut receiver = Receiver::new(s, seed);
     let scanner = Scanner::new(s);
@@ -266,9 +268,13 @@ pub fn simulate(s: &Scenario, seed: u64, out_dir: &Path) -> Result<SimReport, Si
             }
             let n = noise_cache.1[m % ins.epochs_per_step];
             let body_from_enu = mid.enu_from_body.transpose();
-            let gyro =
-                rate_body + body_from_enu * Vector3::new(x[DRIFT_E] + n[0], x[DRIFT_N] + n[1], x[DRIFT_A] + n[2]);
-            let accel = force_body + body_from_enu * Vector3::new(x[ACC_E] + n[3], x[ACC_N] + n[4], x[ACC_U] + n[5]);
+            // Strapdown: drifts and biases in body axes, the white noise drawn in E, N, U.
+            let gyro = rate_body
+                + Vector3::new(x[DRIFT_E], x[DRIFT_N], x[DRIFT_A])
+                + body_from_enu * Vector3::new(n[0], n[1], n[2]);
+            let accel = force_body
+                + Vector3::new(x[ACC_E], x[ACC_N], x[ACC_U])
+                + body_from_enu * Vector3::new(n[3], n[4], n[5]);
             let psi = Vector3::new(x[PSI_E], x[PSI_N], x[PSI_A]);
             let reported: Matrix3<f64> = Rotation3::new(-psi).matrix() * mid.enu_from_body;
             let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(reported));
@@ -365,7 +371,7 @@ pub fn simulate(s: &Scenario, seed: u64, out_dir: &Path) -> Result<SimReport, Si
         "rows": s.rows.clone().collect::<Vec<_>>(), "segments": segments_json,
         "turn_rate_deg_s": turn.map(|t| t.0.to_degrees()), "turn_away_s": turn.map(|t| t.1),
         "gnss": { "mode": s.gnss.mode, "sigma_horizontal_m": sigma_h, "sigma_vertical_m": sigma_v,
-                  "correlation_time_s": s.gnss_tau_s, "fixes": report.gnss_fixes, "no_fix": report.gnss_no_fix,
+                  "correlation_time_s": s.gnss_tau_s, "white_fraction": s.gnss_white_fraction, "fixes": report.gnss_fixes, "no_fix": report.gnss_no_fix,
                   "outliers_at_s": outliers_s },
         "ins_epochs": epochs, "scan_lines": lines.len(),
     });

@@ -180,12 +180,15 @@ pub enum GnssMode {
 }
 
 impl GnssMode {
-    /// (horizontal σ per axis, vertical σ, correlation time s) of the mode.
-    pub fn defaults(self) -> (f64, f64, f64) {
+    /// (horizontal σ per axis, vertical σ, correlation time s, white fraction) of the mode.
+    /// Post-processed carrier-phase DGPS is mostly white (receiver noise, fast multipath) with
+    /// a quarter of the variance in slow residuals (troposphere, ambiguity-fixing biases): 2.5
+    /// cm per axis over τ = 300 s. Code DGPS and standalone fixes are dominated by slow errors.
+    pub fn defaults(self) -> (f64, f64, f64, f64) {
         match self {
-            GnssMode::PostProcessed => (0.05, 0.08, 300.0),
-            GnssMode::RealTime => (5.0, 7.5, 120.0),
-            GnssMode::Standalone | GnssMode::None => (9.144, 14.0, 300.0),
+            GnssMode::PostProcessed => (0.05, 0.08, 300.0, 0.75),
+            GnssMode::RealTime => (5.0, 7.5, 120.0, 0.2),
+            GnssMode::Standalone | GnssMode::None => (9.144, 14.0, 300.0, 0.2),
         }
     }
 
@@ -221,8 +224,8 @@ pub struct GnssSection {
     pub sigma_vertical_m: Option<f64>,
     /// Correlation time of the Gauss–Markov error, s (default: by mode).
     pub correlation_time_s: Option<f64>,
-    /// Fraction of the error variance that is white (the rest is Gauss–Markov).
-    pub white_fraction: f64,
+    /// Fraction of the error variance that is white (the rest is Gauss–Markov; default: by mode).
+    pub white_fraction: Option<f64>,
     /// Dropout intervals `[start_s, end_s]`, seconds from the start of the flight.
     pub dropouts: Vec<[f64; 2]>,
     pub dropout_style: DropoutStyle,
@@ -242,7 +245,7 @@ impl Default for GnssSection {
             sigma_horizontal_m: None,
             sigma_vertical_m: None,
             correlation_time_s: None,
-            white_fraction: 0.2,
+            white_fraction: None,
             dropouts: Vec::new(),
             dropout_style: DropoutStyle::NoFix,
             outlier_probability: 0.0,
@@ -347,9 +350,10 @@ pub struct Scenario {
     pub ins: InsSection,
     pub lasernav: LasernavParams,
     pub gnss: GnssSection,
-    /// Resolved GNSS σ (horizontal, vertical) and correlation time.
+    /// Resolved GNSS σ (horizontal, vertical), correlation time and white fraction.
     pub gnss_sigma_m: (f64, f64),
     pub gnss_tau_s: f64,
+    pub gnss_white_fraction: f64,
     pub scanner: ScannerSection,
     pub ifov_rad: f64,
     pub tape: TapeSection,
@@ -534,11 +538,12 @@ fn resolve(
         return Err(c.fail("gnss.rate_hz", format!("{}: the interval must be a whole number of ns", g.rate_hz)));
     }
     c.finite3("gnss.lever_arm_m", g.lever_arm_m)?;
-    let (sh, sv, tau) = g.mode.defaults();
+    let (sh, sv, tau, wf) = g.mode.defaults();
     let sigma_h = c.positive("gnss.sigma_horizontal_m", g.sigma_horizontal_m.unwrap_or(sh))?;
     let sigma_v = c.positive("gnss.sigma_vertical_m", g.sigma_vertical_m.unwrap_or(sv))?;
     let gnss_tau_s = c.positive("gnss.correlation_time_s", g.correlation_time_s.unwrap_or(tau))?;
-    c.within("gnss.white_fraction", g.white_fraction, 0.0, 1.0)?;
+    let gnss_white_fraction = g.white_fraction.unwrap_or(wf);
+    c.within("gnss.white_fraction", gnss_white_fraction, 0.0, 1.0)?;
     for (k, [a, b]) in g.dropouts.iter().enumerate() {
         if !(a.is_finite() && b.is_finite() && a < b) {
             return Err(c.fail("gnss.dropouts", format!("interval {k} [{a}, {b}] must have start < end")));
@@ -590,6 +595,7 @@ fn resolve(
         gnss: file.gnss.clone(),
         gnss_sigma_m: (sigma_h, sigma_v),
         gnss_tau_s,
+        gnss_white_fraction,
         scanner: file.scanner.clone(),
         ifov_rad,
         tape: file.tape,

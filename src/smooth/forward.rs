@@ -150,7 +150,7 @@ pub fn run(
 ) -> Result<ForwardRun, SmoothError> {
     let (nodes, fixes_outside) = build_nodes(epochs, fixes);
     let gate = chi2_quantile(3, config.gate_probability);
-    let mut est = Estimate { x: DVector::zeros(N), p: system.p0(config, epochs[0].lat_rad) };
+    let mut est = Estimate { x: DVector::zeros(N), p: system.p0(config, &NodePoint::at_epoch(&epochs[0])) };
     let mut checkpoints = Vec::with_capacity(fixes.len() + nodes.len() / config.max_checkpoint_nodes.max(1) + 2);
     let mut innovations = Vec::with_capacity(fixes.len());
     let mut gnss_used = vec![false; epochs.len()];

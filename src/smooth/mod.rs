@@ -89,7 +89,7 @@ impl Default for ProcessConfig {
             initial_tilt_rad: 0.06e-3,
             initial_azimuth_rad: 0.3e-3,
             gnss_correlation_time_s: 300.0,
-            gnss_white_fraction: 0.2,
+            gnss_white_fraction: 0.75,
             gate_probability: 0.999_999,
             gap_threshold_s: 2.5,
             max_checkpoint_nodes: 200,

@@ -6,7 +6,9 @@
 //! antenna, m) east, north, up at [`GM_E`], [`GM_N`], [`GM_U`]. F is the extended model's at
 //! the INS point of the node (specific force f_enu = enu_from_body · f_body), plus the INS's
 //! baro-inertial loop (δh' −= k₁(δh − b), δv_U' −= k₂(δh − b), k₁ = 2ζω, k₂ = ω² + 2g/R), plus
-//! −1/τ on the GNSS states. Φ = I + FΔ + (FΔ)²/2 and Qd = G Qc Gᵀ Δ over the short steps
+//! −1/τ on the GNSS states. The INS is strapdown: gyro drifts and accelerometer biases are
+//! body-fixed (`NavPoint3::enu_from_body` is the recorded attitude), so turns make the tilts
+//! observable apart from the biases they were levelled against. Φ = I + FΔ + (FΔ)²/2 and Qd = G Qc Gᵀ Δ over the short steps
 //! between nodes (≤ one INS interval, 20 ms at 50 Hz; the neglected terms are O(Δ³) in Φ and
 //! O(Δ²) in Qd, far below the model's own accuracy).
 //!
@@ -71,6 +73,7 @@ impl NodePoint {
                 height_m: e.height_m,
                 v_enu_mps: e.v_enu_mps,
                 f_enu_mps2: [f.x, f.y, f.z],
+                enu_from_body: Some(r),
             },
             enu_from_flu: r,
         }
@@ -86,6 +89,7 @@ impl NodePoint {
         let qb = UnitQuaternion::from_matrix(&pb.enu_from_flu);
         let q = qa.try_slerp(&qb, u, 1e-12).unwrap_or(qa);
         let near = if u < 0.5 { pa } else { pb };
+        let enu_from_flu = q.to_rotation_matrix().into_inner();
         NodePoint {
             nav: NavPoint3 {
                 lat_rad: lerp(a.lat_rad, b.lat_rad),
@@ -93,8 +97,9 @@ impl NodePoint {
                 height_m: lerp(a.height_m, b.height_m),
                 v_enu_mps: [0, 1, 2].map(|i| lerp(a.v_enu_mps[i], b.v_enu_mps[i])),
                 f_enu_mps2: near.nav.f_enu_mps2,
+                enu_from_body: Some(enu_from_flu),
             },
-            enu_from_flu: q.to_rotation_matrix().into_inner(),
+            enu_from_flu,
         }
     }
 }
@@ -155,10 +160,11 @@ impl System {
         }
     }
 
-    /// Initial covariance at latitude `lat_rad`.
-    pub fn p0(&self, config: &ProcessConfig, lat_rad: f64) -> DMatrix<f64> {
-        let p16 = self.model.p0(
-            lat_rad,
+    /// Initial covariance at the first node: a levelling alignment's (the tilts correlated with
+    /// the accelerometer biases, `ExtendedModel::p0_levelled`).
+    pub fn p0(&self, config: &ProcessConfig, start: &NodePoint) -> DMatrix<f64> {
+        let p16 = self.model.p0_levelled(
+            &start.nav,
             config.initial_position_m,
             config.initial_velocity_mps,
             config.initial_tilt_rad,

@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use dovetail::geo::{Geodetic, LocalFrame};
 use dovetail::ins::state::{HEIGHT, LAT, LON};
 use dovetail::sim::ins_error::{predicted_covariance, sample, InsErrorModel, Propagation};
-use dovetail::sim::run::{duration_s, knots, motion, OUTPUT_FILES};
+use dovetail::sim::run::{duration_s, knots, motion, nav_point, OUTPUT_FILES};
 use dovetail::sim::scanner::body_from_scanner;
 use dovetail::sim::{simulate, Scenario};
 use dovetail::tape::{Body, ReadOptions, Stream, Tape};
@@ -121,7 +121,7 @@ fn the_tape_reads_back_and_the_truth_has_the_contract_columns() {
     let m = motion(&s, 3).unwrap();
     let model = InsErrorModel::new(&s);
     let points = knots(&m, &model, report.ins_epochs);
-    let errors = sample(&model, &Propagation::new(&model, &points).unwrap(), points[0].lat_rad, 3).unwrap();
+    let errors = sample(&model, &Propagation::new(&model, &points).unwrap(), &nav_point(&m.state(0.0)), 3).unwrap();
     let fixes: Vec<_> = msgs.iter().filter(|m| m.0 == Stream::InsFix).collect();
     for k in [0usize, 1000, 7000, fixes.len() - 1] {
         let Body::InsFix(f) = &fixes[k].2 else { unreachable!() };
@@ -280,9 +280,10 @@ fn ins_position_error_grows_as_the_lasernav_model_predicts_over_a_gnss_free_hour
     let points = knots(&m, &model, epochs);
     let prop = Propagation::new(&model, &points).unwrap();
     let lat0 = points[0].lat_rad;
-    let predicted = predicted_covariance(&model, &points, lat0).unwrap();
+    let start = nav_point(&m.state(0.0));
+    let predicted = predicted_covariance(&model, &points, &start).unwrap();
     const RUNS: u64 = 400;
-    let samples: Vec<_> = (0..RUNS).into_par_iter().map(|r| sample(&model, &prop, lat0, 1000 + r).unwrap()).collect();
+    let samples: Vec<_> = (0..RUNS).into_par_iter().map(|r| sample(&model, &prop, &start, 1000 + r).unwrap()).collect();
     let (m_lat, m_lon) = dovetail::ins::model::metres_per_rad(lat0, 0.0);
     for minutes in [30usize, 60] {
         let k = (minutes as f64 * 60.0 / model.step_s).round() as usize;
