@@ -1,9 +1,10 @@
 //! The trajectory stage (issue 8) on synthetic survey tapes built here from a known truth:
 //! rows and 180° turns at 70 m/s, 50 Hz INS carrying a sample of the LASERNAV II extended
-//! error model (the same model and baro-inertial loop `dovetail::sim` uses, propagated knot to
-//! knot every second with Φ = e^(FΔ)), 1 Hz post-processed DGPS fixes (5 cm / 8 cm, 80% of
-//! the variance a 300-s Gauss–Markov process, 20% white) stamped 7 ms off the INS grid, a
-//! 60-s dropout of no-fix messages and three 10-m outliers. Seeds are fixed.
+//! error model in its strapdown form (the same model and baro-inertial loop `dovetail::sim`
+//! uses, propagated knot to knot every second with Φ = e^(FΔ), F at mid-step), 1 Hz
+//! post-processed DGPS fixes (5 cm / 8 cm per axis, 25% of the variance a 300-s Gauss–Markov
+//! process, 75% white) stamped 7 ms off the INS grid, a 60-s dropout of no-fix messages and
+//! three 10-m outliers; and a 30-minute survey from the simulator itself. Seeds are fixed.
 
 use std::path::Path;
 
@@ -434,4 +435,76 @@ fn a_tape_without_gnss_processes_with_a_warning_growing_sigmas_and_exit_3() {
         s[0][n / 10],
         s[0][n - 1]
     );
+}
+
+/// RMS roll, pitch, heading error (deg) of the tape's own INS attitude against the truth table,
+/// epoch by epoch (the simulator writes one truth row per INS epoch).
+fn unaided_attitude_rms(tape: &Path, truth: &Path) -> [f64; 3] {
+    let ing = dovetail::smooth::ingest::Ingested::read(tape).unwrap();
+    let t = dovetail::smooth::truth::Table::read(truth).unwrap();
+    assert_eq!(ing.epochs.len(), t.len());
+    let mut sum = [0.0; 3];
+    for (k, e) in ing.epochs.iter().enumerate() {
+        assert!((e.t.as_secs_f64() - t.cols[0][k]).abs() < 1e-6);
+        let got = euler_rad(&dovetail::smooth::model::enu_from_flu(e));
+        for j in 0..3 {
+            let d = (got[j].to_degrees() - t.cols[4 + j][k] + 180.0).rem_euclid(360.0) - 180.0;
+            sum[j] += d * d;
+        }
+    }
+    sum.map(|s| (s / t.len() as f64).sqrt())
+}
+
+#[test]
+fn the_simulators_30_minute_survey_meets_the_accuracy_targets_with_honest_sigmas() {
+    // The real simulator (`dovetail simulate`): the recommended 10 km design's first rows and
+    // 3-minute turns after a minute of transit, post-processed DGPS (5 cm / 8 cm per axis) with a
+    // 60-s no-fix dropout, a LASERNAV II strapdown INS; a token scanner keeps the tape small.
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = dir.path().join("survey.toml");
+    std::fs::write(
+        &scenario,
+        format!(
+            "plan = {:?}\nname = \"30-minute survey\"\n[flight]\ntransit_in_s = 60.0\nduration_s = 1800.0\n\
+             [gnss]\ndropouts = [[700.0, 760.0]]\n[scanner]\npixels = 8\nline_rate_hz = 1.0\n",
+            support::repo_file("pipelines/plan-approx-10x10-gps.toml")
+        ),
+    )
+    .unwrap();
+    let sim = dir.path().join("sim");
+    let o = support::run(&["simulate", scenario.to_str().unwrap(), "--seed", "7", "--out", sim.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (tape, truth) = (sim.join("tape.mcap"), sim.join("truth.parquet"));
+    let out = dir.path().join("out");
+    let o = support::run(&[
+        "process",
+        tape.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--truth",
+        truth.to_str().unwrap(),
+        "--json",
+    ]);
+    let r = support::json_stdout(&o);
+    assert_eq!(o.status.code(), Some(3), "the dropout is data loss: {}", String::from_utf8_lossy(&o.stderr));
+    let c = &r["truth"]["comparison"];
+    let rms: Vec<f64> = (0..6).map(|i| c["rms"][i].as_f64().unwrap()).collect();
+    let hor = c["horizontal_rms_m"].as_f64().unwrap();
+    let nees = r["truth"]["nees"]["fraction_in_band"].as_f64().unwrap();
+    let ins = unaided_attitude_rms(&tape, &truth);
+    eprintln!(
+        "simulator tape: horizontal {hor:.4} m, up {:.4} m, r/p/h {:?} deg; unaided {ins:?}; NEES {nees:.3}",
+        rms[2],
+        &rms[3..]
+    );
+    // Measured on seed 7: horizontal 3.0 cm, vertical 6.4 cm, roll/pitch 0.00011/0.00013°,
+    // heading 0.0010°, NEES in band 95.3 %.
+    assert!(hor <= 0.05 && rms[2] <= 0.08, "position RMS horizontal {hor} m, vertical {} m", rms[2]);
+    assert!(rms[3] <= 0.0025 && rms[4] <= 0.0025 && rms[5] <= 0.005, "attitude RMS {:?} deg", &rms[3..]);
+    for k in 0..3 {
+        assert!(rms[3 + k] <= 0.5 * ins[k], "attitude {k}: smoothed {} vs unaided {}", rms[3 + k], ins[k]);
+    }
+    assert!(nees >= 0.9, "NEES in band on {nees} of epochs");
+    let gaps = r["gaps"].as_array().unwrap();
+    assert!(gaps.iter().any(|g| (g["duration_s"].as_f64().unwrap() - 61.0).abs() < 1.5), "{gaps:?}");
 }
