@@ -1,7 +1,9 @@
 //! Trajectory smoother throughput and memory (issue 8): one hour of 50 Hz INS with 1 Hz GNSS
 //! through the forward filter and the RTS smoother (target ≤ 5 s on one core), and the peak
 //! resident memory (VmHWM) after a 4-hour tape's worth of epochs (target ≤ 1.5 GB). Both
-//! figures are printed before criterion times a 10-minute run.
+//! figures are printed before criterion times a 10-minute run. The configuration is the
+//! product default (`ProcessConfig::default()`: error state propagated every 0.2 s, the epochs
+//! between interpolated).
 
 use std::time::Instant;
 

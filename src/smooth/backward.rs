@@ -6,7 +6,9 @@
 //! x_k|K = x_k|k + C(x_k+1|K − x_k+1|k), P_k|K = P_k|k + C(P_k+1|K − P_k+1|k)Cᵀ run back
 //! through them (`kf::filter::RtsWorkspace`, C from a Cholesky solve).
 //!
-//! Per epoch only what the outputs need is kept ([`EpochEstimate`]): the smoothed position,
+//! Per epoch only what the outputs need is kept ([`EpochEstimate`]); the epochs between two
+//! nodes (the forward pass propagates every `stride`-th epoch) get the estimates interpolated
+//! linearly in time between them: the smoothed position,
 //! velocity and ψ errors, the packed 6×6 covariance of (δlat, δlon, δh, ψ_E, ψ_N, ψ_A), the
 //! velocity variances and the filtered 1σ for the sawtooth plot. On the way the pass checks
 //! that no smoothed variance exceeds its filtered one and measures the forward–smoother
@@ -18,7 +20,7 @@ use nalgebra::DMatrix;
 use crate::ins::state::*;
 use crate::kf::filter::{predict_with, Estimate, RtsWorkspace};
 
-use super::forward::{transition, ForwardRun, StepBuffers, NONE};
+use super::forward::{first_epoch, transition, ForwardRun, Node, StepBuffers};
 use super::ingest::InsEpoch;
 use super::model::{System, N};
 use super::SmoothError;
@@ -80,6 +82,40 @@ fn keep(est: &Estimate<f64>, filtered: &Estimate<f64>) -> EpochEstimate {
     }
 }
 
+fn lerp_estimate(a: &EpochEstimate, b: &EpochEstimate, u: f64) -> EpochEstimate {
+    let l = |x: f64, y: f64| x + (y - x) * u;
+    EpochEstimate {
+        dpos: [0, 1, 2].map(|i| l(a.dpos[i], b.dpos[i])),
+        dvel_enu_mps: [0, 1, 2].map(|i| l(a.dvel_enu_mps[i], b.dvel_enu_mps[i])),
+        psi_rad: [0, 1, 2].map(|i| l(a.psi_rad[i], b.psi_rad[i])),
+        cov6: std::array::from_fn(|i| l(a.cov6[i], b.cov6[i])),
+        vel_var: [0, 1, 2].map(|i| l(a.vel_var[i], b.vel_var[i])),
+        filtered_sigma: std::array::from_fn(|i| l(a.filtered_sigma[i] as f64, b.filtered_sigma[i] as f64) as f32),
+    }
+}
+
+/// Writes node `i`'s estimate `at_i` into `out` for every epoch from its stamp up to the next
+/// node's (`next`: that node's index and estimate), interpolating towards the next.
+fn fill(
+    out: &mut [EpochEstimate],
+    epochs: &[InsEpoch],
+    nodes: &[Node],
+    i: usize,
+    at_i: &EpochEstimate,
+    next: Option<(usize, &EpochEstimate)>,
+) {
+    let from = first_epoch(&nodes[i]);
+    let Some((j, at_j)) = next else {
+        out[from..].fill(*at_i);
+        return;
+    };
+    let (t0, span) = (nodes[i].t, nodes[j].t.seconds_since(nodes[i].t));
+    for (e, slot) in epochs[from..first_epoch(&nodes[j])].iter().zip(&mut out[from..]) {
+        let u = if span > 0.0 { e.t.seconds_since(t0) / span } else { 0.0 };
+        *slot = if u == 0.0 { *at_i } else { lerp_estimate(at_i, at_j, u) };
+    }
+}
+
 fn check(stats: &mut BackwardStats, filtered: &Estimate<f64>, smoothed: &Estimate<f64>) {
     stats.nodes += 1;
     let mut violated = false;
@@ -116,9 +152,8 @@ pub fn run(
     let cps = &fwd.checkpoints;
     let Some(last) = cps.last() else { return Ok((out, stats)) };
     let mut smoothed = last.est.clone();
-    if nodes[last.node].epoch != NONE {
-        out[nodes[last.node].epoch as usize] = keep(&smoothed, &last.est);
-    }
+    let mut later = keep(&smoothed, &last.est);
+    fill(&mut out, epochs, nodes, last.node, &later, None);
     let mut buf = StepBuffers::new();
     let mut ws = RtsWorkspace::new(&DMatrix::<f64>::identity(N, N));
     // Recomputed chain of one interval: (Φ from node i, filtered at i, predicted at i+1).
@@ -145,9 +180,9 @@ pub fn run(
             let err = |source| SmoothError::Filter { time_s: nodes[i].t.as_secs_f64(), node: i, source };
             let s = ws.step(i, &chain[k], &chain[k + 1], &smoothed).map_err(err)?;
             check(&mut stats, &chain[k], &s);
-            if nodes[i].epoch != NONE {
-                out[nodes[i].epoch as usize] = keep(&s, &chain[k]);
-            }
+            let here = keep(&s, &chain[k]);
+            fill(&mut out, epochs, nodes, i, &here, Some((i + 1, &later)));
+            later = here;
             smoothed = s;
         }
     }

@@ -1,6 +1,9 @@
-//! The forward pass: the error-state Kalman filter over the node sequence — every INS epoch,
-//! plus a node at each GNSS fix stamp that falls between two epochs (a fix is applied at its
-//! own stamp: propagate to it, update, continue). Each fix is gated by its normalized
+//! The forward pass: the error-state Kalman filter over the node sequence — every `stride`-th
+//! INS epoch (the propagation interval, 0.2 s by default: the error state moves on time scales
+//! of seconds to hours, so propagating it at 50 Hz buys nothing; the epochs between nodes are
+//! interpolated by the backward pass), the last epoch, and a node at each GNSS fix stamp (a fix
+//! is applied at its own stamp: propagate to it, update, continue). Each step takes F at its
+//! middle (F at its start would lag a turn's rotating specific force by half a step). Each fix is gated by its normalized
 //! innovation squared against the χ² quantile (3 dof); a rejected fix changes nothing and is
 //! listed. The filter keeps only checkpoints — its estimate after each accepted fix and at
 //! most every `max_checkpoint_nodes` nodes — which is all the backward pass needs.
@@ -33,10 +36,11 @@ pub struct Node {
     pub before: u32,
 }
 
-/// Merges epochs and fixes into the node sequence; fixes outside the INS span are dropped
-/// (returned as the count).
-pub fn build_nodes(epochs: &[InsEpoch], fixes: &[GnssFix]) -> (Vec<Node>, usize) {
-    let mut nodes = Vec::with_capacity(epochs.len() + fixes.len());
+/// Merges every `stride`-th epoch (and the last) and the fixes into the node sequence; fixes
+/// outside the INS span are dropped (returned as the count).
+pub fn build_nodes(epochs: &[InsEpoch], fixes: &[GnssFix], stride: usize) -> (Vec<Node>, usize) {
+    let stride = stride.max(1);
+    let mut nodes = Vec::with_capacity(epochs.len() / stride + fixes.len() + 1);
     let (first, last) = (epochs[0].t, epochs[epochs.len() - 1].t);
     let mut fi = 0;
     let mut outside = 0;
@@ -52,13 +56,32 @@ pub fn build_nodes(epochs: &[InsEpoch], fixes: &[GnssFix]) -> (Vec<Node>, usize)
             }
             fi += 1;
         }
-        if nodes.last().is_some_and(|n| n.epoch == k as u32) {
+        if nodes.last().is_some_and(|n| n.epoch == k as u32) || (k % stride != 0 && k + 1 != epochs.len()) {
             continue;
         }
         nodes.push(Node { t: e.t, epoch: k as u32, fix: NONE, before: k as u32 });
     }
     outside += fixes.iter().skip(fi).filter(|f| f.t > last).count();
     (nodes, outside)
+}
+
+/// The first epoch at or after a node's stamp.
+pub fn first_epoch(n: &Node) -> usize {
+    if n.epoch != NONE {
+        n.epoch as usize
+    } else {
+        n.before as usize + 1
+    }
+}
+
+/// The linearization point at stamp `t` inside the INS span (interpolated between epochs).
+pub fn point_at(epochs: &[InsEpoch], t: UtcNs) -> NodePoint {
+    let k = epochs.partition_point(|e| e.t <= t).saturating_sub(1);
+    if epochs[k].t == t || k + 1 == epochs.len() {
+        return NodePoint::at_epoch(&epochs[k]);
+    }
+    let (a, b) = (&epochs[k], &epochs[k + 1]);
+    NodePoint::between(a, b, t.seconds_since(a.t) / b.t.seconds_since(a.t))
 }
 
 /// The linearization point of a node.
@@ -124,7 +147,7 @@ impl Default for StepBuffers {
     }
 }
 
-/// Fills `buf.sys` with Φ, Qd from node `i` to node `i + 1`.
+/// Fills `buf.sys` with Φ, Qd from node `i` to node `i + 1` (F at the step's middle).
 pub fn transition(
     system: &System,
     epochs: &[InsEpoch],
@@ -132,13 +155,22 @@ pub fn transition(
     i: usize,
     buf: &mut StepBuffers,
 ) -> Result<(), SmoothError> {
-    let p = node_point(epochs, &nodes[i]);
     let dt = nodes[i + 1].t.seconds_since(nodes[i].t);
+    let p = point_at(epochs, UtcNs(nodes[i].t.0 + (nodes[i + 1].t.0 - nodes[i].t.0) / 2));
     buf.sys.dt_s = dt;
     let StepBuffers { sys, scratch } = buf;
     system
         .transition_into(&p, dt, &mut sys.phi, &mut sys.qd, scratch)
         .map_err(|source| SmoothError::Model { time_s: nodes[i].t.as_secs_f64(), source })
+}
+
+/// Epochs per propagation step: `config.propagation_interval_s` over the mean INS interval.
+pub fn stride(config: &ProcessConfig, epochs: &[InsEpoch]) -> usize {
+    if epochs.len() < 2 {
+        return 1;
+    }
+    let dt = epochs[epochs.len() - 1].t.seconds_since(epochs[0].t) / (epochs.len() - 1) as f64;
+    ((config.propagation_interval_s / dt).round() as usize).max(1)
 }
 
 /// Runs the forward filter.
@@ -148,13 +180,12 @@ pub fn run(
     epochs: &[InsEpoch],
     fixes: &[GnssFix],
 ) -> Result<ForwardRun, SmoothError> {
-    let (nodes, fixes_outside) = build_nodes(epochs, fixes);
+    let (nodes, fixes_outside) = build_nodes(epochs, fixes, stride(config, epochs));
     let gate = chi2_quantile(3, config.gate_probability);
     let mut est = Estimate { x: DVector::zeros(N), p: system.p0(config, &NodePoint::at_epoch(&epochs[0])) };
     let mut checkpoints = Vec::with_capacity(fixes.len() + nodes.len() / config.max_checkpoint_nodes.max(1) + 2);
     let mut innovations = Vec::with_capacity(fixes.len());
     let mut gnss_used = vec![false; epochs.len()];
-    let mut pending_used = false;
     let mut buf = StepBuffers::new();
     let mut last_cp = 0usize;
     for i in 0..nodes.len() {
@@ -185,12 +216,8 @@ pub fn run(
             if accepted {
                 est = post;
                 updated = true;
-                pending_used = true;
+                gnss_used[first_epoch(&node)] = true;
             }
-        }
-        if node.epoch != NONE {
-            gnss_used[node.epoch as usize] = pending_used;
-            pending_used = false;
         }
         if i == 0 || updated || i - last_cp >= config.max_checkpoint_nodes || i + 1 == nodes.len() {
             checkpoints.push(Checkpoint { node: i, est: est.clone() });

@@ -72,6 +72,9 @@ pub struct ProcessConfig {
     pub gap_threshold_s: f64,
     /// Longest run of nodes between smoother checkpoints (bounds the backward buffer).
     pub max_checkpoint_nodes: usize,
+    /// Interval of the error-state propagation, s (rounded to whole INS epochs; 0: every
+    /// epoch). The epochs between are interpolated.
+    pub propagation_interval_s: f64,
 }
 
 impl Default for ProcessConfig {
@@ -93,6 +96,7 @@ impl Default for ProcessConfig {
             gate_probability: 0.999_999,
             gap_threshold_s: 2.5,
             max_checkpoint_nodes: 200,
+            propagation_interval_s: 0.2,
         }
     }
 }
