@@ -40,8 +40,14 @@ pub fn run(a: &ProcessArgs) -> anyhow::Result<i32> {
     if let Some(p) = &a.lasernav {
         config.lasernav = crate::ins::params::LasernavParams::load(p)?;
     }
-    let options =
-        ProcessOptions { tape: a.tape.clone(), out: a.out.clone(), truth: a.truth.clone(), csv: a.csv, config };
+    let options = ProcessOptions {
+        tape: a.tape.clone(),
+        out: a.out.clone(),
+        truth: a.truth.clone(),
+        csv: a.csv,
+        config,
+        reproducible: false,
+    };
     let outcome = process(&options).with_context(|| format!("processing {}", a.tape.display()))?;
     for w in &outcome.warnings {
         tracing::warn!("{}: {w}", a.tape.display());

@@ -341,7 +341,9 @@ fn write_summary(p: &Pipeline, b: &BatchResult) -> Result<(), PipelineError> {
         } else {
             format!("<span class=\"bad\">failed: {}</span>", html_escape(t.reason.as_deref().unwrap_or("")))
         };
-        let link = if ok { format!("<a href=\"{0}/ingest.json\">{0}/</a>", html_escape(&t.id)) } else { String::new() };
+        let report = if p.config.outputs.report { "report.html" } else { "ingest.json" };
+        let link =
+            if ok { format!("<a href=\"{0}/{report}\">{0}/{report}</a>", html_escape(&t.id)) } else { String::new() };
         html.push_str(&format!(
             "<tr><td>{}</td><td>{status}</td><td>{}</td><td>{link}</td></tr>\n",
             html_escape(&t.id),

@@ -1,7 +1,10 @@
-//! The per-tape chain: ingest → smooth → retro → strips → alignment → mosaic → report. Each
-//! stage reads what the previous ones left in the tape's work folder and writes its own files
-//! there; the chain runs only the stages that exist in this build (today: `ingest`), and the
-//! manifest records which ran.
+//! The per-tape chain: ingest → smooth → georef (retro, strips, mosaic) → report. Each stage
+//! reads what the previous ones left in the tape's work folder and writes its own files there:
+//! `ingest.json`; the trajectory files, `report.json`/`report.html` and plots of
+//! `smooth::process`; `strips/`, `mosaic.tif`, `mosaic.vrt`, `retro.csv` and `georef.json` of
+//! `strips::georeference_tape` (skipped for a tape without scanner lines); then the report
+//! stage merges `georef.json` into `report.json` and `report.html`. The manifest records
+//! which stages ran.
 //! Must not: write outside the work folder, or put anything non-reproducible (times, pids,
 //! absolute paths) into an output file — two runs must give the same bytes.
 
@@ -12,11 +15,16 @@ use serde_json::{json, Value};
 use super::config::Pipeline;
 use super::PipelineError;
 use crate::export::atomic::write_atomic;
+use crate::georef::retro::read_survey;
+use crate::georef::{DemTerrain, FlatTerrain, Terrain, TrajectoryTable};
+use crate::ins::params::LasernavParams;
+use crate::smooth::{process, ProcessConfig, ProcessOptions};
+use crate::strips::{georeference_tape, GeorefOptions, Resampling};
 use crate::tape::inspect::{inspect, Report};
-use crate::tape::ReadOptions;
+use crate::tape::{ReadOptions, Stream, Tape};
 
 /// Names of the stages this build runs, in order.
-pub const STAGES: &[&str] = &["ingest"];
+pub const STAGES: &[&str] = &["ingest", "smooth", "georef", "report"];
 
 /// What a stage reports back: reasons the tape lost data (empty when none).
 #[derive(Debug, Clone, Default)]
@@ -27,13 +35,164 @@ pub struct StageOutcome {
 /// Runs the chain for `tape` into `work`.
 pub fn run_chain(p: &Pipeline, tape: &Path, work: &Path) -> Result<Vec<(&'static str, StageOutcome)>, PipelineError> {
     let mut out = Vec::new();
-    out.push(("ingest", ingest(p, tape, work)?));
+    let (ingested, report) = ingest(p, tape, work)?;
+    out.push(("ingest", ingested));
+    out.push(("smooth", smooth(p, tape, work)?));
+    let lines = report.streams.iter().filter(|s| s.stream == Stream::ScannerLine).map(|s| s.count).sum::<u64>();
+    let wants_imagery = p.config.outputs.strips || p.config.outputs.mosaic;
+    let georef = if lines > 0 && wants_imagery { Some(georef(p, tape, work)?) } else { None };
+    out.push(("georef", georef.as_ref().map(|g| g.0.clone()).unwrap_or_default()));
+    out.push(("report", merge_report(p, tape, work, georef.as_ref().map(|g| &g.1))?));
     Ok(out)
+}
+
+fn stage_err<'a>(tape: &'a Path, stage: &'static str) -> impl Fn(String) -> PipelineError + 'a {
+    move |message| PipelineError::Stage { tape: tape.into(), stage, message }
+}
+
+/// The smoother's configuration from the pipeline's `[model]` and `[aiding]`.
+fn process_config(p: &Pipeline, tape: &Path) -> Result<ProcessConfig, PipelineError> {
+    let mut config = ProcessConfig::default();
+    if let Some(params) = &p.config.model.params {
+        config.lasernav =
+            LasernavParams::load(&p.resolve(params)).map_err(|e| stage_err(tape, "smooth")(e.to_string()))?;
+    }
+    config.use_gnss = p.config.aiding.gnss;
+    config.gate_probability = 1.0 - p.config.aiding.gate_probability;
+    Ok(config)
+}
+
+/// `smooth::process` into the work folder, byte-reproducibly; the truth table beside the tape
+/// (`inputs.truth`) when there is one.
+fn smooth(p: &Pipeline, tape: &Path, work: &Path) -> Result<StageOutcome, PipelineError> {
+    let err = stage_err(tape, "smooth");
+    let truth = p.config.inputs.truth.as_ref().map(|n| tape.parent().unwrap_or(Path::new(".")).join(n));
+    let options = ProcessOptions {
+        tape: tape.into(),
+        out: work.into(),
+        truth: truth.filter(|t| t.is_file()),
+        csv: p.config.outputs.trajectory_csv,
+        config: process_config(p, tape)?,
+        reproducible: true,
+    };
+    let outcome = process(&options).map_err(|e| err(e.to_string()))?;
+    if !p.config.outputs.sbet {
+        for name in ["trajectory.sbet", "trajectory.smrmsg", "trajectory.sbet.json"] {
+            let path = work.join(name);
+            std::fs::remove_file(&path).map_err(PipelineError::io(&path))?;
+        }
+    }
+    let data_loss = if outcome.data_loss { outcome.warnings } else { Vec::new() };
+    Ok(StageOutcome { data_loss })
+}
+
+/// `strips::georeference_tape` with the smoothed trajectory: strips, mosaic, retro.csv, and
+/// `georef.json` (the summary without its timing).
+fn georef(p: &Pipeline, tape: &Path, work: &Path) -> Result<(StageOutcome, Value), PipelineError> {
+    let err = stage_err(tape, "georef");
+    let poses = TrajectoryTable::read(&work.join("trajectory.parquet")).map_err(|e| err(e.to_string()))?;
+    let terrain: Box<dyn Terrain> = match &p.config.inputs.dem {
+        Some(dem) => Box::new(DemTerrain::read(&p.resolve(dem)).map_err(|e| err(e.to_string()))?),
+        None => {
+            let t = Tape::open(tape, &ReadOptions { required: vec![], ..ReadOptions::default() })
+                .map_err(|e| err(e.to_string()))?;
+            let height_m = t
+                .mission_config()
+                .map_err(|e| err(format!("{e}; give the pipeline an `inputs.dem`")))?
+                .terrain_height_m;
+            Box::new(FlatTerrain { height_m })
+        }
+    };
+    let survey = match &p.config.inputs.survey {
+        Some(s) => read_survey(&p.resolve(s)).map_err(|e| err(e.to_string()))?,
+        None => Vec::new(),
+    };
+    let resampling = match p.config.grid.resampling.as_str() {
+        "bilinear" => Resampling::Bilinear,
+        "cubic" => Resampling::Cubic,
+        _ => Resampling::Nearest,
+    };
+    let opts = GeorefOptions { pixel_m: p.config.grid.pixel_size_m, resampling, ..GeorefOptions::default() };
+    let summary =
+        georeference_tape(tape, &poses, terrain.as_ref(), &survey, work, &opts).map_err(|e| err(e.to_string()))?;
+    if !p.config.outputs.mosaic {
+        for name in ["mosaic.tif", "mosaic.vrt"] {
+            let path = work.join(name);
+            if path.is_file() {
+                std::fs::remove_file(&path).map_err(PipelineError::io(&path))?;
+            }
+        }
+    }
+    if !p.config.outputs.strips {
+        let path = work.join("strips");
+        std::fs::remove_dir_all(&path).map_err(PipelineError::io(&path))?;
+    }
+    let mut v = serde_json::to_value(&summary).map_err(|e| err(e.to_string()))?;
+    if let Some(o) = v.as_object_mut() {
+        o.remove("seconds");
+    }
+    write_json(&work.join("georef.json"), &v).map_err(|e| err(e.to_string()))?;
+    let holes: u64 = summary.rows.iter().map(|r| r.hole_cells).sum();
+    let mut data_loss = Vec::new();
+    if holes > 0 {
+        data_loss.push(format!("{holes} grid cells inside row footprints have no sample (left nodata)"));
+    }
+    Ok((StageOutcome { data_loss }, v))
+}
+
+/// Adds the georeferencing summary to `report.json` (key `georef`) and a table to
+/// `report.html`.
+fn merge_report(p: &Pipeline, tape: &Path, work: &Path, georef: Option<&Value>) -> Result<StageOutcome, PipelineError> {
+    let err = stage_err(tape, "report");
+    let json_path = work.join("report.json");
+    let html_path = work.join("report.html");
+    if !p.config.outputs.report {
+        for path in [&json_path, &html_path] {
+            std::fs::remove_file(path).map_err(PipelineError::io(path))?;
+        }
+        return Ok(StageOutcome::default());
+    }
+    let Some(g) = georef else { return Ok(StageOutcome::default()) };
+    let text = std::fs::read_to_string(&json_path).map_err(PipelineError::io(&json_path))?;
+    let mut report: Value = serde_json::from_str(&text).map_err(|e| err(format!("{}: {e}", json_path.display())))?;
+    report["georef"] = g.clone();
+    write_json(&json_path, &report).map_err(|e| err(e.to_string()))?;
+    let html = std::fs::read_to_string(&html_path).map_err(PipelineError::io(&html_path))?;
+    let mut table = String::from(
+        "<h2>Strips and retroreflectors</h2>\n<table><tr><th>row</th><th>lines</th><th>cells with data</th>\
+         <th>holes</th><th>samples off the ground</th></tr>\n",
+    );
+    for r in g["rows"].as_array().into_iter().flatten() {
+        let lines =
+            r["row"]["end_line"].as_u64().unwrap_or(0).saturating_sub(r["row"]["first_line"].as_u64().unwrap_or(0));
+        table.push_str(&format!(
+            "<tr><td>{}</td><td>{lines}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
+            r["row"]["number"], r["defined_cells"], r["hole_cells"], r["missed_samples"]
+        ));
+    }
+    table.push_str(&format!(
+        "</table>\n<p>EPSG:{}, {} m pixels; {} retroreflector sightings, horizontal residual RMS {} m, \
+         normalized range residual RMS {} (retro.csv).</p>\n",
+        g["epsg"], g["pixel_m"], g["retro_count"], g["retro_rms_horizontal_m"], g["retro_normalized_range_rms"]
+    ));
+    let merged = match html.rfind("</body>") {
+        Some(i) => format!("{}{table}{}", &html[..i], &html[i..]),
+        None => html + &table,
+    };
+    write_atomic(&html_path, merged.as_bytes()).map_err(PipelineError::io(&html_path))?;
+    Ok(StageOutcome::default())
+}
+
+fn write_json(path: &Path, v: &Value) -> Result<(), PipelineError> {
+    let mut text = serde_json::to_string_pretty(v)
+        .map_err(|e| PipelineError::Io { path: path.into(), source: std::io::Error::other(e.to_string()) })?;
+    text.push('\n');
+    write_atomic(path, text.as_bytes()).map_err(PipelineError::io(path))
 }
 
 /// Reads the whole tape once, checking every message, and writes `ingest.json`: streams,
 /// counts, rates, span, gaps and every problem with its message index.
-fn ingest(_p: &Pipeline, tape: &Path, work: &Path) -> Result<StageOutcome, PipelineError> {
+fn ingest(_p: &Pipeline, tape: &Path, work: &Path) -> Result<(StageOutcome, Report), PipelineError> {
     let options = ReadOptions { required: vec![], ..ReadOptions::default() };
     let report = inspect(tape, &options).map_err(|e| PipelineError::Stage {
         tape: tape.into(),
@@ -55,7 +214,7 @@ fn ingest(_p: &Pipeline, tape: &Path, work: &Path) -> Result<StageOutcome, Pipel
             data_loss.push("no GNSS fixes on the tape".into());
         }
     }
-    Ok(StageOutcome { data_loss })
+    Ok((StageOutcome { data_loss }, report))
 }
 
 fn ingest_json(r: &Report) -> Value {

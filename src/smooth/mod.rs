@@ -72,6 +72,8 @@ pub struct ProcessConfig {
     pub gap_threshold_s: f64,
     /// Longest run of nodes between smoother checkpoints (bounds the backward buffer).
     pub max_checkpoint_nodes: usize,
+    /// Apply the tape's GNSS fixes (off: the unaided INS, or other aiding only).
+    pub use_gnss: bool,
     /// Interval of the error-state propagation, s (rounded to whole INS epochs; 0: every
     /// epoch). The epochs between are interpolated.
     pub propagation_interval_s: f64,
@@ -97,6 +99,7 @@ impl Default for ProcessConfig {
             gap_threshold_s: 2.5,
             max_checkpoint_nodes: 200,
             propagation_interval_s: 0.2,
+            use_gnss: true,
         }
     }
 }

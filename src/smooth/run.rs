@@ -28,6 +28,9 @@ pub struct ProcessOptions {
     pub truth: Option<PathBuf>,
     pub csv: bool,
     pub config: ProcessConfig,
+    /// Byte-reproducible outputs (pipelines): the report names inputs by file name, not path,
+    /// and leaves out the timings.
+    pub reproducible: bool,
 }
 
 /// The smoother's result over a set of epochs.
@@ -76,7 +79,11 @@ pub fn process(options: &ProcessOptions) -> Result<Outcome, SmoothError> {
     let start = Instant::now();
     let config = &options.config;
     let mut warnings = Vec::new();
-    let ing = Ingested::read(&options.tape)?;
+    let mut ing = Ingested::read(&options.tape)?;
+    if !config.use_gnss && !ing.fixes.is_empty() {
+        warnings.push(format!("GNSS aiding is off: {} fixes on the tape are not used", ing.fixes.len()));
+        ing.fixes.clear();
+    }
     let t_read = start.elapsed().as_secs_f64();
     let gnss = match ing.gnss {
         Some(g) => g,
@@ -92,7 +99,7 @@ pub fn process(options: &ProcessOptions) -> Result<Outcome, SmoothError> {
             GnssSetup { lever_arm_flu_m: [0.0; 3], sigma_horizontal_m: sh, sigma_vertical_m: sv }
         }
     };
-    if ing.fixes.is_empty() {
+    if ing.fixes.is_empty() && config.use_gnss {
         warnings.push("the tape holds no GNSS fix: the trajectory is the unaided INS, sigmas grow with time".into());
     }
     let sm = smooth_epochs(config, &gnss, &ing.epochs, &ing.fixes)?;
@@ -179,11 +186,15 @@ pub fn process(options: &ProcessOptions) -> Result<Outcome, SmoothError> {
         figures.extend(truth_plots(&cmp, &sm, t0, &ne));
     }
     report["warnings"] = json!(warnings);
-    let data_loss =
-        ing.fixes.is_empty() || !rejected.is_empty() || gap_list.iter().any(|_| !ing.fixes.is_empty()) || ing.data_loss;
+    let data_loss = (ing.fixes.is_empty() && config.use_gnss)
+        || !rejected.is_empty()
+        || gap_list.iter().any(|_| !ing.fixes.is_empty())
+        || ing.data_loss;
     report["data_loss"] = json!(data_loss);
-    report["timings_s"] =
-        json!({"read": t_read, "filter_and_smoother": t_smooth, "total": start.elapsed().as_secs_f64()});
+    if !options.reproducible {
+        report["timings_s"] =
+            json!({"read": t_read, "filter_and_smoother": t_smooth, "total": start.elapsed().as_secs_f64()});
+    }
     super::report::write(&options.out, &report, &figures)?;
     Ok(Outcome { report, warnings, data_loss })
 }
@@ -191,7 +202,11 @@ pub fn process(options: &ProcessOptions) -> Result<Outcome, SmoothError> {
 fn inputs(options: &ProcessOptions) -> Result<Value, SmoothError> {
     let one = |p: &Path| -> Result<Value, SmoothError> {
         let bytes = std::fs::metadata(p).map(|m| m.len()).unwrap_or(0);
-        Ok(json!({"path": p.display().to_string(), "bytes": bytes, "sha256": sha256_file(p)?}))
+        let path = match (options.reproducible, p.file_name()) {
+            (true, Some(name)) => name.to_string_lossy().into_owned(),
+            _ => p.display().to_string(),
+        };
+        Ok(json!({"path": path, "bytes": bytes, "sha256": sha256_file(p)?}))
     };
     Ok(json!({"tape": one(&options.tape)?, "truth": options.truth.as_deref().map(one).transpose()?}))
 }

@@ -1,14 +1,52 @@
 //! `dovetail run` / `dovetail slurm`: reproducible, idempotent, resumable batches over tapes,
-//! with a lock per output folder and a summary; synthetic tapes from the tape fixtures.
+//! with a lock per output folder and a summary; the whole chain (ingest → smooth → georef →
+//! report) over short simulated flights (one 2-km row of the sample plan, a 64-pixel scanner),
+//! one seed per tape.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use dovetail::tape::WriterOptions;
+use std::sync::{Mutex, OnceLock};
 
 use crate::support::{dovetail, run};
-use crate::tape::fixtures::Flight;
+
+/// The scenario of the test flights: the sample plan's first row with short transits.
+fn scenario(dir: &Path) -> PathBuf {
+    let path = dir.join("flight.toml");
+    std::fs::write(
+        &path,
+        format!(
+            "plan = {:?}\nname = \"pipeline test flight\"\nstart_time_s = 1717254000.0\n\
+             [flight]\nrows = 1\ntransit_in_s = 10.0\ntransit_out_s = 5.0\n\
+             [scanner]\npixels = 64\nline_rate_hz = 20.0\n",
+            crate::support::repo_file("pipelines/plan-sample-2rows.toml")
+        ),
+    )
+    .unwrap();
+    path
+}
+
+/// The simulated flight of `seed` (tape.mcap, retro.csv, …), made once per test process.
+fn sim_flight(seed: u64) -> PathBuf {
+    static CACHE: OnceLock<(tempfile::TempDir, Mutex<BTreeMap<u64, PathBuf>>)> = OnceLock::new();
+    let (root, made) = CACHE.get_or_init(|| (tempfile::tempdir().unwrap(), Mutex::new(BTreeMap::new())));
+    let mut made = made.lock().unwrap();
+    if let Some(p) = made.get(&seed) {
+        return p.clone();
+    }
+    let out = root.path().join(format!("seed-{seed}"));
+    let sc = scenario(root.path());
+    let o = run(&["simulate", sc.to_str().unwrap(), "--seed", &seed.to_string(), "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "simulate: {}", String::from_utf8_lossy(&o.stderr));
+    made.insert(seed, out.clone());
+    out
+}
+
+/// Copies the tape of `seed` to `to`.
+fn put_tape(seed: u64, to: &Path) {
+    std::fs::copy(sim_flight(seed).join("tape.mcap"), to).unwrap();
+}
 
 /// Three tapes and a pipeline file in a scratch folder.
 struct Batch {
@@ -16,13 +54,13 @@ struct Batch {
 }
 
 impl Batch {
-    fn new(seconds: &[f64]) -> Batch {
+    fn new(seeds: &[u64]) -> Batch {
         let dir = tempfile::tempdir().unwrap();
         std::fs::create_dir_all(dir.path().join("tapes")).unwrap();
-        for (i, s) in seconds.iter().enumerate() {
-            let f = Flight { seconds: *s, ..Flight::default() };
-            f.write(&dir.path().join(format!("tapes/flight-{i}.mcap")), &WriterOptions::default());
+        for (i, &seed) in seeds.iter().enumerate() {
+            put_tape(seed, &dir.path().join(format!("tapes/flight-{i}.mcap")));
         }
+        std::fs::copy(sim_flight(seeds[0]).join("retro.csv"), dir.path().join("retro.csv")).unwrap();
         let b = Batch { dir };
         b.write_pipeline("out", 1.0);
         b
@@ -34,7 +72,7 @@ impl Batch {
 
     fn write_pipeline(&self, out: &str, pixel: f64) {
         let text = format!(
-            "[pipeline]\nname = \"nightly test\"\nout = \"{out}\"\n\n[inputs]\ntapes = [\"tapes/*.mcap\"]\n\n[grid]\npixel_size_m = {pixel}\n"
+            "[pipeline]\nname = \"nightly test\"\nout = \"{out}\"\n\n[inputs]\ntapes = [\"tapes/*.mcap\"]\nsurvey = \"retro.csv\"\n\n[grid]\npixel_size_m = {pixel}\n"
         );
         std::fs::write(self.path("nightly.toml"), text).unwrap();
     }
@@ -107,17 +145,23 @@ fn stdout(o: &std::process::Output) -> String {
 
 #[test]
 fn batch_is_reproducible_and_idempotent() {
-    let b = Batch::new(&[4.0, 6.0, 8.0]);
+    let b = Batch::new(&[1, 2, 3]);
     let first = b.run(&[], &[("RAYON_NUM_THREADS", "2")]);
     assert_eq!(first.status.code(), Some(0), "{}\n{}", stdout(&first), String::from_utf8_lossy(&first.stderr));
     assert_eq!(stdout(&first).matches("processed").count(), 3, "{}", stdout(&first));
     let out = outputs(&b.path("out"));
     for id in ["flight-0", "flight-1", "flight-2"] {
         assert!(
-            out.contains_key(&format!("{id}/manifest.json")) && out.contains_key(&format!("{id}/ingest.json")),
+            ["manifest.json", "ingest.json", "trajectory.parquet", "trajectory.sbet", "report.json", "report.html"]
+                .iter()
+                .chain(&["georef.json", "retro.csv", "strips/row_01.tif", "strips/row_01.igm.tif", "mosaic.tif"])
+                .all(|f| out.contains_key(&format!("{id}/{f}"))),
             "{:?}",
             out.keys()
         );
+        let report: serde_json::Value = serde_json::from_slice(&out.0[&format!("{id}/report.json")]).unwrap();
+        assert_eq!(report["georef"]["rows"].as_array().map(|r| r.len()), Some(1), "{id}: {}", report["georef"]);
+        assert!(report["counts"]["fixes_applied"].as_u64().unwrap() > 30, "{id}: {}", report["counts"]);
     }
     assert!(out.contains_key("summary.json") && out.contains_key("index.html"));
     // Nothing changed: every tape up to date, and the folder byte-identical.
@@ -144,12 +188,12 @@ fn batch_is_reproducible_and_idempotent() {
 
 #[test]
 fn a_changed_parameter_redoes_every_tape_a_changed_tape_only_itself() {
-    let b = Batch::new(&[3.0, 3.5, 4.0]);
+    let b = Batch::new(&[1, 2, 3]);
     assert_eq!(b.run(&[], &[]).status.code(), Some(0));
     b.write_pipeline("out", 0.5);
     let o = b.run(&[], &[]);
     assert_eq!(stdout(&o).matches("processed").count(), 3, "parameter change: {}", stdout(&o));
-    Flight { seconds: 5.0, ..Flight::default() }.write(&b.path("tapes/flight-1.mcap"), &WriterOptions::default());
+    put_tape(99, &b.path("tapes/flight-1.mcap"));
     let o = b.run(&[], &[]);
     let s = stdout(&o);
     assert!(
@@ -161,7 +205,7 @@ fn a_changed_parameter_redoes_every_tape_a_changed_tape_only_itself() {
 
 #[test]
 fn a_corrupt_tape_fails_alone_with_exit_3() {
-    let b = Batch::new(&[3.0, 3.0, 3.0]);
+    let b = Batch::new(&[1, 2, 3]);
     std::fs::write(b.path("tapes/flight-1.mcap"), b"this is not an MCAP file at all").unwrap();
     let o = b.run(&[], &[]);
     assert_eq!(o.status.code(), Some(3), "{}", stdout(&o));
@@ -178,13 +222,13 @@ fn a_corrupt_tape_fails_alone_with_exit_3() {
 
 #[test]
 fn killed_runs_resume_to_the_uninterrupted_result() {
-    let b = Batch::new(&[20.0, 25.0, 30.0]);
+    let b = Batch::new(&[1, 2, 3]);
     b.write_pipeline("reference", 1.0);
     assert_eq!(b.run(&[], &[]).status.code(), Some(0));
     let reference = outputs(&b.path("reference"));
     b.write_pipeline("out", 1.0);
     // Kill at several moments (fixed, so the test is repeatable), rerunning after each.
-    for delay_ms in [5u64, 40, 120, 250] {
+    for delay_ms in [5u64, 40, 120, 250, 600] {
         let mut child = dovetail()
             .arg("run")
             .arg(b.path("nightly.toml"))
@@ -209,7 +253,7 @@ fn killed_runs_resume_to_the_uninterrupted_result() {
 
 #[test]
 fn a_second_run_on_the_same_folder_is_refused() {
-    let b = Batch::new(&[2.0]);
+    let b = Batch::new(&[1]);
     assert_eq!(b.run(&[], &[]).status.code(), Some(0));
     let _held = dovetail::pipeline::lock::acquire(&b.path("out"), ".dovetail.lock").unwrap();
     let o = b.run(&[], &[]);
@@ -223,7 +267,7 @@ fn a_second_run_on_the_same_folder_is_refused() {
 
 #[test]
 fn bad_pipeline_files_name_the_key_and_file() {
-    let b = Batch::new(&[2.0]);
+    let b = Batch::new(&[1]);
     std::fs::write(
         b.path("nightly.toml"),
         "[pipeline]\nname = \"x\"\nout = \"out\"\n[inputs]\ntapes = [\"tapes/*.mcap\"]\nsurvay = \"x.csv\"\n",
@@ -245,7 +289,7 @@ fn bad_pipeline_files_name_the_key_and_file() {
 
 #[test]
 fn job_array_tasks_and_the_summary_job() {
-    let b = Batch::new(&[2.0, 2.5, 3.0]);
+    let b = Batch::new(&[1, 2, 3]);
     std::fs::write(
         b.path("tapes.txt"),
         "# three tapes\ntapes/flight-0.mcap\ntapes/flight-1.mcap\ntapes/flight-2.mcap\n",
@@ -285,7 +329,7 @@ fn slurm_array_on_a_single_node_cluster() {
         eprintln!("NOTE: no local Slurm (DOVETAIL_SLURM unset): the job-array test against sbatch is skipped; scripts/slurm-localhost.sh brings one up");
         return;
     }
-    let b = Batch::new(&[2.0, 2.5, 3.0]);
+    let b = Batch::new(&[1, 2, 3]);
     std::fs::write(b.path("tapes.txt"), "tapes/flight-0.mcap\ntapes/flight-1.mcap\ntapes/flight-2.mcap\n").unwrap();
     let l = b.path("tapes.txt");
     let o = run(&["slurm", b.path("nightly.toml").to_str().unwrap(), "--tapes", l.to_str().unwrap(), "--submit"]);
