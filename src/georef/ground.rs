@@ -79,11 +79,17 @@ impl LineGeoreferencer<'_> {
 
     /// The ray at a continuous sample coordinate for a pose.
     pub fn ray(&self, pose: &Pose, sample: f64) -> Ray {
+        self.ray_tilted(pose, sample, 0.0)
+    }
+
+    /// The ray at a continuous sample coordinate tilted along track by `along_rad`
+    /// ([`ScannerGeometry::ray_in_body_tilted`]).
+    pub fn ray_tilted(&self, pose: &Pose, sample: f64, along_rad: f64) -> Ray {
         let (ecef_from_body, origin) = self.frame(pose);
         let o = crate::geo::Ecef { x_m: origin.x, y_m: origin.y, z_m: origin.z }.to_geodetic();
         Ray {
             origin_ecef_m: origin,
-            dir_ecef: ecef_from_body * self.scanner.ray_in_body(sample),
+            dir_ecef: ecef_from_body * self.scanner.ray_in_body_tilted(sample, along_rad),
             up_at_origin: up_in_ecef(o.lat_deg, o.lon_deg),
         }
     }

@@ -13,6 +13,7 @@
 //! comes from the smoother or the simulator's truth), or panic on data.
 
 pub mod attitude;
+pub mod disc;
 pub mod ground;
 pub mod pose;
 pub mod retro;

@@ -11,9 +11,11 @@
 //! ray at that image coordinate with the smoothed attitude, h from the scanner origin's height
 //! above the terrain, R = h csc φ, σ_R by `navaid::retro::slant_range_sigma_m` with σ_h the
 //! trajectory's vertical σ (20 ft when the table has none) and σ_φ the RSS of the centroid's
-//! angular standard error (the scanner's effective angular resolution for a centroided target,
-//! from the circle-fit residuals) and the smoothed tilt σ. Must not: accept a blob narrower than
-//! 2 samples, or associate outside the gate.
+//! angular standard error (the scanner's effective angular resolution for a centroided target:
+//! the disc fit's own error RSS'd with `centroid_resolution_ifov` × ifov) and the smoothed
+//! tilt σ. The circle through the chord ends is only the first guess: the sighting is the disc
+//! fitted to the coverages of every sample around the blob ([`super::disc`]).
+//! Must not: accept a blob narrower than 2 samples, or associate outside the gate.
 
 use std::path::Path;
 
@@ -77,19 +79,43 @@ struct Chord {
     right: f64,
 }
 
-/// A blob being grown or finished.
+/// Samples kept beyond a run on either side: the partly lit neighbour, then background.
+const WINDOW_MARGIN: usize = 4;
+
+/// The raw DN of one line around a blob: samples `first_sample..first_sample + dn.len()`.
+#[derive(Debug, Clone)]
+struct WindowLine {
+    line: usize,
+    first_sample: usize,
+    dn: Vec<u16>,
+}
+
+impl WindowLine {
+    fn cut(line: usize, dn: &[u16], span: (usize, usize)) -> Self {
+        let a = span.0.saturating_sub(WINDOW_MARGIN);
+        let b = (span.1 + WINDOW_MARGIN).min(dn.len());
+        WindowLine { line, first_sample: a, dn: dn[a..b].to_vec() }
+    }
+}
+
+/// A blob being grown or finished: its chords and the raw samples around it, including the
+/// partly lit line before and after.
 #[derive(Debug, Clone, Default)]
 pub struct Blob {
     chords: Vec<Chord>,
+    window: Vec<WindowLine>,
     last_line: usize,
     last_span: (usize, usize),
+    /// The blob touches the first or last line of a recording: the disc is cut along track.
+    cut: bool,
 }
 
-/// Finds saturated blobs line by line, holding only the blobs still open.
+/// Finds saturated blobs line by line, holding only the blobs still open and the previous line.
 #[derive(Debug, Default)]
 pub struct BlobTracker {
     open: Vec<Blob>,
     done: Vec<Blob>,
+    previous: Option<(usize, Vec<u16>)>,
     saturation_dn: u16,
 }
 
@@ -98,6 +124,13 @@ fn background(dn: &[u16], s: usize, sat: u16) -> f64 {
     let mut v: Vec<u16> = (s.saturating_sub(4)..(s + 5).min(dn.len())).map(|i| dn[i]).filter(|&d| d < sat).collect();
     v.sort_unstable();
     v.get(v.len() / 2).map(|&d| f64::from(d)).unwrap_or(0.0)
+}
+
+impl Blob {
+    /// The first tape line the blob touches with a saturated run.
+    pub fn first_line(&self) -> usize {
+        self.chords.first().map_or(0, |c| c.line)
+    }
 }
 
 impl BlobTracker {
@@ -148,27 +181,50 @@ impl BlobTracker {
                     taken[k] = true;
                     o.clone()
                 }
-                None => Blob::default(),
+                None => {
+                    let mut blob = Blob::default();
+                    match self.previous.as_ref().filter(|(p, _)| p + 1 == line) {
+                        Some((p, prev)) => blob.window.push(WindowLine::cut(*p, prev, (a, b))),
+                        None => blob.cut = true,
+                    }
+                    blob
+                }
             };
             blob.chords.push(chord);
+            blob.window.push(WindowLine::cut(line, dn, (a, b)));
             blob.last_line = line;
             blob.last_span = (a, b);
             still_open.push(blob);
         }
-        for (k, o) in self.open.drain(..).enumerate() {
+        for (k, mut o) in self.open.drain(..).enumerate() {
             if !taken[k] {
+                if o.last_line + 1 == line {
+                    o.window.push(WindowLine::cut(line, dn, o.last_span));
+                }
                 self.done.push(o);
             }
         }
         self.open = still_open;
+        match self.previous.as_mut() {
+            Some((p, prev)) if prev.len() == dn.len() => {
+                *p = line;
+                prev.copy_from_slice(dn);
+            }
+            _ => self.previous = Some((line, dn.to_vec())),
+        }
     }
 
-    /// Closes every blob and returns those at least 2 samples wide that lie whole inside the
-    /// swath of `pixels` samples (a disc cut by the swath edge has a biased centroid).
+    /// Closes every blob (the recording pauses or ends here) and returns those at least 2
+    /// samples wide that lie whole inside the swath of `pixels` samples and inside the
+    /// recording (a disc cut by the swath edge or the row's first or last line has a biased
+    /// centroid).
     pub fn finish(&mut self, pixels: usize) -> Vec<Blob> {
+        self.open.iter_mut().for_each(|b| b.cut = true);
         self.done.append(&mut self.open);
+        self.previous = None;
         std::mem::take(&mut self.done)
             .into_iter()
+            .filter(|b| !b.cut)
             .filter(|b| b.chords.iter().any(|c| c.right - c.left >= 1.3))
             .filter(|b| b.chords.iter().all(|c| c.left > 1.0 && c.right < pixels as f64 - 1.0))
             .collect()
@@ -192,6 +248,12 @@ pub struct Sighting {
     pub residual_n_m: f64,
     /// Slant range from the scanner origin to the surveyed point, m (for the consistency check).
     pub survey_range_m: f64,
+    /// Standard error of the fitted centre east and north, m.
+    pub sigma_e_m: f64,
+    pub sigma_n_m: f64,
+    /// The surveyed position in the grid's CRS, m.
+    pub survey_east_m: f64,
+    pub survey_north_m: f64,
 }
 
 /// Kåsa circle fit: centre, radius and RMS radial residual.
@@ -235,6 +297,18 @@ pub struct SightingContext<'a> {
     pub gate_m: f64,
     /// Whether the trajectory carries vertical sigmas (else the 20 ft default is used).
     pub has_sigmas: bool,
+    /// Radiance of a retroreflector disc as a multiple of the saturation DN.
+    pub retro_brightness: f64,
+    /// The scanner's angular resolution for a centroided disc, in IFOVs (RSS'd with the fit's
+    /// own standard error, which sees only the coverage misfit).
+    pub centroid_resolution_ifov: f64,
+}
+
+/// A footprint's ground geometry: centre, across and along vectors (m).
+struct Footprint {
+    centre: [f64; 2],
+    across: [f64; 2],
+    along: [f64; 2],
 }
 
 impl SightingContext<'_> {
@@ -245,11 +319,29 @@ impl SightingContext<'_> {
         self.stamps_s[l0] + (self.stamps_s[(l0 + 1).min(n - 1)] - self.stamps_s[l0]) * f
     }
 
+    /// The footprint of sample `i` (0-based) seen from `pose`: the contract's sample centre
+    /// i + 0.5, across half-way to the neighbours' centres, along the ray tilted by ±ifov/2.
+    fn footprint(&self, pose: &crate::georef::Pose, i: usize) -> Option<Footprint> {
+        let g = self.georef;
+        let at = |s: f64, tilt: f64| {
+            let p = g.ground(&g.ray_tilted(pose, s, tilt));
+            p.is_hit().then_some([p.east_m, p.north_m])
+        };
+        let s = i as f64 + 0.5;
+        let half = 0.5 * g.scanner.ifov_rad;
+        let (c, lo, hi, back, front) = (at(s, 0.0)?, at(s - 1.0, 0.0)?, at(s + 1.0, 0.0)?, at(s, -half)?, at(s, half)?);
+        Some(Footprint {
+            centre: c,
+            across: [0.5 * (hi[0] - lo[0]), 0.5 * (hi[1] - lo[1])],
+            along: [front[0] - back[0], front[1] - back[1]],
+        })
+    }
+
     /// Measures a blob; `None` if it cannot be georeferenced or lies outside the gate.
     pub fn measure(&self, blob: &Blob, row: usize) -> Result<Option<Sighting>, GeorefError> {
         let g = self.georef;
+        // First guess: a circle through the georeferenced chord ends.
         let mut pts = Vec::new();
-        let (mut wsum, mut lsum, mut ssum) = (0.0, 0.0, 0.0);
         for c in &blob.chords {
             let pose = self.poses.pose_at(self.stamps_s[c.line])?;
             for s in [c.left, c.right] {
@@ -258,12 +350,44 @@ impl SightingContext<'_> {
                     pts.push((p.east_m, p.north_m));
                 }
             }
-            let w = (c.right - c.left).max(0.0).powi(2);
-            wsum += w;
-            lsum += w * c.line as f64;
-            ssum += w * 0.5 * (c.left + c.right);
         }
-        let Some(((east_m, north_m), _r, rms)) = fit_circle(&pts) else { return Ok(None) };
+        let Some(((e0, n0), r0, _)) = fit_circle(&pts) else { return Ok(None) };
+        // The disc fitted to the coverages of every sample around the blob.
+        let sat = f64::from(g.scanner.saturation_dn);
+        let bright = self.retro_brightness * sat;
+        let mut obs = Vec::new();
+        let mut prints = Vec::new();
+        for w in &blob.window {
+            let pose = self.poses.pose_at(self.stamps_s[w.line])?;
+            let m = w.dn.len();
+            if m < 2 * WINDOW_MARGIN {
+                continue;
+            }
+            // Background: the two outermost samples on either side, linear in between.
+            let side = |k: &[usize]| {
+                let v: Vec<f64> = k.iter().map(|&i| f64::from(w.dn[i])).filter(|&d| d < sat).collect();
+                (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+            };
+            let (Some(bl), Some(br)) = (side(&[0, 1]), side(&[m - 2, m - 1])) else { continue };
+            for k in 2..m - 2 {
+                let bg = bl + (br - bl) * (k as f64 - 0.5) / (m as f64 - 3.0);
+                let Some(fp) = self.footprint(&pose, w.first_sample + k) else { continue };
+                let dn = f64::from(w.dn[k]);
+                let span = (bright - bg).max(1.0);
+                let saturated = dn >= sat;
+                let coverage = if saturated { (sat - bg) / span } else { ((dn - bg) / span).max(0.0) };
+                obs.push(crate::georef::disc::FootprintObs {
+                    centre_m: [fp.centre[0] - e0, fp.centre[1] - n0],
+                    across_m: fp.across,
+                    along_m: fp.along,
+                    coverage,
+                    saturated,
+                });
+                prints.push((w.line, w.first_sample + k, fp));
+            }
+        }
+        let Some(fit) = crate::georef::disc::fit_disc(&obs, [0.0, 0.0], r0) else { return Ok(None) };
+        let (east_m, north_m) = (e0 + fit.centre_m[0], n0 + fit.centre_m[1]);
         let Some(sp) = self
             .survey
             .iter()
@@ -276,22 +400,46 @@ impl SightingContext<'_> {
         else {
             return Ok(None);
         };
-        let (line, sample) = (lsum / wsum.max(1e-12), ssum / wsum.max(1e-12));
+        // Image coordinates of the centre: from the nearest footprint, solving
+        // across·ds + along·dl = centre − footprint centre.
+        let Some((l0, s0, fp)) = prints
+            .iter()
+            .min_by(|a, b| {
+                (a.2.centre[0] - east_m)
+                    .hypot(a.2.centre[1] - north_m)
+                    .total_cmp(&(b.2.centre[0] - east_m).hypot(b.2.centre[1] - north_m))
+            })
+            .map(|(l, s, f)| (*l, *s, f))
+        else {
+            return Ok(None);
+        };
+        let basis = nalgebra::Matrix2::new(fp.across[0], fp.along[0], fp.across[1], fp.along[1]);
+        let d = nalgebra::Vector2::new(east_m - fp.centre[0], north_m - fp.centre[1]);
+        let Some(ds_dl) = basis.lu().solve(&d) else { return Ok(None) };
+        let (line, sample) = (l0 as f64 + ds_dl[1], s0 as f64 + 0.5 + ds_dl[0]);
         let time_s = self.stamp_at(line);
         let pose = self.poses.pose_at(time_s)?;
         let ray = g.ray(&pose, sample);
-        let phi = ray.depression_rad();
-        let o = crate::geo::Ecef { x_m: ray.origin_ecef_m.x, y_m: ray.origin_ecef_m.y, z_m: ray.origin_ecef_m.z }
-            .to_geodetic();
         let (lat, lon) = g.utm.inverse(east_m, north_m);
         let terrain_m = g.terrain.height_m(lat, lon).unwrap_or(sp.0.position.height_m);
+        // Depression angle of the fitted centre seen from the scanner origin.
+        let c_ecef = crate::geo::Geodetic::new(lat, lon, terrain_m).to_ecef();
+        let to_centre = (nalgebra::Vector3::new(c_ecef.x_m, c_ecef.y_m, c_ecef.z_m) - ray.origin_ecef_m).normalize();
+        let phi = (-ray.up_at_origin.dot(&to_centre)).clamp(-1.0, 1.0).asin();
+        let o = crate::geo::Ecef { x_m: ray.origin_ecef_m.x, y_m: ray.origin_ecef_m.y, z_m: ray.origin_ecef_m.z }
+            .to_geodetic();
         let h = o.height_m - terrain_m;
         let range_m = crate::navaid::retro::slant_range_m(h, phi)
             .map_err(|e| GeorefError::Invalid { what: "retroreflector range", detail: e.to_string() })?;
-        // Centroid standard error from the circle fit, as an angle at the scanner.
-        let sigma_centre_m = rms / ((pts.len() as f64 / 2.0).max(1.0)).sqrt();
-        let sigma_centroid_rad = sigma_centre_m * phi.sin() / range_m;
+        // The centroid's standard error towards the nadir point, as an angle at the scanner
+        // (dφ/dρ = −sin²φ / h for ground distance ρ from nadir).
+        let (oe, on) = g.utm.forward(o.lat_deg, o.lon_deg);
+        let u = crate::georef::disc::unit([east_m - oe, north_m - on]);
+        let sigma_fit_rad = fit.sigma_along_m(u) * phi.sin().powi(2) / h.max(1e-6);
+        let sigma_centroid_rad = sigma_fit_rad.hypot(self.centroid_resolution_ifov * g.scanner.ifov_rad);
         let sigma_phi = sigma_centroid_rad.hypot(pose.sigma_tilt_rad);
+        // The resolution floor as a ground distance, for the centre's east/north σ.
+        let floor_m = self.centroid_resolution_ifov * g.scanner.ifov_rad * h / phi.sin().powi(2).max(1e-6);
         let sigma_h = if self.has_sigmas { pose.sigma_up_m } else { SIGMA_HEIGHT_DEFAULT_M };
         let sigma_range_m = crate::navaid::retro::slant_range_sigma_m(h, phi, sigma_h, sigma_phi.min(1.0))
             .map_err(|e| GeorefError::Invalid { what: "retroreflector range sigma", detail: e.to_string() })?;
@@ -311,6 +459,10 @@ impl SightingContext<'_> {
             residual_e_m: east_m - sp.1,
             residual_n_m: north_m - sp.2,
             survey_range_m,
+            sigma_e_m: fit.sigma_along_m([1.0, 0.0]).hypot(floor_m),
+            sigma_n_m: fit.sigma_along_m([0.0, 1.0]).hypot(floor_m),
+            survey_east_m: sp.1,
+            survey_north_m: sp.2,
         }))
     }
 }

@@ -57,6 +57,18 @@ impl ScannerGeometry {
     pub fn ray_in_body(&self, sample: f64) -> Vector3<f64> {
         self.body_from_scanner * Self::ray_in_scanner(self.pixels, self.ifov_rad, sample)
     }
+
+    /// The ray at a continuous sample coordinate tilted forward (along track, about the
+    /// scanner's across axis) by `along_rad`: the edges of a sample's along-track footprint
+    /// are at ±ifov/2.
+    ///
+    /// # Units
+    /// `along_rad` in radians, positive towards the scanner's +x (forward).
+    pub fn ray_in_body_tilted(&self, sample: f64, along_rad: f64) -> Vector3<f64> {
+        let theta = self.theta_rad(sample);
+        let (sa, ca) = along_rad.sin_cos();
+        self.body_from_scanner * Vector3::new(sa, -theta.sin() * ca, -theta.cos() * ca)
+    }
 }
 
 #[cfg(test)]

@@ -7,6 +7,7 @@
 //! two passes over a tape that tie it together. Must not: fill holes, resample a sample twice,
 //! or hold a whole row of raw lines in memory.
 
+pub mod align;
 pub mod geotiff;
 pub mod grid;
 pub mod raster;

@@ -11,6 +11,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use super::align::{align, Alignment, RowCorrection};
 use super::geotiff::{write_raster, GeoTiffWriter, SampleType};
 use super::grid::Grid;
 use super::raster::{Resampling, StripRaster};
@@ -32,6 +33,17 @@ pub struct GeorefOptions {
     /// The trajectory carries vertical and tilt sigmas.
     pub has_sigmas: bool,
     pub epsg: Option<u32>,
+    /// Radiance of a retroreflector disc as a multiple of the saturation DN (the tape
+    /// contract: a sample more than about a third covered saturates, so about 3).
+    pub retro_brightness: f64,
+    /// Align the rows (offset and small rotation per row from the retroreflector anchors and
+    /// the tie points between adjacent rows) before rasterizing; the strips, IGM and mosaic are
+    /// then on the aligned coordinates, retro.csv keeps the unaligned (independent) sightings.
+    pub align: bool,
+    /// Angular resolution of a disc centroid in IFOVs. 1/40: the RMS across-track angular
+    /// error of the fitted centres with the TRUE trajectory on a simulated four-row tape
+    /// (seed 3, 23 sightings: 0.026 ifov; docs/georef.md).
+    pub centroid_resolution_ifov: f64,
 }
 
 impl Default for GeorefOptions {
@@ -44,6 +56,9 @@ impl Default for GeorefOptions {
             gate_m: 10.0,
             has_sigmas: true,
             epsg: None,
+            retro_brightness: 3.0,
+            align: true,
+            centroid_resolution_ifov: 1.0 / 40.0,
         }
     }
 }
@@ -78,6 +93,8 @@ pub struct GeorefSummary {
     pub retro_count: usize,
     pub retro_rms_horizontal_m: Option<f64>,
     pub retro_normalized_range_rms: Option<f64>,
+    /// Strip alignment (when enabled and there was a row): corrections, tie points, figures.
+    pub alignment: Option<Alignment>,
     pub seconds: f64,
 }
 
@@ -99,13 +116,25 @@ pub fn georeference_tape(
     let tape = tape_lines(tape_path)?;
     let scanner = ScannerGeometry::new(tape.scanner_config()?);
     let mission_epsg = tape.mission_config().ok().and_then(|m| m.utm_epsg);
-    // Pass 1: stamps.
-    let mut stamps_s = Vec::new();
+    // Pass 1: stamps, and the saturated blobs (the retroreflectors, needed for the alignment
+    // before anything is rasterized); a pause of the recorder closes every open blob.
+    let n = scanner.pixels;
+    let mut stamps_s: Vec<f64> = Vec::new();
+    let mut tracker = BlobTracker::new(scanner.saturation_dn);
+    let mut blobs = Vec::new();
     for m in tape.messages()? {
-        if let Body::ScannerLine(_) = m.body {
-            stamps_s.push(m.stamp.as_secs_f64());
+        if let Body::ScannerLine(line) = m.body {
+            let t = m.stamp.as_secs_f64();
+            if stamps_s.last().is_some_and(|&p| t - p > 0.5) {
+                blobs.extend(tracker.finish(n));
+            }
+            if line.pixels.len() == n {
+                tracker.push(stamps_s.len(), &line.pixels);
+            }
+            stamps_s.push(t);
         }
     }
+    blobs.extend(tracker.finish(n));
     let rows = find_rows(&stamps_s, poses, opts.min_row_lines);
     if rows.is_empty() {
         return Err(StripsError::Input(format!(
@@ -129,7 +158,6 @@ pub fn georeference_tape(
         None => Utm::of_point(lat / k, lon / k)?,
     };
     let georef = LineGeoreferencer { scanner: &scanner, terrain, utm };
-    let n = scanner.pixels;
     let mut boxes = Vec::new();
     for r in &rows {
         let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
@@ -144,17 +172,7 @@ pub fn georeference_tape(
         }
         boxes.push(b);
     }
-    let all = boxes.iter().fold([f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY], |a, b| {
-        [a[0].min(b[0]), a[1].min(b[1]), a[2].max(b[2]), a[3].max(b[3])]
-    });
-    let px = opts.pixel_m;
-    let grid = Grid::covering(utm.epsg(), px, all[0] - px, all[1] - px, all[2] + px, all[3] + px);
-    let mut mosaic_dn = vec![0u16; grid.len()];
-    let mut mosaic_score = vec![f32::INFINITY; grid.len()];
-    let strips_dir = out.join("strips");
-    // Pass 2.
-    let mut row_summaries = Vec::new();
-    let mut sightings = Vec::new();
+    // Sightings, then the alignment; each row's box follows its correction.
     let mut row_of_line = vec![usize::MAX; stamps_s.len()];
     for (k, r) in rows.iter().enumerate() {
         row_of_line[r.first_line..r.end_line].fill(k);
@@ -166,12 +184,48 @@ pub fn georeference_tape(
         survey,
         gate_m: opts.gate_m,
         has_sigmas: opts.has_sigmas,
+        retro_brightness: opts.retro_brightness,
+        centroid_resolution_ifov: opts.centroid_resolution_ifov,
     };
+    let mut sightings: Vec<Sighting> = Vec::new();
+    for b in &blobs {
+        let Some(&k) = row_of_line.get(b.first_line()).filter(|k| **k != usize::MAX) else { continue };
+        if let Some(s) = ctx.measure(b, rows[k].number)? {
+            sightings.push(s);
+        }
+    }
+    sightings.sort_by(|a, b| a.row.cmp(&b.row).then(a.line.total_cmp(&b.line)));
+    drop(blobs);
+    let centres: Vec<(usize, f64, f64)> =
+        rows.iter().zip(&boxes).map(|(r, b)| (r.number, 0.5 * (b[0] + b[2]), 0.5 * (b[1] + b[3]))).collect();
+    let alignment = (opts.align && !survey.is_empty()).then(|| {
+        let sigma_survey_m = survey.iter().map(|s| s.sigma_horizontal_m).sum::<f64>() / survey.len() as f64;
+        align(&centres, &sightings, sigma_survey_m, opts.pixel_m)
+    });
+    let corrections: Vec<RowCorrection> = match &alignment {
+        Some(a) => a.corrections.clone(),
+        None => centres.iter().map(|c| RowCorrection::identity(c.0, c.1, c.2)).collect(),
+    };
+    for (b, c) in boxes.iter_mut().zip(&corrections) {
+        let corners = [(b[0], b[1]), (b[0], b[3]), (b[2], b[1]), (b[2], b[3])].map(|(e, n)| c.apply(e, n));
+        *b = corners.iter().fold([f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY], |a, p| {
+            [a[0].min(p.0), a[1].min(p.1), a[2].max(p.0), a[3].max(p.1)]
+        });
+    }
+    let all = boxes.iter().fold([f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY], |a, b| {
+        [a[0].min(b[0]), a[1].min(b[1]), a[2].max(b[2]), a[3].max(b[3])]
+    });
+    let px = opts.pixel_m;
+    let grid = Grid::covering(utm.epsg(), px, all[0] - px, all[1] - px, all[2] + px, all[3] + px);
+    let mut mosaic_dn = vec![0u16; grid.len()];
+    let mut mosaic_score = vec![f32::INFINITY; grid.len()];
+    let strips_dir = out.join("strips");
+    // Pass 2.
+    let mut row_summaries = Vec::new();
     struct Current {
         k: usize,
         raster: StripRaster,
         igm: GeoTiffWriter,
-        blobs: BlobTracker,
         block: Vec<(usize, Vec<u16>)>,
         missed: u64,
     }
@@ -181,15 +235,18 @@ pub fn georeference_tape(
             return Ok(());
         }
         let stamps: Vec<f64> = c.block.iter().map(|(i, _)| stamps_s[*i]).collect();
-        let ground = georef.block(poses, &stamps)?;
+        let mut ground = georef.block(poses, &stamps)?;
+        let corr = &corrections[c.k];
+        for p in ground.iter_mut().filter(|p| p.is_hit()) {
+            (p.east_m, p.north_m) = corr.apply(p.east_m, p.north_m);
+        }
         let mut igm = Vec::with_capacity(ground.len() * 3);
         for p in &ground {
             igm.extend_from_slice(&[p.east_m, p.north_m, p.height_m]);
         }
         c.igm.write_rows(&igm)?;
         c.missed += ground.iter().filter(|p| !p.is_hit()).count() as u64;
-        for ((line, dn), g) in c.block.drain(..).zip(ground.chunks(n)) {
-            c.blobs.push(line, &dn);
+        for ((_, dn), g) in c.block.drain(..).zip(ground.chunks(n)) {
             c.raster.push_line(g.to_vec(), dn);
         }
         Ok(())
@@ -234,11 +291,6 @@ pub fn georeference_tape(
                 }
             }
         }
-        for b in c.blobs.finish(n) {
-            if let Some(s) = ctx.measure(&b, r.number)? {
-                sightings.push(s);
-            }
-        }
         row_summaries.push(RowSummary {
             row: r.clone(),
             grid_left_m: w.left_m,
@@ -270,7 +322,6 @@ pub fn georeference_tape(
                 k,
                 raster: StripRaster::new(w, n, scanner.ifov_rad, opts.resampling),
                 igm,
-                blobs: BlobTracker::new(scanner.saturation_dn),
                 block: Vec::with_capacity(opts.block_lines),
                 missed: 0,
             });
@@ -327,6 +378,7 @@ pub fn georeference_tape(
         sightings,
         retro_rms_horizontal_m: rms,
         retro_normalized_range_rms: nrms,
+        alignment,
         seconds: started.elapsed().as_secs_f64(),
     })
 }

@@ -1,7 +1,9 @@
 //! Georeferencing closed loop on the committed simulated tape (sample-data/sim, seed 1: two
 //! 2 km rows at 500 ft, 256 pixels, 9 surveyed retroreflectors) with its true trajectory:
 //! strips, GLT, IGM and mosaic open in GDAL with the expected CRS, transform and nodata; a
-//! smooth flight leaves no hole; retroreflector sightings land on their survey.
+//! smooth flight leaves no hole; retroreflector sightings land on their survey. And on a
+//! four-row tape simulated here (seed 3, post-processed DGPS, smoothed by `dovetail process`):
+//! the issue's retroreflector and alignment targets.
 
 use std::process::Command;
 
@@ -76,10 +78,10 @@ fn retroreflectors_land_on_the_survey_with_consistent_sigma() {
     let nrms = s["retro_normalized_range_rms"].as_f64().unwrap();
     eprintln!("retro: {n} sightings, horizontal RMS {rms:.3} m, normalized range RMS {nrms:.2}");
     assert!(n >= 4, "{s}");
-    // Measured on this sample: 0.110 m and 0.44 (4 whole-disc sightings). The issue's targets
-    // (≤ 0.10 m, [0.5, 2]) are not met yet; these bounds guard against regressions.
-    assert!(rms <= 0.12, "horizontal RMS {rms}");
-    assert!((0.3..=2.0).contains(&nrms), "normalized RMS {nrms}");
+    // Measured on this sample with the disc fit: 0.043 m and 0.51 (4 whole-disc sightings; the
+    // chord-end circle fit gave 0.110 m and 0.44).
+    assert!(rms <= 0.10, "horizontal RMS {rms}");
+    assert!((0.4..=2.0).contains(&nrms), "normalized RMS {nrms}");
     let csv = std::fs::read_to_string(dir.path().join("retro.csv")).unwrap();
     assert!(csv.starts_with(
         "id,row,time_s,line,sample,depression_deg,range_m,sigma_range_m,east_m,north_m,residual_e_m,residual_n_m\n"
@@ -107,4 +109,110 @@ fn utm_matches_gdaltransform() {
         let (e, n) = utm.forward(*lat, *lon);
         assert!((e - v[0]).abs() < 1e-5 && (n - v[1]).abs() < 1e-5, "{lat} {lon}: {e} {n} vs {v:?}");
     }
+}
+
+/// The four-row tape: simulated (seed 3), smoothed, georeferenced once for every test below.
+struct FourRows {
+    _dir: tempfile::TempDir,
+    sim: std::path::PathBuf,
+    out: std::path::PathBuf,
+    summary: serde_json::Value,
+}
+
+fn four_rows() -> &'static FourRows {
+    static FIXTURE: std::sync::OnceLock<FourRows> = std::sync::OnceLock::new();
+    FIXTURE.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        // The sample plan with four 3 km rows and 2-minute turns: retroreflectors every 1 km on
+        // the five row borders (20), the inner ones seen from both neighbouring rows.
+        let plan = std::fs::read_to_string(support::repo_file("pipelines/plan-sample-2rows.toml"))
+            .unwrap()
+            .replace("along_m = 2000.0", "along_m = 3000.0")
+            .replace("across_m = 560.0", "across_m = 1120.0")
+            .replace("turn_time_s = 180.0", "turn_time_s = 120.0");
+        std::fs::write(dir.path().join("plan.toml"), plan).unwrap();
+        let scenario = dir.path().join("scenario.toml");
+        std::fs::write(
+            &scenario,
+            "plan = \"plan.toml\"\nname = \"Four 3 km rows\"\n[flight]\ntransit_in_s = 20.0\ntransit_out_s = 10.0\n",
+        )
+        .unwrap();
+        let sim = dir.path().join("sim");
+        let o = support::run(&["simulate", scenario.to_str().unwrap(), "--seed", "3", "--out", sim.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let smoothed = dir.path().join("smoothed");
+        let o =
+            support::run(&["process", sim.join("tape.mcap").to_str().unwrap(), "--out", smoothed.to_str().unwrap()]);
+        assert!(o.status.code().is_some_and(|c| c == 0 || c == 3), "{}", String::from_utf8_lossy(&o.stderr));
+        let out = dir.path().join("georef");
+        let o = support::run(&[
+            "georef",
+            sim.join("tape.mcap").to_str().unwrap(),
+            "--trajectory",
+            smoothed.join("trajectory.parquet").to_str().unwrap(),
+            "--survey",
+            sim.join("retro.csv").to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(o.status.code(), Some(0), "stderr: {}", String::from_utf8_lossy(&o.stderr));
+        let summary = support::json_stdout(&o);
+        FourRows { _dir: dir, sim, out, summary }
+    })
+}
+
+#[test]
+fn smoothed_four_rows_retroreflectors_meet_the_issue_targets_against_the_true_range() {
+    use dovetail::georef::{FlatTerrain, LineGeoreferencer, PoseSource, ScannerGeometry, TrajectoryTable, Utm};
+    let f = four_rows();
+    let s = &f.summary;
+    let n = s["retro_count"].as_u64().unwrap();
+    let rms = s["retro_rms_horizontal_m"].as_f64().unwrap();
+    // The honest range check: the reported range against the TRUE slant range (scanner origin
+    // from truth.parquet at the sighting's stamp to the surveyed point), normalized by σ_R.
+    let tape = dovetail::tape::Tape::open(&f.sim.join("tape.mcap"), &Default::default()).unwrap();
+    let scanner = ScannerGeometry::new(tape.scanner_config().unwrap());
+    let truth = TrajectoryTable::read(&f.sim.join("truth.parquet")).unwrap();
+    let terrain = FlatTerrain { height_m: tape.mission_config().unwrap().terrain_height_m };
+    let g = LineGeoreferencer { scanner: &scanner, terrain: &terrain, utm: Utm::from_epsg(32613).unwrap() };
+    let survey = dovetail::georef::retro::read_survey(&f.sim.join("retro.csv")).unwrap();
+    let csv = std::fs::read_to_string(f.out.join("retro.csv")).unwrap();
+    let mut z2 = Vec::new();
+    for line in csv.lines().skip(1) {
+        let v: Vec<&str> = line.split(',').collect();
+        let id: i64 = v[0].parse().unwrap();
+        let (t, sample, range, sigma): (f64, f64, f64, f64) =
+            (v[2].parse().unwrap(), v[4].parse().unwrap(), v[6].parse().unwrap(), v[7].parse().unwrap());
+        let origin = g.ray(&truth.pose_at(t).unwrap(), sample).origin_ecef_m;
+        let p = survey.iter().find(|p| p.id == id).unwrap().position.to_ecef();
+        let true_range = (nalgebra::Vector3::new(p.x_m, p.y_m, p.z_m) - origin).norm();
+        z2.push(((range - true_range) / sigma).powi(2));
+    }
+    let nrms_true = (z2.iter().sum::<f64>() / z2.len() as f64).sqrt();
+    eprintln!(
+        "four rows, smoothed: {n} sightings, horizontal RMS {rms:.3} m, normalized range RMS {nrms_true:.2} \
+         (against the survey from the smoothed origin: {:.2})",
+        s["retro_normalized_range_rms"].as_f64().unwrap()
+    );
+    // Measured (seed 3): 22 sightings, 0.085 m, normalized RMS against the true range 0.93.
+    assert!(n >= 15, "{s}");
+    assert!(rms <= 0.10, "horizontal RMS {rms}");
+    assert!((0.5..=2.0).contains(&nrms_true), "normalized range RMS {nrms_true}");
+}
+
+#[test]
+fn smoothed_four_rows_align_to_a_quarter_pixel_at_the_tie_points() {
+    let a = &four_rows().summary["alignment"];
+    let before = a["tie_rms_before_px"].as_f64().unwrap();
+    let after = a["tie_rms_after_px"].as_f64().unwrap();
+    let max_after = a["tie_max_after_px"].as_f64().unwrap();
+    let ties = a["ties"].as_array().unwrap();
+    eprintln!(
+        "tie points: {} ; misregistration RMS before {before:.3} px, after {after:.3} px (max {max_after:.3})",
+        ties.len()
+    );
+    // Measured (seed 3): 6 ties, 0.077 px before, 0.047 px after (max 0.077).
+    assert!(ties.len() >= 5, "{a}");
+    assert!(max_after <= 0.25 && after <= before, "{a}");
+    assert_eq!(a["corrections"].as_array().unwrap().len(), 4);
 }
