@@ -39,6 +39,12 @@ pub struct GeorefArgs {
     /// Association gate for retroreflector sightings, m.
     #[arg(long, default_value_t = 10.0)]
     pub gate_m: f64,
+    /// Do not align the rows (strips on the trajectory's georeferencing as it is).
+    #[arg(long)]
+    pub no_align: bool,
+    /// Planned overlap of adjacent rows, m, reported beside the measured overlap widths.
+    #[arg(long)]
+    pub planned_overlap_m: Option<f64>,
 }
 
 pub fn run(a: &GeorefArgs) -> anyhow::Result<i32> {
@@ -69,6 +75,8 @@ pub fn run(a: &GeorefArgs) -> anyhow::Result<i32> {
         gate_m: a.gate_m,
         has_sigmas,
         epsg: a.epsg,
+        align: !a.no_align,
+        planned_overlap_m: a.planned_overlap_m,
         ..GeorefOptions::default()
     };
     let summary = georeference_tape(&a.tape, &poses, terrain.as_ref(), &survey, &a.out, &opts)?;

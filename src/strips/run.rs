@@ -12,6 +12,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use super::align::{align, Alignment, RowCorrection};
+use super::coverage::{analyse, PairCoverage, RowEdges};
 use super::geotiff::{write_raster, GeoTiffWriter, SampleType};
 use super::grid::Grid;
 use super::raster::{Resampling, StripRaster};
@@ -21,6 +22,9 @@ use crate::export::atomic::write_atomic;
 use crate::georef::retro::{retro_csv, BlobTracker, Sighting, SightingContext, SurveyPoint};
 use crate::georef::{LineGeoreferencer, PoseSource, ScannerGeometry, Terrain, Utm};
 use crate::tape::{Body, ReadOptions, Stream, Tape};
+
+/// Lines between the edge points kept for the coverage analysis.
+const EDGE_EVERY_LINES: usize = 20;
 
 /// Options of `dovetail georef`.
 #[derive(Debug, Clone)]
@@ -40,6 +44,8 @@ pub struct GeorefOptions {
     /// the tie points between adjacent rows) before rasterizing; the strips, IGM and mosaic are
     /// then on the aligned coordinates, retro.csv keeps the unaligned (independent) sightings.
     pub align: bool,
+    /// The planned overlap of adjacent rows, m (reported beside the measured widths).
+    pub planned_overlap_m: Option<f64>,
     /// Angular resolution of a disc centroid in IFOVs. 1/40: the RMS across-track angular
     /// error of the fitted centres with the TRUE trajectory on a simulated four-row tape
     /// (seed 3, 23 sightings: 0.026 ifov; docs/georef.md).
@@ -58,6 +64,7 @@ impl Default for GeorefOptions {
             epsg: None,
             retro_brightness: 3.0,
             align: true,
+            planned_overlap_m: None,
             centroid_resolution_ifov: 1.0 / 40.0,
         }
     }
@@ -95,6 +102,8 @@ pub struct GeorefSummary {
     pub retro_normalized_range_rms: Option<f64>,
     /// Strip alignment (when enabled and there was a row): corrections, tie points, figures.
     pub alignment: Option<Alignment>,
+    /// Per adjacent row pair: overlap width and gap area (coverage.geojson has the polygons).
+    pub coverage: Vec<PairCoverage>,
     pub seconds: f64,
 }
 
@@ -159,18 +168,27 @@ pub fn georeference_tape(
     };
     let georef = LineGeoreferencer { scanner: &scanner, terrain, utm };
     let mut boxes = Vec::new();
+    let mut edges = Vec::new();
     for r in &rows {
         let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+        let mut e = RowEdges { row: r.number, ..RowEdges::default() };
         for i in r.first_line..r.end_line {
             let pose = poses.pose_at(stamps_s[i])?;
-            for s in [0.5, n as f64 / 2.0, n as f64 - 0.5] {
+            let keep_edge = (i - r.first_line) % EDGE_EVERY_LINES == 0 || i + 1 == r.end_line;
+            for (k, s) in [0.5, n as f64 / 2.0, n as f64 - 0.5].into_iter().enumerate() {
                 let p = georef.ground(&georef.ray(&pose, s));
                 if p.is_hit() {
                     b = [b[0].min(p.east_m), b[1].min(p.north_m), b[2].max(p.east_m), b[3].max(p.north_m)];
+                    match k {
+                        0 if keep_edge => e.left.push((p.east_m, p.north_m)),
+                        2 if keep_edge => e.right.push((p.east_m, p.north_m)),
+                        _ => {}
+                    }
                 }
             }
         }
         boxes.push(b);
+        edges.push(e);
     }
     // Sightings, then the alignment; each row's box follows its correction.
     let mut row_of_line = vec![usize::MAX; stamps_s.len()];
@@ -206,6 +224,13 @@ pub fn georeference_tape(
         Some(a) => a.corrections.clone(),
         None => centres.iter().map(|c| RowCorrection::identity(c.0, c.1, c.2)).collect(),
     };
+    for (e, c) in edges.iter_mut().zip(&corrections) {
+        for p in e.left.iter_mut().chain(e.right.iter_mut()) {
+            *p = c.apply(p.0, p.1);
+        }
+    }
+    let (coverage, coverage_geojson) = analyse(&edges, &utm, opts.planned_overlap_m);
+    drop(edges);
     for (b, c) in boxes.iter_mut().zip(&corrections) {
         let corners = [(b[0], b[1]), (b[0], b[3]), (b[2], b[1]), (b[2], b[3])].map(|(e, n)| c.apply(e, n));
         *b = corners.iter().fold([f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY], |a, p| {
@@ -350,6 +375,9 @@ pub fn georeference_tape(
         Some("0"),
     )?;
     write_vrt(&out.join("mosaic.vrt"), &grid)?;
+    let geojson_path = out.join("coverage.geojson");
+    write_atomic(&geojson_path, coverage_geojson.as_bytes())
+        .map_err(|e| StripsError::Io { path: geojson_path, source: e })?;
     let csv_path = out.join("retro.csv");
     write_atomic(&csv_path, retro_csv(&sightings).as_bytes())
         .map_err(|e| StripsError::Io { path: csv_path, source: e })?;
@@ -379,6 +407,7 @@ pub fn georeference_tape(
         retro_rms_horizontal_m: rms,
         retro_normalized_range_rms: nrms,
         alignment,
+        coverage,
         seconds: started.elapsed().as_secs_f64(),
     })
 }

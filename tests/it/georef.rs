@@ -216,3 +216,131 @@ fn smoothed_four_rows_align_to_a_quarter_pixel_at_the_tie_points() {
     assert!(max_after <= 0.25 && after <= before, "{a}");
     assert_eq!(a["corrections"].as_array().unwrap().len(), 4);
 }
+
+#[test]
+fn smoothed_four_rows_coverage_reports_overlaps_and_gaps_and_opens_in_ogr() {
+    let f = four_rows();
+    let c = f.summary["coverage"].as_array().unwrap();
+    // Four rows side by side: three adjacent pairs, each overlapping on average (the plan's
+    // 280 m row spacing under a ≈304 m swath); the gusts' track wander may open gaps.
+    assert_eq!(c.len(), 3, "{c:?}");
+    for p in c {
+        let (min, mean, max) = (
+            p["min_width_m"].as_f64().unwrap(),
+            p["mean_width_m"].as_f64().unwrap(),
+            p["max_width_m"].as_f64().unwrap(),
+        );
+        eprintln!(
+            "rows {}: overlap width {min:.1} / {mean:.1} / {max:.1} m, gap {:.0} m²",
+            p["rows"], p["gap_area_m2"]
+        );
+        assert!(min <= mean && mean <= max && mean > 5.0 && mean < 50.0, "{p}");
+        assert!(p["length_m"].as_f64().unwrap() > 2900.0, "{p}");
+        assert_eq!(p["gap_area_m2"].as_f64().unwrap() > 0.0, min < 0.0, "{p}");
+    }
+    let text = std::fs::read_to_string(f.out.join("coverage.geojson")).unwrap();
+    let j: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let features = j["features"].as_array().unwrap();
+    let kind = |k: &str| features.iter().filter(|x| x["properties"]["kind"] == k).count();
+    assert_eq!(kind("footprint"), 4);
+    assert!(kind("overlap") >= 3);
+    let Some(ogrinfo) = support::external_tool("ogrinfo") else { return };
+    let o = Command::new(ogrinfo).args(["-ro", "-al", "-so"]).arg(f.out.join("coverage.geojson")).output().unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(stdout.contains(&format!("Feature Count: {}", features.len())), "{stdout}");
+    assert!(stdout.contains("WGS 84"), "{stdout}");
+}
+
+/// The raw DN of one row's lines as a little-endian uint16 file (lines × pixels).
+fn write_raw_row(tape: &std::path::Path, first: usize, end: usize, path: &std::path::Path) -> usize {
+    use dovetail::tape::{Body, ReadOptions, Stream, Tape};
+    let t = Tape::open(tape, &ReadOptions { required: vec![Stream::ScannerLine], ..ReadOptions::default() }).unwrap();
+    let mut bytes = Vec::new();
+    let mut width = 0;
+    let mut k = 0;
+    for m in t.messages().unwrap() {
+        let Body::ScannerLine(line) = m.body else { continue };
+        if (first..end).contains(&k) {
+            width = line.pixels.len();
+            bytes.extend(line.pixels.iter().flat_map(|d| d.to_le_bytes()));
+        }
+        k += 1;
+    }
+    std::fs::write(path, bytes).unwrap();
+    width
+}
+
+fn read_envi_u16(path: &std::path::Path) -> Vec<u16> {
+    std::fs::read(path).unwrap().chunks_exact(2).map(|b| u16::from_le_bytes([b[0], b[1]])).collect()
+}
+
+#[test]
+fn gdalwarp_geoloc_on_the_igm_agrees_with_the_strip_at_99_percent() {
+    let (Some(gdalwarp), Some(translate)) =
+        (support::external_tool("gdalwarp"), support::external_tool("gdal_translate"))
+    else {
+        return;
+    };
+    let f = four_rows();
+    let row = &f.summary["rows"][0];
+    let (first, end) =
+        (row["row"]["first_line"].as_u64().unwrap() as usize, row["row"]["end_line"].as_u64().unwrap() as usize);
+    let dir = tempfile::tempdir().unwrap();
+    let raw = dir.path().join("row_01.raw");
+    let width = write_raw_row(&f.sim.join("tape.mcap"), first, end, &raw);
+    let lines = end - first;
+    // The raw lines with GDAL geolocation arrays pointing at the IGM's easting and northing
+    // bands (sample centres: PIXEL_CENTER).
+    let igm = f.out.join("strips/row_01.igm.tif");
+    let vrt = format!(
+        r#"<VRTDataset rasterXSize="{width}" rasterYSize="{lines}">
+  <Metadata domain="GEOLOCATION">
+    <MDI key="SRS">EPSG:32613</MDI>
+    <MDI key="X_DATASET">{igm}</MDI><MDI key="X_BAND">1</MDI>
+    <MDI key="Y_DATASET">{igm}</MDI><MDI key="Y_BAND">2</MDI>
+    <MDI key="PIXEL_OFFSET">0</MDI><MDI key="LINE_OFFSET">0</MDI>
+    <MDI key="PIXEL_STEP">1</MDI><MDI key="LINE_STEP">1</MDI>
+    <MDI key="GEOREFERENCING_CONVENTION">PIXEL_CENTER</MDI>
+  </Metadata>
+  <VRTRasterBand dataType="UInt16" band="1" subClass="VRTRawRasterBand">
+    <SourceFilename relativetoVRT="0">{raw}</SourceFilename>
+    <ImageOffset>0</ImageOffset><PixelOffset>2</PixelOffset><LineOffset>{lo}</LineOffset>
+    <ByteOrder>LSB</ByteOrder>
+  </VRTRasterBand>
+</VRTDataset>
+"#,
+        igm = igm.display(),
+        raw = raw.display(),
+        lo = 2 * width
+    );
+    let vrt_path = dir.path().join("row_01.geoloc.vrt");
+    std::fs::write(&vrt_path, vrt).unwrap();
+    let (left, top) = (row["grid_left_m"].as_f64().unwrap(), row["grid_top_m"].as_f64().unwrap());
+    let (cols, rows) = (row["cols"].as_u64().unwrap() as f64, row["rows"].as_u64().unwrap() as f64);
+    let warped = dir.path().join("warped.envi");
+    let o = Command::new(gdalwarp)
+        .args(["-q", "-geoloc", "-t_srs", "EPSG:32613", "-r", "near", "-dstnodata", "0", "-of", "ENVI", "-te"])
+        .args([left, top - rows, left + cols, top].map(|v| v.to_string()))
+        .args(["-ts", &cols.to_string(), &rows.to_string()])
+        .arg(&vrt_path)
+        .arg(&warped)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let ours = dir.path().join("ours.envi");
+    let o = Command::new(translate)
+        .args(["-q", "-of", "ENVI"])
+        .arg(f.out.join("strips/row_01.tif"))
+        .arg(&ours)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (a, b) = (read_envi_u16(&warped), read_envi_u16(&ours));
+    assert_eq!(a.len(), b.len());
+    let both: Vec<(u16, u16)> = a.iter().zip(&b).filter(|(x, y)| **x != 0 && **y != 0).map(|(x, y)| (*x, *y)).collect();
+    let equal = both.iter().filter(|(x, y)| x == y).count() as f64 / both.len() as f64;
+    eprintln!("gdalwarp -geoloc vs strip: {} cells both define, {:.6} equal", both.len(), equal);
+    assert!(both.len() as f64 > 0.8 * b.iter().filter(|v| **v != 0).count() as f64);
+    assert!(equal >= 0.99, "{equal}");
+}
