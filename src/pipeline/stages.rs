@@ -175,6 +175,27 @@ fn merge_report(p: &Pipeline, tape: &Path, work: &Path, georef: Option<&Value>) 
          normalized range residual RMS {} (retro.csv).</p>\n",
         g["epsg"], g["pixel_m"], g["retro_count"], g["retro_rms_horizontal_m"], g["retro_normalized_range_rms"]
     ));
+    let a = &g["alignment"];
+    table.push_str(&format!(
+        "<p>Alignment: misregistration at {} tie points {} px RMS before, {} px after ({} anchors).</p>\n\
+         <table><tr><th>rows</th><th>overlap min / mean / max, m</th><th>gap area, m²</th></tr>\n",
+        a["ties"].as_array().map_or(0, |t| t.len()),
+        a["tie_rms_before_px"],
+        a["tie_rms_after_px"],
+        a["anchors"]
+    ));
+    for c in g["coverage"].as_array().into_iter().flatten() {
+        let f = |k: &str| c[k].as_f64().map_or("–".to_string(), |v| format!("{v:.1}"));
+        table.push_str(&format!(
+            "<tr><td>{}</td><td>{} / {} / {}</td><td>{}</td></tr>\n",
+            c["rows"],
+            f("min_width_m"),
+            f("mean_width_m"),
+            f("max_width_m"),
+            f("gap_area_m2")
+        ));
+    }
+    table.push_str("</table>\n<p>Footprints, overlaps and gaps: coverage.geojson.</p>\n");
     let merged = match html.rfind("</body>") {
         Some(i) => format!("{}{table}{}", &html[..i], &html[i..]),
         None => html + &table,
