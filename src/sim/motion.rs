@@ -14,7 +14,7 @@
 use nalgebra::{Matrix3, Vector3};
 
 use super::path::FlightPath;
-use super::scenario::WindSection;
+use super::scenario::{Manoeuvre, WindSection};
 use super::{domain, substream};
 use crate::geo::{Enu, Geodetic, LocalFrame, WGS84_A_M, WGS84_F};
 use crate::ins::EARTH_RATE_RADPS;
@@ -148,6 +148,29 @@ pub struct Motion {
     wind_mean_enu_mps: Vector3<f64>,
     angle_of_attack_rad: f64,
     ecef_from_tan: Matrix3<f64>,
+    /// Attitude manoeuvres on top of coordinated flight (`[flight] manoeuvres`).
+    manoeuvres: Vec<Manoeuvre>,
+}
+
+/// The disturbance of the manoeuvres active at `t_s`: body-after-disturbance → body FLU, or
+/// `None` when none is active.
+fn manoeuvre_rotation(manoeuvres: &[Manoeuvre], t_s: f64) -> Option<Matrix3<f64>> {
+    let mut total: Option<Matrix3<f64>> = None;
+    for m in manoeuvres {
+        let u = (t_s - m.t_s) / m.duration_s;
+        if !(0.0..=1.0).contains(&u) {
+            continue;
+        }
+        let bump = 64.0 * (u * (1.0 - u)).powi(3);
+        // Aircraft convention (FRD) mapped to FLU: roll about +x, pitch nose up = −y_FLU,
+        // yaw nose right = −z_FLU.
+        let roll = nalgebra::Rotation3::from_axis_angle(&Vector3::x_axis(), bump * m.roll_deg.to_radians());
+        let pitch = nalgebra::Rotation3::from_axis_angle(&Vector3::y_axis(), -bump * m.pitch_deg.to_radians());
+        let yaw = nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), -bump * m.yaw_deg.to_radians());
+        let body_from_disturbed = (yaw * pitch * roll).into_inner();
+        total = Some(total.map_or(body_from_disturbed, |r| r * body_from_disturbed));
+    }
+    total
 }
 
 impl Motion {
@@ -159,6 +182,7 @@ impl Motion {
         altitude_m: f64,
         w: &WindSection,
         aoa_deg: f64,
+        manoeuvres: &[Manoeuvre],
     ) -> Motion {
         let lat0 = frame.origin.lat_deg.to_radians();
         let e2 = WGS84_F * (2.0 - WGS84_F);
@@ -176,6 +200,7 @@ impl Motion {
             wind_mean_enu_mps: Vector3::new(-w.speed_mps * s, -w.speed_mps * c, 0.0),
             angle_of_attack_rad: aoa_deg.to_radians(),
             ecef_from_tan: ecef_from_enu(lat0, frame.origin.lon_deg.to_radians()),
+            manoeuvres: manoeuvres.to_vec(),
         }
     }
 
@@ -211,6 +236,10 @@ impl Motion {
         let (sa, ca) = self.angle_of_attack_rad.sin_cos();
         let xb = x0 * ca + z0 * sa;
         let zb = z0 * ca - x0 * sa;
+        let mut enu_from_body = Matrix3::from_columns(&[xb, y0, zb]);
+        if let Some(body_from_disturbed) = manoeuvre_rotation(&self.manoeuvres, t_s) {
+            enu_from_body *= body_from_disturbed;
+        }
         TruthState {
             t_s,
             segment: k.segment,
@@ -219,7 +248,7 @@ impl Motion {
             velocity_enu_mps: v,
             acceleration_enu_mps2: a,
             specific_force_enu_mps2: f,
-            enu_from_body: Matrix3::from_columns(&[xb, y0, zb]),
+            enu_from_body,
             ecef_from_enu: ecef_from_local,
             enu_from_tan,
             wind_enu_mps: wind,
@@ -301,5 +330,24 @@ mod tests {
         let (roll_turn, _, _) = euler_deg(&m.state(120.0).enu_from_body);
         let (roll_row, _, _) = euler_deg(&m.state(30.0).enu_from_body);
         assert!(roll_turn.abs() > 15.0 && roll_turn.abs() < 27.0 && roll_row.abs() < 5.0, "{roll_turn} {roll_row}");
+    }
+
+    #[test]
+    fn a_manoeuvre_turns_the_body_by_its_peak_at_mid_window_and_not_outside() {
+        let base = sample_motion();
+        let m = Manoeuvre { t_s: 30.0, duration_s: 2.0, roll_deg: 10.0, pitch_deg: 6.0, yaw_deg: 8.0 };
+        let mut turned = base.clone();
+        turned.manoeuvres = vec![m];
+        for t in [29.9, 32.1] {
+            assert_eq!(base.state(t).enu_from_body, turned.state(t).enu_from_body, "t {t}");
+        }
+        let (r0, p0, h0) = euler_deg(&base.state(31.0).enu_from_body);
+        let (r1, p1, h1) = euler_deg(&turned.state(31.0).enu_from_body);
+        // Near-level flight: the Euler angles move by about the peaks (cross-coupling ≲ 1°).
+        assert!((r1 - r0 - 10.0).abs() < 1.0 && (p1 - p0 - 6.0).abs() < 1.0 && (h1 - h0 - 8.0).abs() < 1.0);
+        // Smooth in: at the window's start the body rate is (nearly) the coordinated one.
+        let rate = |mo: &Motion, t: f64| imu_means(&mo.state(t - 0.01), &mo.state(t), &mo.state(t + 0.01)).0;
+        assert!((rate(&base, 30.0) - rate(&turned, 30.0)).norm() < 1e-3);
+        assert!((rate(&base, 30.5) - rate(&turned, 30.5)).norm() > 0.05);
     }
 }

@@ -82,7 +82,15 @@ pub fn flight_path(s: &Scenario) -> Result<FlightPath, SimError> {
 pub fn motion(s: &Scenario, seed: u64) -> Result<Motion, SimError> {
     let path = flight_path(s)?;
     let gusts = Gusts::new(&s.wind, seed);
-    Ok(Motion::new(path, gusts, s.plan.local_frame(), s.plan.altitude_m, &s.wind, s.flight.angle_of_attack_deg))
+    Ok(Motion::new(
+        path,
+        gusts,
+        s.plan.local_frame(),
+        s.plan.altitude_m,
+        &s.wind,
+        s.flight.angle_of_attack_deg,
+        &s.flight.manoeuvres,
+    ))
 }
 
 /// The flown duration, s.

@@ -62,6 +62,30 @@ pub struct FlightSection {
     pub roll_in_s: f64,
     /// Angle of attack: body x above the air-relative velocity, degrees.
     pub angle_of_attack_deg: f64,
+    /// Attitude manoeuvres added to the coordinated attitude (default: none).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub manoeuvres: Vec<Manoeuvre>,
+}
+
+/// One sharp attitude manoeuvre: a disturbance of roll, pitch and yaw added to the truth
+/// attitude over `[t_s, t_s + duration_s]`, rising from zero to its peak at mid-window and back
+/// with zero rate and acceleration at both ends (the bump 64u³(1−u)³). The path is unchanged:
+/// only the body turns, so the scanner's lines fold over each other and open gaps.
+///
+/// # Units
+/// Seconds from the start of the flight; peak angles in degrees, aircraft convention (roll
+/// right wing down, pitch nose up, yaw nose right), applied in the body axes yaw·pitch·roll.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Manoeuvre {
+    pub t_s: f64,
+    pub duration_s: f64,
+    #[serde(default)]
+    pub roll_deg: f64,
+    #[serde(default)]
+    pub pitch_deg: f64,
+    #[serde(default)]
+    pub yaw_deg: f64,
 }
 
 impl Default for FlightSection {
@@ -75,6 +99,7 @@ impl Default for FlightSection {
             max_bank_deg: 25.0,
             roll_in_s: 5.0,
             angle_of_attack_deg: 2.5,
+            manoeuvres: Vec::new(),
         }
     }
 }
@@ -493,6 +518,13 @@ fn resolve(
     c.within("flight.max_bank_deg", f.max_bank_deg, 5.0, 60.0)?;
     c.within("flight.roll_in_s", f.roll_in_s, 0.5, 30.0)?;
     c.within("flight.angle_of_attack_deg", f.angle_of_attack_deg, -5.0, 15.0)?;
+    for (k, m) in f.manoeuvres.iter().enumerate() {
+        c.non_negative(&format!("flight.manoeuvres[{k}].t_s"), m.t_s)?;
+        c.within(&format!("flight.manoeuvres[{k}].duration_s"), m.duration_s, 0.1, 600.0)?;
+        for (name, v) in [("roll_deg", m.roll_deg), ("pitch_deg", m.pitch_deg), ("yaw_deg", m.yaw_deg)] {
+            c.within(&format!("flight.manoeuvres[{k}].{name}"), v, -60.0, 60.0)?;
+        }
+    }
 
     let w = &file.wind;
     c.within("wind.speed_mps", w.speed_mps, 0.0, 0.5 * plan.ground_speed_mps)?;

@@ -330,6 +330,16 @@ fn malformed_scenarios_fail_naming_the_key_and_the_file() {
         ("noplan.toml", "name = \"x\"\n", "plan"),
         ("missing.toml", "plan = \"nowhere.toml\"\n", "nowhere.toml"),
         ("bank.toml", "plan = \"plan.toml\"\n[flight]\nmax_bank_deg = 80.0\n", "flight.max_bank_deg"),
+        (
+            "manoeuvre_key.toml",
+            "plan = \"plan.toml\"\n[flight]\nmanoeuvres = [{ t_s = 5.0, duration_s = 1.0, rol_deg = 5.0 }]\n",
+            "rol_deg",
+        ),
+        (
+            "manoeuvre_value.toml",
+            "plan = \"plan.toml\"\n[flight]\nmanoeuvres = [{ t_s = 5.0, duration_s = 0.0 }]\n",
+            "flight.manoeuvres[0].duration_s",
+        ),
     ];
     for (name, text, key) in cases {
         let path = write(dir.path(), name, text);
