@@ -3,7 +3,8 @@
 //! strips, GLT, IGM and mosaic open in GDAL with the expected CRS, transform and nodata; a
 //! smooth flight leaves no hole; retroreflector sightings land on their survey. And on a
 //! four-row tape simulated here (seed 3, post-processed DGPS, smoothed by `dovetail process`):
-//! the issue's retroreflector and alignment targets.
+//! the issue's retroreflector and alignment targets. A one-row flight with a foldover manoeuvre
+//! leaves counted nodata holes; every sample GeoTIFF opens in rasterio with its grid and nodata.
 
 use std::process::Command;
 
@@ -343,4 +344,165 @@ fn gdalwarp_geoloc_on_the_igm_agrees_with_the_strip_at_99_percent() {
     eprintln!("gdalwarp -geoloc vs strip: {} cells both define, {:.6} equal", both.len(), equal);
     assert!(both.len() as f64 > 0.8 * b.iter().filter(|v| **v != 0).count() as f64);
     assert!(equal >= 0.99, "{equal}");
+}
+
+#[test]
+fn sample_tape_geotiffs_open_in_rasterio_with_epsg_transform_and_nodata() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = georef_sample(dir.path());
+    let Some(py) = support::python() else { return };
+    let code = r#"
+import json, sys, warnings
+import rasterio
+warnings.simplefilter("ignore")
+out = {}
+for f in sys.argv[1:]:
+    with rasterio.open(f) as d:
+        r = {"epsg": d.crs.to_epsg() if d.crs else None, "count": d.count, "dtypes": list(d.dtypes),
+             "nodata": list(d.nodatavals), "transform": list(d.transform)[:6], "width": d.width,
+             "height": d.height}
+        if f.endswith(".igm.tif"):
+            r["range"] = [[float(b.min()), float(b.max())] for b in d.read()]
+        out[f] = r
+print(json.dumps(out))
+"#;
+    let strips = dir.path().join("strips");
+    let mut files: Vec<(std::path::PathBuf, &str, Option<usize>)> =
+        vec![(dir.path().join("mosaic.tif"), "mosaic", None), (dir.path().join("mosaic.vrt"), "mosaic", None)];
+    for k in 0..2 {
+        for kind in ["strip", "glt", "igm"] {
+            let suffix = if kind == "strip" { String::new() } else { format!(".{kind}") };
+            files.push((strips.join(format!("row_{:02}{suffix}.tif", k + 1)), kind, Some(k)));
+        }
+    }
+    let args: Vec<&str> = files.iter().map(|(f, _, _)| f.to_str().unwrap()).collect();
+    let j: serde_json::Value = serde_json::from_str(&support::run_python(&py, code, &args)).unwrap();
+    for (f, kind, row) in &files {
+        let d = &j[f.to_str().unwrap()];
+        let name = f.display();
+        let dtypes: Vec<&str> = d["dtypes"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
+        let nodata: Vec<Option<f64>> = d["nodata"].as_array().unwrap().iter().map(|v| v.as_f64()).collect();
+        let t: Vec<f64> = d["transform"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+        if *kind == "igm" {
+            // Raw geometry (outputs.md): lines × pixels, float64 E, N, h; no grid of its own, its
+            // coordinates on the strip's EPSG:32613 grid.
+            let r = &s["rows"][row.unwrap()];
+            let lines = r["row"]["end_line"].as_u64().unwrap() - r["row"]["first_line"].as_u64().unwrap();
+            assert_eq!(
+                (d["count"].as_u64(), d["width"].as_u64(), d["height"].as_u64()),
+                (Some(3), Some(256), Some(lines))
+            );
+            assert_eq!(dtypes, ["float64"; 3], "{name}");
+            let range = &d["range"];
+            let (left, top) = (r["grid_left_m"].as_f64().unwrap(), r["grid_top_m"].as_f64().unwrap());
+            let (right, bottom) = (left + r["cols"].as_f64().unwrap(), top - r["rows"].as_f64().unwrap());
+            assert!(range[0][0].as_f64().unwrap() >= left && range[0][1].as_f64().unwrap() <= right, "{name}: {d}");
+            assert!(range[1][0].as_f64().unwrap() >= bottom && range[1][1].as_f64().unwrap() <= top, "{name}: {d}");
+            continue;
+        }
+        assert_eq!(d["epsg"], 32613, "{name}");
+        // North-up, 1 m pixels, origin a multiple of the pixel size.
+        assert_eq!((t[0], t[1], t[3], t[4]), (1.0, 0.0, 0.0, -1.0), "{name}: {t:?}");
+        assert_eq!((t[2].fract(), t[5].fract()), (0.0, 0.0), "{name}: {t:?}");
+        if let Some(k) = row {
+            let r = &s["rows"][*k];
+            assert_eq!((t[2], t[5]), (r["grid_left_m"].as_f64().unwrap(), r["grid_top_m"].as_f64().unwrap()), "{name}");
+            assert_eq!((d["width"].as_u64(), d["height"].as_u64()), (r["cols"].as_u64(), r["rows"].as_u64()), "{name}");
+        }
+        let (count, dtype, nd) = if *kind == "glt" { (2, "int32", -1.0) } else { (1, "uint16", 0.0) };
+        assert_eq!(d["count"].as_u64(), Some(count), "{name}");
+        assert!(dtypes.iter().all(|t| *t == dtype), "{name}: {dtypes:?}");
+        assert!(nodata.iter().all(|v| *v == Some(nd)), "{name}: {nodata:?}");
+    }
+}
+
+/// Simulates one row of the sample plan (seed 5, 12 s of scanning) with `manoeuvres` and
+/// georeferences it with its truth: (exit code, summary, strip DN, strip width).
+fn one_row_flight(dir: &std::path::Path, manoeuvres: &str) -> (Option<i32>, serde_json::Value, Vec<u16>, usize) {
+    std::fs::copy(support::repo_file("pipelines/plan-sample-2rows.toml"), dir.join("plan.toml")).unwrap();
+    let scenario = dir.join("scenario.toml");
+    std::fs::write(
+        &scenario,
+        format!(
+            "plan = \"plan.toml\"\n[flight]\nrows = 1\ntransit_in_s = 2.0\ntransit_out_s = 0.0\nduration_s = 14.0\n\
+             {manoeuvres}\n"
+        ),
+    )
+    .unwrap();
+    let sim = dir.join("sim");
+    let o = support::run(&["simulate", scenario.to_str().unwrap(), "--seed", "5", "--out", sim.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = dir.join("georef");
+    let o = support::run(&[
+        "georef",
+        sim.join("tape.mcap").to_str().unwrap(),
+        "--trajectory",
+        sim.join("truth.parquet").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let summary = support::json_stdout(&o);
+    let mut dec = tiff::decoder::Decoder::new(std::fs::File::open(out.join("strips/row_01.tif")).unwrap()).unwrap();
+    let (width, _) = dec.dimensions().unwrap();
+    let tiff::decoder::DecodingResult::U16(dn) = dec.read_image().unwrap() else { panic!("strip is not uint16") };
+    (o.status.code(), summary, dn, width as usize)
+}
+
+/// Nodata cells strictly between defined cells along each grid row (east, along track) of the
+/// band of grid rows `rows`: holes inside the footprint, wherever the swath edges wander.
+fn interior_zeros(dn: &[u16], width: usize, rows: std::ops::Range<usize>) -> Vec<(usize, usize)> {
+    let mut holes = Vec::new();
+    for r in rows {
+        let line = &dn[r * width..(r + 1) * width];
+        let (Some(first), Some(last)) = (line.iter().position(|v| *v != 0), line.iter().rposition(|v| *v != 0)) else {
+            continue;
+        };
+        holes.extend((first..last).filter(|c| line[*c] == 0).map(|c| (r, c)));
+    }
+    holes
+}
+
+#[test]
+fn a_foldover_manoeuvre_leaves_counted_nodata_holes_a_smooth_flight_none() {
+    let (smooth_dir, fold_dir) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let (code0, s0, dn0, w0) = one_row_flight(smooth_dir.path(), "");
+    // 6 s into the row: a 1.5 s roll-pitch-yaw manoeuvre (peak rates ≈ 0.4, 0.24, 0.32 rad/s).
+    let (code1, s1, dn1, w1) = one_row_flight(
+        fold_dir.path(),
+        "manoeuvres = [{ t_s = 8.0, duration_s = 1.5, roll_deg = 10.0, pitch_deg = 6.0, yaw_deg = 8.0 }]",
+    );
+    let (r0, r1) = (&s0["rows"][0], &s1["rows"][0]);
+    let (holes0, holes1) = (r0["hole_cells"].as_u64().unwrap(), r1["hole_cells"].as_u64().unwrap());
+    assert_eq!((code0, holes0), (Some(0), 0), "{r0}");
+    assert_eq!(code1, Some(3), "holes are data loss: {r1}");
+    assert!(holes1 > 0, "{r1}");
+    // Inside the footprint = between defined cells along track, in a band ±60 m about the
+    // smooth flight's swath centre (the swath is ≈ 304 m wide; the roll moves it by ≈ 27 m).
+    let defined_rows = |dn: &[u16], w: usize| -> (usize, usize) {
+        let rows: Vec<usize> = (0..dn.len() / w).filter(|r| dn[r * w..(r + 1) * w].iter().any(|v| *v != 0)).collect();
+        (rows[0], rows[rows.len() - 1])
+    };
+    let (a, b) = defined_rows(&dn0, w0);
+    let centre_north_m = r0["grid_top_m"].as_f64().unwrap() - 0.5 * (a + b + 1) as f64;
+    let band = |r: &serde_json::Value| {
+        let c = (r["grid_top_m"].as_f64().unwrap() - centre_north_m) as usize;
+        c - 60..c + 60
+    };
+    let zeros0 = interior_zeros(&dn0, w0, band(r0));
+    let zeros1 = interior_zeros(&dn1, w1, band(r1));
+    let cols: Vec<usize> = zeros1.iter().map(|z| z.1).collect();
+    let (c_min, c_max) = (cols.iter().min().copied().unwrap_or(0), cols.iter().max().copied().unwrap_or(0));
+    eprintln!(
+        "foldover: hole_cells {holes1} (smooth {holes0}); nodata inside the footprint in the central 120 m: \
+         {} cells over columns {c_min}..{c_max} (smooth {}); defined cells {} vs {}",
+        zeros1.len(),
+        zeros0.len(),
+        r1["defined_cells"],
+        r0["defined_cells"]
+    );
+    assert!(zeros0.is_empty(), "smooth flight: {zeros0:?}");
+    // The holes are really nodata in the file (not filled), and no more than were counted.
+    assert!(!zeros1.is_empty() && zeros1.len() as u64 <= holes1, "{} vs {holes1}", zeros1.len());
+    // They lie where the manoeuvre was flown (1.5 s ≈ 105 m along track), not along the strip.
+    assert!(c_max - c_min < 250, "{c_min}..{c_max}");
 }
