@@ -1,13 +1,15 @@
 //! CDR encoding and decoding of the tape's messages with `cdr-encoding` (serde): the 4-byte
 //! encapsulation header (`00 01 00 00` little-endian CDR, `00 00 00 00` big-endian), then the
 //! fields in order; and the value checks of the contract applied to each decoded message
-//! (finite numbers, coordinates in range, scan line layout).
+//! (finite numbers, coordinates in range, scan line layout). The reader's decoding tries the
+//! little-endian fast path of `cdr_le` first and falls back to serde for what it leaves.
 //!
 //! Must not: look at channels, stamps order or topics' names beyond labelling problems.
 
 use byteorder::{BigEndian, LittleEndian};
 use serde::{Deserialize, Serialize};
 
+use super::cdr_le::{LeReader, ReadLe};
 use super::error::TapeProblem;
 use super::msg::{Header, Imu, NavSatFix, NavSatStatus, TwistStamped, Vector3};
 use super::{Body, ScanLine, Stream, TapeMessage};
@@ -131,19 +133,19 @@ fn check_gnss(c: &Ctx, m: &NavSatFix) -> Result<(), TapeProblem> {
 
 /// A `sensor_msgs/Image` decoded without copying its samples or its encoding name.
 #[derive(Deserialize)]
-struct ImageView<'a> {
-    header: Header,
-    height: u32,
-    width: u32,
-    encoding: EncodingName,
-    is_bigendian: u8,
-    step: u32,
+pub(super) struct ImageView<'a> {
+    pub(super) header: Header,
+    pub(super) height: u32,
+    pub(super) width: u32,
+    pub(super) encoding: EncodingName,
+    pub(super) is_bigendian: u8,
+    pub(super) step: u32,
     #[serde(borrow)]
-    data: &'a [u8],
+    pub(super) data: &'a [u8],
 }
 
 /// An image encoding: `None` for `mono16`, else the name found.
-struct EncodingName(Option<String>);
+pub(super) struct EncodingName(pub(super) Option<String>);
 
 impl<'de> Deserialize<'de> for EncodingName {
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
@@ -188,18 +190,34 @@ fn scan_line(c: &Ctx, m: ImageView) -> Result<ScanLine, TapeProblem> {
     if m.data.len() as u64 != u64::from(m.step) {
         return Err(bad(format!("data holds {} bytes, step says {}", m.data.len(), m.step)));
     }
-    let pixels = m.data.chunks_exact(2).map(|b| u16::from_le_bytes([b[0], b[1]])).collect();
+    // One pass over the samples into a zeroed buffer of the right length (vectorizes to a copy
+    // on little-endian machines).
+    let mut pixels = vec![0u16; m.data.len() / 2];
+    for (p, b) in pixels.iter_mut().zip(m.data.chunks_exact(2)) {
+        *p = u16::from_le_bytes([b[0], b[1]]);
+    }
     Ok(ScanLine { header: m.header, pixels })
 }
 
-fn decode_checked<'d, 't, T: Deserialize<'d>>(
+/// Decodes with the little-endian fast path (`cdr_le`) when it can read the payload, else with
+/// serde (big-endian payloads, and anything the fast path leaves, such as a broken one).
+fn decode_checked<'d, 't, T: Deserialize<'d> + ReadLe<'d>>(
     data: &'d [u8],
     index: u64,
     topic: &'t str,
     stamp_of: impl Fn(&T) -> UtcNs,
 ) -> Result<(T, Ctx<'t>, usize), TapeProblem> {
-    let (m, trailing) =
-        decode::<T>(data).map_err(|detail| TapeProblem::Decode { index, topic: topic.to_string(), detail })?;
+    let fast = match data.split_first_chunk::<4>() {
+        Some(([0x00, 0x01, _, _], body)) => {
+            let mut r = LeReader::new(body);
+            T::read_le(&mut r).map(|m| (m, body.len() - r.consumed()))
+        }
+        _ => None,
+    };
+    let (m, trailing) = match fast {
+        Some(decoded) => decoded,
+        None => decode::<T>(data).map_err(|detail| TapeProblem::Decode { index, topic: topic.to_string(), detail })?,
+    };
     let stamp = stamp_of(&m);
     Ok((m, Ctx { index, topic, stamp }, trailing))
 }

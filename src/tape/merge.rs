@@ -16,7 +16,6 @@ use super::{Stream, TapeMessage};
 /// A held message and its sort key.
 struct Held {
     key: (i64, u64),
-    topic: Arc<str>,
     /// Boxed: a queue of small entries shifts cheaply, and a message is moved once in, once out.
     msg: Box<TapeMessage>,
 }
@@ -34,6 +33,8 @@ pub(crate) struct Merger {
     /// Per stream: stamp and file index of the last message passed on, and how many were.
     last: [Option<(i64, u64)>; 5],
     seq: [u64; 5],
+    /// Per stream, the topic that problems name (one per stream, so not held per message).
+    topics: [Arc<str>; 5],
 }
 
 fn stream_slot(s: Stream) -> usize {
@@ -47,7 +48,8 @@ fn stream_slot(s: Stream) -> usize {
 }
 
 impl Merger {
-    pub(crate) fn new(window_ns: i64) -> Self {
+    /// A merger over `window_ns`; `topic_of` names each stream's topic in problems.
+    pub(crate) fn new(window_ns: i64, topic_of: impl Fn(Stream) -> Arc<str>) -> Self {
         Merger {
             queue: VecDeque::new(),
             window_ns: window_ns.max(0),
@@ -55,12 +57,13 @@ impl Merger {
             frontier: None,
             last: [None; 5],
             seq: [0; 5],
+            topics: Stream::ALL.map(topic_of),
         }
     }
 
     /// Takes in a message in file order; returns a problem if it is out of order beyond the
     /// window (then it is dropped when it can no longer be placed in order).
-    pub(crate) fn push(&mut self, topic: Arc<str>, msg: Box<TapeMessage>) -> Option<TapeProblem> {
+    pub(crate) fn push(&mut self, msg: Box<TapeMessage>) -> Option<TapeProblem> {
         let stamp = msg.stamp.0;
         let newest = self.newest.map_or(stamp, |n| n.max(stamp));
         self.newest = Some(newest);
@@ -68,14 +71,14 @@ impl Merger {
         let dropped = self.frontier.is_some_and(|f| stamp < f);
         let problem = (behind_ns > self.window_ns).then(|| TapeProblem::OutOfOrder {
             index: msg.index,
-            topic: topic.to_string(),
+            topic: self.topics[stream_slot(msg.body.stream())].to_string(),
             stamp: msg.stamp,
             behind_s: behind_ns as f64 * 1e-9,
             window_s: self.window_ns as f64 * 1e-9,
             dropped,
         });
         if !dropped {
-            let held = Held { key: (stamp, msg.index), topic, msg };
+            let held = Held { key: (stamp, msg.index), msg };
             match self.queue.back() {
                 Some(last) if last.key > held.key => {
                     let at = self.queue.partition_point(|h| h.key < held.key);
@@ -95,14 +98,14 @@ impl Merger {
         if !ready {
             return None;
         }
-        let Held { topic, mut msg, .. } = self.queue.pop_front()?;
+        let Held { mut msg, .. } = self.queue.pop_front()?;
         self.frontier = Some(msg.stamp.0);
         let s = stream_slot(msg.body.stream());
         if let Some((stamp, first_index)) = self.last[s] {
             if stamp == msg.stamp.0 {
                 return Some(Err(TapeProblem::DuplicateStamp {
                     index: msg.index,
-                    topic: topic.to_string(),
+                    topic: self.topics[s].to_string(),
                     stamp: msg.stamp,
                     first_index,
                 }));
@@ -135,11 +138,10 @@ mod tests {
     }
 
     fn run(stamps_ms: &[i64], window_ms: i64) -> (Vec<(u64, u64)>, Vec<TapeProblem>, usize) {
-        let mut m = Merger::new(window_ms * 1_000_000);
+        let mut m = Merger::new(window_ms * 1_000_000, |s| s.default_topic().into());
         let (mut out, mut problems, mut most_held) = (Vec::new(), Vec::new(), 0);
-        let topic: Arc<str> = "/ins/velocity".into();
         for (i, &s) in stamps_ms.iter().enumerate() {
-            problems.extend(m.push(topic.clone(), Box::new(msg(i as u64, s))));
+            problems.extend(m.push(Box::new(msg(i as u64, s))));
             most_held = most_held.max(m.held());
             while let Some(r) = m.pop(false) {
                 match r {

@@ -9,6 +9,7 @@
 //! (that is `smooth/`), or hold a whole tape in memory.
 
 pub mod cdr;
+mod cdr_le;
 pub mod error;
 pub mod inspect;
 mod merge;

@@ -9,14 +9,14 @@
 //!
 //! Must not: deliver a message that failed a check, or buffer more than the bounded batches.
 
-use std::collections::{BTreeMap, HashMap, HashSet};
+use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
 use std::io::BufReader;
 use std::path::{Path, PathBuf};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::sync::Arc;
 
-use mcap::records::{op, Record};
+use mcap::records::op;
 
 use super::cdr::decode_message;
 use super::error::TapeProblem;
@@ -52,7 +52,7 @@ struct Batch {
 
 /// Scans `file` and sends batches until the end, a fatal problem, or a dropped receiver;
 /// batches the caller is done with come back through `spent` to be filled again.
-fn read_file(file: File, wanted: HashSet<u16>, tx: SyncSender<Batch>, spent: Receiver<Batch>) {
+fn read_file(file: File, wanted: Vec<u16>, tx: SyncSender<Batch>, spent: Receiver<Batch>) {
     let mut scanner = Scanner::new(BufReader::with_capacity(1 << 20, file));
     let mut index = 0u64;
     loop {
@@ -69,15 +69,14 @@ fn read_file(file: File, wanted: HashSet<u16>, tx: SyncSender<Batch>, spent: Rec
             let Batch { data, items, .. } = &mut batch;
             let step = scanner.step(|opcode, body| match opcode {
                 op::MESSAGE => {
-                    let item = match mcap::parse_record(opcode, body) {
-                        Ok(Record::Message { header, data: payload }) if wanted.contains(&header.channel_id) => {
+                    let item = match message_record(body) {
+                        Some((channel_id, log_time_ns, payload)) if wanted.contains(&channel_id) => {
                             let start = data.len();
-                            data.extend_from_slice(&payload);
-                            let (channel_id, log_time_ns, end) = (header.channel_id, header.log_time, data.len());
-                            Item::Wanted { index, channel_id, log_time_ns, start, end }
+                            data.extend_from_slice(payload);
+                            Item::Wanted { index, channel_id, log_time_ns, start, end: data.len() }
                         }
-                        Ok(Record::Message { header, .. }) => Item::Other { index, channel_id: header.channel_id },
-                        _ => Item::Problem(TapeProblem::Decode {
+                        Some((channel_id, ..)) => Item::Other { index, channel_id },
+                        None => Item::Problem(TapeProblem::Decode {
                             index,
                             topic: "?".to_string(),
                             detail: "the message record is shorter than its header".to_string(),
@@ -116,6 +115,16 @@ fn read_file(file: File, wanted: HashSet<u16>, tx: SyncSender<Batch>, spent: Rec
     }
 }
 
+/// A message record's channel id, log time and payload, read directly from its fixed 22-byte
+/// header (channel id u16, sequence u32, log and publish times u64, little-endian) as
+/// `mcap::parse_record` reads it; `None` when the record is shorter than that header.
+fn message_record(body: &[u8]) -> Option<(u16, u64, &[u8])> {
+    let (head, payload) = body.split_first_chunk::<22>()?;
+    let channel_id = u16::from_le_bytes([head[0], head[1]]);
+    let log_time_ns = u64::from_le_bytes(*head[6..14].first_chunk::<8>()?);
+    Some((channel_id, log_time_ns, payload))
+}
+
 /// The decoded messages of a tape in stamp order; problems are kept as they are found.
 pub struct MessageStream {
     path: PathBuf,
@@ -123,7 +132,8 @@ pub struct MessageStream {
     spent: SyncSender<Batch>,
     batch: Batch,
     next_item: usize,
-    channels: HashMap<u16, (Stream, Arc<str>)>,
+    /// The wanted channels: id, stream and topic (a few, so a short list beats a hash map).
+    channels: Vec<(u16, Stream, Arc<str>)>,
     known: Vec<u16>,
     merger: Merger,
     ended: bool,
@@ -146,7 +156,13 @@ impl MessageStream {
     ) -> Self {
         let (tx, rx) = sync_channel(BATCHES_IN_FLIGHT);
         let (spent, spent_rx) = sync_channel(BATCHES_IN_FLIGHT + 1);
-        let wanted: HashSet<u16> = channels.keys().copied().collect();
+        let mut channels: Vec<(u16, Stream, Arc<str>)> =
+            channels.into_iter().map(|(id, (stream, topic))| (id, stream, topic)).collect();
+        channels.sort_by_key(|c| c.0);
+        let wanted: Vec<u16> = channels.iter().map(|c| c.0).collect();
+        let topic_of =
+            |s: Stream| channels.iter().find(|c| c.1 == s).map_or_else(|| s.default_topic().into(), |c| c.2.clone());
+        let merger = Merger::new(options.reorder_window_ns, topic_of);
         std::thread::spawn(move || read_file(file, wanted, tx, spent_rx));
         MessageStream {
             path: path.to_path_buf(),
@@ -156,7 +172,7 @@ impl MessageStream {
             next_item: 0,
             channels,
             known,
-            merger: Merger::new(options.reorder_window_ns),
+            merger,
             ended: false,
             seen: 0,
             raw_counts: BTreeMap::new(),
@@ -251,15 +267,14 @@ impl MessageStream {
         };
         self.seen += 1;
         *self.raw_counts.entry(channel_id).or_insert(0) += 1;
-        let Some((stream, topic)) = self.channels.get(&channel_id) else { return true };
+        let Some((_, stream, topic)) = self.channels.iter().find(|c| c.0 == channel_id) else { return true };
         let data = self.batch.data.get(start..end).unwrap_or_default();
         match decode_message(*stream, data, index, topic, log_time_ns) {
             Ok((msg, warning)) => {
-                let topic = topic.clone();
                 if let Some(w) = warning {
                     self.report(*w);
                 }
-                if let Some(p) = self.merger.push(topic, msg) {
+                if let Some(p) = self.merger.push(msg) {
                     self.report(p);
                 }
             }
