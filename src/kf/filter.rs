@@ -12,8 +12,8 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::linalg::{
-    adjoint, cholesky, cholesky_into, cholesky_solve, cholesky_solve_right, cholesky_solve_right_in_place,
-    congruence_hermitian_into, hermitian_part_in_place, mul, mul_adj, mul_into, mul_vec,
+    adjoint, cholesky_into, cholesky_solve_in_place, cholesky_solve_right_in_place, congruence_hermitian_into,
+    hermitian_part_in_place, mul_adj_into, mul_into, mul_vec_into,
 };
 use super::model::Discrete;
 use super::scalar::Scalar;
@@ -24,6 +24,13 @@ use super::KfError;
 pub struct Estimate<T: Scalar> {
     pub x: DVector<T>,
     pub p: DMatrix<T>,
+}
+
+impl<T: Scalar> Estimate<T> {
+    /// Zero mean and covariance of `n` states (a buffer to be filled).
+    pub fn zeros(n: usize) -> Self {
+        Estimate { x: DVector::zeros(n), p: DMatrix::zeros(n, n) }
+    }
 }
 
 /// Everything the forward pass produced, one entry per step k = 1..K. The estimates are kept
@@ -97,22 +104,22 @@ impl<T: Scalar> FilterRun<T> {
         out.x.as_mut_slice().copy_from_slice(&xs[k * n..(k + 1) * n]);
         let src = &ps[k * tri..(k + 1) * tri];
         let dst = out.p.as_mut_slice();
+        // The stored columns of the lower triangle in one copy each, then the mirror above.
         let mut idx = 0;
         for j in 0..n {
-            for i in j..n {
-                let v = src[idx];
-                dst[j * n + i] = v;
-                if i != j {
-                    dst[i * n + j] = v.conjugate();
-                }
-                idx += 1;
+            dst[j * n + j..(j + 1) * n].copy_from_slice(&src[idx..idx + n - j]);
+            idx += n - j;
+        }
+        for j in 0..n {
+            for i in j + 1..n {
+                dst[i * n + j] = dst[j * n + i].conjugate();
             }
         }
     }
 
     /// The estimate of step index `k` (0-based).
     pub fn at(&self, which: Stored, k: usize) -> Estimate<T> {
-        let mut e = Estimate { x: DVector::zeros(self.n), p: DMatrix::zeros(self.n, self.n) };
+        let mut e = Estimate::zeros(self.n);
         self.load_into(which, k, &mut e);
         e
     }
@@ -137,12 +144,21 @@ pub fn predict<T: Scalar>(sys: &Discrete<T>, prior: &Estimate<T>) -> Estimate<T>
 
 /// [`predict`] with caller-owned scratch (n×n) for Φ·P.
 pub fn predict_with<T: Scalar>(sys: &Discrete<T>, prior: &Estimate<T>, scratch: &mut DMatrix<T>) -> Estimate<T> {
-    let n = sys.phi.nrows();
-    let x = mul_vec(&sys.phi, &prior.x);
-    let mut p = DMatrix::<T>::zeros(n, n);
-    congruence_hermitian_into(&mut p, &sys.phi, &prior.p, scratch);
-    p += &sys.qd;
-    Estimate { x, p }
+    let mut out = Estimate::zeros(sys.phi.nrows());
+    predict_into(sys, prior, scratch, &mut out);
+    out
+}
+
+/// [`predict_with`] into a preallocated `out` (n, n×n).
+pub fn predict_into<T: Scalar>(
+    sys: &Discrete<T>,
+    prior: &Estimate<T>,
+    scratch: &mut DMatrix<T>,
+    out: &mut Estimate<T>,
+) {
+    mul_vec_into(&mut out.x, &sys.phi, &prior.x);
+    congruence_hermitian_into(&mut out.p, &sys.phi, &prior.p, scratch);
+    out.p += &sys.qd;
 }
 
 /// One measurement update with the present components `z[i] = Some(..)`.
@@ -153,13 +169,38 @@ pub fn update<T: Scalar>(
     pred: &Estimate<T>,
     z: &[Option<T>],
 ) -> Result<(Estimate<T>, Option<(f64, usize)>), KfError> {
+    let mut ws = UpdateWorkspace::new(pred.x.len(), z.len());
+    let mut post = Estimate::zeros(pred.x.len());
+    let nis = update_present(sys, step, pred, z, &mut ws, &mut post)?;
+    Ok((post, nis))
+}
+
+/// [`update`] into a preallocated `post`, with scratch `ws`.
+fn update_present<T: Scalar>(
+    sys: &Discrete<T>,
+    step: usize,
+    pred: &Estimate<T>,
+    z: &[Option<T>],
+    ws: &mut UpdateWorkspace<T>,
+    post: &mut Estimate<T>,
+) -> Result<Option<(f64, usize)>, KfError> {
     let present = z.iter().filter(|v| v.is_some()).count();
     if present == 0 {
-        return Ok((pred.clone(), None));
+        post.x.copy_from(&pred.x);
+        post.p.copy_from(&pred.p);
+        return Ok(None);
     }
     if present == z.len() {
-        let zs = DVector::from_iterator(z.len(), z.iter().map(|v| v.expect("present")));
-        return update_with(step, pred, &sys.h, &sys.r, &zs);
+        let mut zs = std::mem::replace(&mut ws.z, DVector::zeros(0));
+        if zs.len() != z.len() {
+            zs = DVector::zeros(z.len());
+        }
+        for (d, v) in zs.iter_mut().zip(z) {
+            *d = v.expect("present");
+        }
+        let nis = update_into(step, pred, &sys.h, &sys.r, &zs, ws, post);
+        ws.z = zs;
+        return nis;
     }
     let idx: Vec<usize> = z.iter().enumerate().filter_map(|(i, v)| v.map(|_| i)).collect();
     let n = pred.x.len();
@@ -167,7 +208,7 @@ pub fn update<T: Scalar>(
     let h = DMatrix::from_fn(ms, n, |r, c| sys.h[(idx[r], c)]);
     let r = DMatrix::from_fn(ms, ms, |a, b| sys.r[(idx[a], idx[b])]);
     let zs = DVector::from_iterator(ms, idx.iter().map(|&i| z[i].expect("present")));
-    update_with(step, pred, &h, &r, &zs)
+    update_into(step, pred, &h, &r, &zs, ws, post)
 }
 
 /// Measurement update with an explicit (H, R, z) — also used by the tape smoother.
@@ -178,26 +219,105 @@ pub fn update_with<T: Scalar>(
     r: &DMatrix<T>,
     z: &DVector<T>,
 ) -> Result<(Estimate<T>, Option<(f64, usize)>), KfError> {
+    let mut ws = UpdateWorkspace::new(pred.x.len(), z.len());
+    let mut post = Estimate::zeros(pred.x.len());
+    let nis = update_into(step, pred, h, r, z, &mut ws, &mut post)?;
+    Ok((post, nis))
+}
+
+/// Scratch space of a measurement update of n states by m components, so the forward pass
+/// allocates nothing per step.
+#[derive(Debug, Clone)]
+pub struct UpdateWorkspace<T: Scalar> {
+    z: DVector<T>,
+    hx: DVector<T>,
+    y: DVector<T>,
+    pht: DMatrix<T>,
+    s: DMatrix<T>,
+    l: DMatrix<T>,
+    k: DMatrix<T>,
+    ky: DVector<T>,
+    a: DMatrix<T>,
+    ah: DMatrix<T>,
+    kr: DMatrix<T>,
+    e: DMatrix<T>,
+    s_inv_y: DMatrix<T>,
+}
+
+impl<T: Scalar> UpdateWorkspace<T> {
+    /// Workspace for `n` states and `m` measurement components (resized on demand).
+    pub fn new(n: usize, m: usize) -> Self {
+        UpdateWorkspace {
+            z: DVector::zeros(m),
+            hx: DVector::zeros(m),
+            y: DVector::zeros(m),
+            pht: DMatrix::zeros(n, m),
+            s: DMatrix::zeros(m, m),
+            l: DMatrix::zeros(m, m),
+            k: DMatrix::zeros(n, m),
+            ky: DVector::zeros(n),
+            a: DMatrix::zeros(n, n),
+            ah: DMatrix::zeros(n, m),
+            kr: DMatrix::zeros(n, m),
+            e: DMatrix::zeros(n, n),
+            s_inv_y: DMatrix::zeros(m, 1),
+        }
+    }
+
+    fn fit(&mut self, n: usize, m: usize) {
+        if self.pht.shape() != (n, m) {
+            let z = std::mem::replace(&mut self.z, DVector::zeros(0));
+            *self = UpdateWorkspace::new(n, m);
+            self.z = z;
+        }
+    }
+}
+
+/// The update of [`update_with`] into `post` with scratch `ws` (every operation as there, in
+/// the same order, so the numbers do not depend on which entry point ran).
+pub fn update_into<T: Scalar>(
+    step: usize,
+    pred: &Estimate<T>,
+    h: &DMatrix<T>,
+    r: &DMatrix<T>,
+    z: &DVector<T>,
+    ws: &mut UpdateWorkspace<T>,
+    post: &mut Estimate<T>,
+) -> Result<Option<(f64, usize)>, KfError> {
     let ms = z.len();
-    let y = z - mul_vec(h, &pred.x);
-    let pht = mul_adj(&pred.p, h); // P Hᴴ, n×m
-    let mut s = mul(h, &pht) + r;
-    hermitian_part_in_place(&mut s);
-    let l = cholesky(&s, 0.0).map_err(|f| KfError::Factorization {
+    ws.fit(pred.x.len(), ms);
+    mul_vec_into(&mut ws.hx, h, &pred.x);
+    ws.y.copy_from(z);
+    ws.y -= &ws.hx;
+    mul_adj_into(&mut ws.pht, &pred.p, h); // P Hᴴ, n×m
+    mul_into(&mut ws.s, h, &ws.pht);
+    ws.s += r;
+    hermitian_part_in_place(&mut ws.s);
+    cholesky_into(&mut ws.l, &ws.s, 0.0, false).map_err(|f| KfError::Factorization {
         step,
         what: "innovation covariance S = H P Hᴴ + R",
         index: f.index,
         pivot: f.pivot,
     })?;
-    let k = cholesky_solve_right(&l, &pht); // K = P Hᴴ S⁻¹
-    let x = &pred.x + mul_vec(&k, &y);
+    ws.k.copy_from(&ws.pht);
+    cholesky_solve_right_in_place(&ws.l, &mut ws.k); // K = P Hᴴ S⁻¹
+    mul_vec_into(&mut ws.ky, &ws.k, &ws.y);
+    post.x.copy_from(&pred.x);
+    post.x += &ws.ky;
     // Joseph: A = (I − KH)P = P − K(PHᴴ)ᴴ; P⁺ = A(I − KH)ᴴ + KRKᴴ = A − (AHᴴ − KR)Kᴴ.
-    let a = &pred.p - mul_adj(&k, &pht);
-    let mut p = &a - mul_adj(&(mul_adj(&a, h) - mul(&k, r)), &k);
-    hermitian_part_in_place(&mut p);
-    let s_inv_y = cholesky_solve(&l, &DMatrix::from_column_slice(ms, 1, y.as_slice()));
-    let nis = y.iter().zip(s_inv_y.iter()).map(|(a, b)| (a.conjugate() * *b).real()).sum::<f64>();
-    Ok((Estimate { x, p }, Some((nis, ms))))
+    mul_adj_into(&mut ws.a, &ws.k, &ws.pht);
+    ws.a.zip_apply(&pred.p, |t, p| *t = p - *t);
+    mul_adj_into(&mut ws.ah, &ws.a, h);
+    mul_into(&mut ws.kr, &ws.k, r);
+    ws.ah -= &ws.kr;
+    mul_adj_into(&mut ws.e, &ws.ah, &ws.k);
+    post.p.copy_from(&ws.a);
+    post.p -= &ws.e;
+    hermitian_part_in_place(&mut post.p);
+    ws.s_inv_y.as_mut_slice().copy_from_slice(ws.y.as_slice());
+    cholesky_solve_in_place(&ws.l, &mut ws.s_inv_y);
+    let nis = ws.y.iter().zip(ws.s_inv_y.iter()).map(|(a, b)| (a.conjugate() * *b).real()).sum::<f64>();
+    Ok(Some((nis, ms)))
 }
 
 /// Runs the forward filter over `z` (one row per step k = 1..K).
@@ -207,14 +327,17 @@ pub fn forward<T: Scalar>(
     p0: &DMatrix<T>,
     z: &[Vec<Option<T>>],
 ) -> Result<FilterRun<T>, KfError> {
+    let n = x0.len();
     let mut prior = Estimate { x: x0.clone(), p: p0.clone() };
-    let mut run = FilterRun::with_capacity(x0.len(), z.len());
-    let mut scratch = DMatrix::<T>::zeros(x0.len(), x0.len());
+    let (mut pred, mut post) = (Estimate::zeros(n), Estimate::zeros(n));
+    let mut run = FilterRun::with_capacity(n, z.len());
+    let mut scratch = DMatrix::<T>::zeros(n, n);
+    let mut ws = UpdateWorkspace::new(n, sys.h.nrows());
     for (k0, zk) in z.iter().enumerate() {
-        let pred = predict_with(sys, &prior, &mut scratch);
-        let (post, nis) = update(sys, k0 + 1, &pred, zk)?;
+        predict_into(sys, &prior, &mut scratch, &mut pred);
+        let nis = update_present(sys, k0 + 1, &pred, zk, &mut ws, &mut post)?;
         run.push(&pred, &post, nis);
-        prior = post;
+        std::mem::swap(&mut prior, &mut post);
     }
     Ok(run)
 }
@@ -228,6 +351,8 @@ pub struct RtsWorkspace<T: Scalar> {
     c: DMatrix<T>,
     diff: DMatrix<T>,
     scratch: DMatrix<T>,
+    dx: DVector<T>,
+    c_dx: DVector<T>,
 }
 
 impl<T: Scalar> RtsWorkspace<T> {
@@ -235,7 +360,8 @@ impl<T: Scalar> RtsWorkspace<T> {
     pub fn new(phi: &DMatrix<T>) -> Self {
         let n = phi.nrows();
         let z = || DMatrix::<T>::zeros(n, n);
-        RtsWorkspace { phi_adj: adjoint(phi), l: z(), c: z(), diff: z(), scratch: z() }
+        let v = || DVector::<T>::zeros(n);
+        RtsWorkspace { phi_adj: adjoint(phi), l: z(), c: z(), diff: z(), scratch: z(), dx: v(), c_dx: v() }
     }
 
     /// Uses a new Φ (for time-varying models) without reallocating.
@@ -258,7 +384,20 @@ impl<T: Scalar> RtsWorkspace<T> {
         predicted_next: &Estimate<T>,
         smoothed_next: &Estimate<T>,
     ) -> Result<Estimate<T>, KfError> {
-        let n = filtered.x.len();
+        let mut out = Estimate::zeros(filtered.x.len());
+        self.step_into(step, filtered, predicted_next, smoothed_next, &mut out)?;
+        Ok(out)
+    }
+
+    /// [`Self::step`] into a preallocated `out` (n, n×n).
+    pub fn step_into(
+        &mut self,
+        step: usize,
+        filtered: &Estimate<T>,
+        predicted_next: &Estimate<T>,
+        smoothed_next: &Estimate<T>,
+        out: &mut Estimate<T>,
+    ) -> Result<(), KfError> {
         cholesky_into(&mut self.l, &predicted_next.p, 0.0, false).map_err(|f| KfError::Factorization {
             step,
             what: "predicted covariance P(k+1|k) in the smoother gain",
@@ -269,11 +408,14 @@ impl<T: Scalar> RtsWorkspace<T> {
         cholesky_solve_right_in_place(&self.l, &mut self.c);
         self.diff.copy_from(&smoothed_next.p);
         self.diff -= &predicted_next.p;
-        let mut p = DMatrix::<T>::zeros(n, n);
-        congruence_hermitian_into(&mut p, &self.c, &self.diff, &mut self.scratch);
-        p += &filtered.p;
-        let x = &filtered.x + mul_vec(&self.c, &(&smoothed_next.x - &predicted_next.x));
-        Ok(Estimate { x, p })
+        congruence_hermitian_into(&mut out.p, &self.c, &self.diff, &mut self.scratch);
+        out.p += &filtered.p;
+        self.dx.copy_from(&smoothed_next.x);
+        self.dx -= &predicted_next.x;
+        mul_vec_into(&mut self.c_dx, &self.c, &self.dx);
+        out.x.copy_from(&filtered.x);
+        out.x += &self.c_dx;
+        Ok(())
     }
 }
 
@@ -292,7 +434,8 @@ pub fn smooth<T: Scalar>(sys: &Discrete<T>, run: &FilterRun<T>) -> Result<Vec<Es
         run.load_into(Stored::Filtered, k, &mut filtered);
         run.load_into(Stored::Predicted, k + 1, &mut predicted_next);
         let next = out.last().expect("non-empty");
-        let s = ws.step(k + 1, &filtered, &predicted_next, next)?;
+        let mut s = Estimate::zeros(run.n);
+        ws.step_into(k + 1, &filtered, &predicted_next, next, &mut s)?;
         out.push(s);
     }
     out.reverse();

@@ -11,6 +11,8 @@
 //!
 //! Must not: form an explicit inverse (solve instead), or allocate inside a kernel loop.
 
+use std::any::TypeId;
+
 use nalgebra::{DMatrix, DVector};
 
 use super::scalar::Scalar;
@@ -26,7 +28,7 @@ pub fn mul<T: Scalar>(a: &DMatrix<T>, b: &DMatrix<T>) -> DMatrix<T> {
 pub fn mul_into<T: Scalar>(c: &mut DMatrix<T>, a: &DMatrix<T>, b: &DMatrix<T>) {
     assert_eq!(a.ncols(), b.nrows(), "mul: inner dimensions differ");
     assert_eq!(c.shape(), (a.nrows(), b.ncols()), "mul: output shape");
-    product(c, a, b, false);
+    product(c.as_mut_slice(), a.as_slice(), b.as_slice(), (a.nrows(), a.ncols(), b.ncols()), false, Part::Full);
 }
 
 /// `A·Bᴴ` (Hermitian transpose of `B`; the plain transpose for real scalars).
@@ -38,34 +40,56 @@ pub fn mul_adj<T: Scalar>(a: &DMatrix<T>, b: &DMatrix<T>) -> DMatrix<T> {
 
 /// `C = A·Bᴴ` into a preallocated `C`.
 pub fn mul_adj_into<T: Scalar>(c: &mut DMatrix<T>, a: &DMatrix<T>, b: &DMatrix<T>) {
-    assert_eq!(a.ncols(), b.ncols(), "mul_adj: inner dimensions differ");
-    assert_eq!(c.shape(), (a.nrows(), b.nrows()), "mul_adj: output shape");
-    product(c, a, b, true);
+    mul_adj_part(c, a, b, Part::Full);
 }
 
-/// C = A·B or A·Bᴴ through the real kernel only (see the module note).
-fn product<T: Scalar>(c: &mut DMatrix<T>, a: &DMatrix<T>, b: &DMatrix<T>, adjoint_b: bool) {
-    use std::any::Any;
-    let (r, k) = a.shape();
-    let cn = c.ncols();
-    if let (Some(cr), Some(ar), Some(br)) = (
-        (c as &mut dyn Any).downcast_mut::<DMatrix<f64>>(),
-        (a as &dyn Any).downcast_ref::<DMatrix<f64>>(),
-        (b as &dyn Any).downcast_ref::<DMatrix<f64>>(),
-    ) {
-        real_product(cr.as_mut_slice(), ar.as_slice(), br.as_slice(), r, k, cn, adjoint_b);
+fn mul_adj_part<T: Scalar>(c: &mut DMatrix<T>, a: &DMatrix<T>, b: &DMatrix<T>, part: Part) {
+    assert_eq!(a.ncols(), b.ncols(), "mul_adj: inner dimensions differ");
+    assert_eq!(c.shape(), (a.nrows(), b.nrows()), "mul_adj: output shape");
+    product(c.as_mut_slice(), a.as_slice(), b.as_slice(), (a.nrows(), a.ncols(), b.nrows()), true, part);
+}
+
+/// Which entries of a product the caller uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Part {
+    Full,
+    /// Only the lower triangle (row ≥ column) of a square result; the entries above may be
+    /// left as they were. Each entry computed is computed exactly as in a full product.
+    Lower,
+}
+
+/// The slice as `f64`s when `T` is `f64`.
+fn real_slice<T: Scalar>(s: &[T]) -> Option<&[f64]> {
+    // SAFETY: T is f64 (same type id), so the cast is the identity.
+    (TypeId::of::<T>() == TypeId::of::<f64>())
+        .then(|| unsafe { std::slice::from_raw_parts(s.as_ptr().cast(), s.len()) })
+}
+
+fn real_slice_mut<T: Scalar>(s: &mut [T]) -> Option<&mut [f64]> {
+    // SAFETY: T is f64 (same type id), so the cast is the identity.
+    (TypeId::of::<T>() == TypeId::of::<f64>())
+        .then(|| unsafe { std::slice::from_raw_parts_mut(s.as_mut_ptr().cast(), s.len()) })
+}
+
+/// C (r×cn) = A (r×k)·B, or A·Bᴴ, column-major, through the real kernel only (see the module
+/// note).
+fn product<T: Scalar>(c: &mut [T], a: &[T], b: &[T], (r, k, cn): (usize, usize, usize), adjoint_b: bool, part: Part) {
+    if let (Some(cr), Some(ar), Some(br)) = (real_slice_mut(c), real_slice(a), real_slice(b)) {
+        real_product_part(cr, ar, br, (r, k, cn), adjoint_b, part);
         return;
     }
     // Complex: four real products. A·B: Re = ArBr − AiBi, Im = ArBi + AiBr;
     // A·Bᴴ: Re = ArBrᵀ + AiBiᵀ, Im = AiBrᵀ − ArBiᵀ.
-    let split = |m: &DMatrix<T>| (m.map(|v| v.parts().0), m.map(|v| v.parts().1));
+    let split = |m: &[T]| -> (Vec<f64>, Vec<f64>) {
+        (m.iter().map(|v| v.parts().0).collect(), m.iter().map(|v| v.parts().1).collect())
+    };
     let (ar, ai) = split(a);
     let (br, bi) = split(b);
     let mut t = [vec![0.0; r * cn], vec![0.0; r * cn], vec![0.0; r * cn], vec![0.0; r * cn]];
     for (out, (x, y)) in t.iter_mut().zip([(&ar, &br), (&ai, &bi), (&ar, &bi), (&ai, &br)]) {
-        real_product(out, x.as_slice(), y.as_slice(), r, k, cn, adjoint_b);
+        real_product_part(out, x, y, (r, k, cn), adjoint_b, part);
     }
-    for (idx, v) in c.as_mut_slice().iter_mut().enumerate() {
+    for (idx, v) in c.iter_mut().enumerate() {
         let (re, im) = if adjoint_b {
             (t[0][idx] + t[1][idx], t[3][idx] - t[2][idx])
         } else {
@@ -73,6 +97,22 @@ fn product<T: Scalar>(c: &mut DMatrix<T>, a: &DMatrix<T>, b: &DMatrix<T>, adjoin
         };
         *v = T::from_parts(re, im).expect("complex scalar");
     }
+}
+
+/// The real kernel for `part` of the product: square lower-triangle products of the common
+/// sizes skip the column blocks above the diagonal, everything else is a full product.
+fn real_product_part(c: &mut [f64], a: &[f64], b: &[f64], (r, k, cn): (usize, usize, usize), bt: bool, part: Part) {
+    if part == Part::Lower && r == k && r == cn && (r == 12 || r == 15) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            unsafe { real_product_lower_avx2(c, a, b, r, bt) };
+            return;
+        }
+        real_product_lower_portable(c, a, b, r, bt);
+        return;
+    }
+    real_product(c, a, b, r, k, cn, bt);
 }
 
 /// The real kernel: C (r×cn) = A (r×k)·B (k×cn), or A·Bᵀ when `b_transposed` (B is cn×k),
@@ -164,13 +204,66 @@ fn real_product_fixed<const R: usize>(c: &mut [f64], a: &[f64], b: &[f64], k: us
     }
 }
 
+/// The lower-triangle square kernel compiled for AVX2 (same operations per entry).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn real_product_lower_avx2(c: &mut [f64], a: &[f64], b: &[f64], r: usize, b_transposed: bool) {
+    real_product_lower_portable(c, a, b, r, b_transposed);
+}
+
+#[inline(always)]
+fn real_product_lower_portable(c: &mut [f64], a: &[f64], b: &[f64], r: usize, b_transposed: bool) {
+    match (r, b_transposed) {
+        (12, true) => real_product_square_lower::<12, true>(c, a, b),
+        (12, false) => real_product_square_lower::<12, false>(c, a, b),
+        (15, true) => real_product_square_lower::<15, true>(c, a, b),
+        (15, false) => real_product_square_lower::<15, false>(c, a, b),
+        _ => real_product_portable(c, a, b, r, r, r, b_transposed),
+    }
+}
+
+/// Square product of which only the lower triangle is wanted: column j is accumulated from the
+/// block of four rows that holds its diagonal down, each entry exactly as in
+/// [`real_product_square`] (so a mirrored result is the same as a mirrored full product).
+#[inline(always)]
+fn real_product_square_lower<const R: usize, const BT: bool>(c: &mut [f64], a: &[f64], b: &[f64]) {
+    for j in 0..R {
+        match j / 4 {
+            0 => column_from::<R, 0, BT>(c, a, b, j),
+            1 => column_from::<R, 4, BT>(c, a, b, j),
+            2 => column_from::<R, 8, BT>(c, a, b, j),
+            _ => column_from::<R, 12, BT>(c, a, b, j),
+        }
+    }
+}
+
+/// Rows `S..R` of column j of the square product (R×R·R×R).
+#[inline(always)]
+fn column_from<const R: usize, const S: usize, const BT: bool>(c: &mut [f64], a: &[f64], b: &[f64], j: usize) {
+    let a: &[f64] = &a[..R * R];
+    let mut acc = [0.0f64; R];
+    for l in 0..R {
+        let blj = if BT { b[l * R + j] } else { b[j * R + l] };
+        let a_col: &[f64; R] = a[l * R..(l + 1) * R].try_into().expect("column of R");
+        for i in S..R {
+            acc[i] += a_col[i] * blj;
+        }
+    }
+    c[j * R + S..(j + 1) * R].copy_from_slice(&acc[S..]);
+}
+
 /// `A·x`.
 pub fn mul_vec<T: Scalar>(a: &DMatrix<T>, x: &DVector<T>) -> DVector<T> {
+    let mut y = DVector::<T>::zeros(a.nrows());
+    mul_vec_into(&mut y, a, x);
+    y
+}
+
+/// `y = A·x` into a preallocated `y`.
+pub fn mul_vec_into<T: Scalar>(y: &mut DVector<T>, a: &DMatrix<T>, x: &DVector<T>) {
     assert_eq!(a.ncols(), x.len(), "mul_vec: dimensions differ");
-    let xm = DMatrix::from_column_slice(x.len(), 1, x.as_slice());
-    let mut y = DMatrix::<T>::zeros(a.nrows(), 1);
-    product(&mut y, a, &xm, false);
-    DVector::from_column_slice(y.as_slice())
+    assert_eq!(y.len(), a.nrows(), "mul_vec: output length");
+    product(y.as_mut_slice(), a.as_slice(), x.as_slice(), (a.nrows(), a.ncols(), 1), false, Part::Full);
 }
 
 /// `A·P·Aᴴ`.
@@ -368,7 +461,18 @@ pub fn cholesky_solve_in_place<T: Scalar>(l: &DMatrix<T>, x: &mut DMatrix<T>) {
     let l_s = l.as_slice();
     // Reciprocals of the (real) diagonal, once: a multiply is far cheaper than a division, and
     // real and complex scalars round it identically.
-    let inv: Vec<f64> = (0..n).map(|i| 1.0 / l_s[i * n + i].real()).collect();
+    // (On the stack for the common sizes: this runs once per filter update.)
+    let mut inv_small = [0.0; 16];
+    let mut inv_large = Vec::new();
+    let inv: &mut [f64] = if n <= inv_small.len() {
+        &mut inv_small[..n]
+    } else {
+        inv_large.resize(n, 0.0);
+        &mut inv_large
+    };
+    for (i, v) in inv.iter_mut().enumerate() {
+        *v = 1.0 / l_s[i * n + i].real();
+    }
     for xc in x.as_mut_slice().chunks_exact_mut(n.max(1)) {
         // forward: L·y = b
         for k in 0..n {
@@ -489,7 +593,8 @@ pub fn congruence_hermitian_into<T: Scalar>(
     scratch: &mut DMatrix<T>,
 ) {
     mul_into(scratch, a, p);
-    mul_adj_into(out, scratch, a);
+    // Only the lower triangle is kept (mirrored below), so only it is computed.
+    mul_adj_part(out, scratch, a, Part::Lower);
     let r = out.nrows();
     let o = out.as_mut_slice();
     for j in 0..r {
@@ -599,6 +704,25 @@ mod tests {
         let b = DMatrix::from_row_slice(3, 2, &[1.0, 0.0, 0.0, 1.0, 2.0, -1.0]);
         let x = lu_solve(&a, &b).unwrap();
         assert!((mul(&a, &x) - b).amax() < 1e-14);
+    }
+
+    #[test]
+    fn congruence_computes_the_lower_triangle_as_a_full_product_does() {
+        for n in [3, 12, 15] {
+            let a = DMatrix::from_fn(n, n, |i, j| ((i * n + j) as f64 * 0.61).cos() + if i == j { 1.0 } else { 0.0 });
+            let p = mul_adj(&a, &a).map(|v| v * 0.3);
+            let full = mul_adj(&mul(&a, &p), &a);
+            let c = congruence_hermitian(&a, &p);
+            let cc = congruence_hermitian(&from_real::<C64>(&a), &from_real::<C64>(&p));
+            for j in 0..n {
+                for i in j..n {
+                    assert_eq!(c[(i, j)].to_bits(), full[(i, j)].to_bits(), "n {n} ({i}, {j})");
+                    assert_eq!(c[(j, i)].to_bits(), full[(i, j)].to_bits(), "n {n} ({j}, {i})");
+                    assert_eq!(cc[(i, j)].re.to_bits(), full[(i, j)].to_bits(), "complex n {n} ({i}, {j})");
+                    assert_eq!(cc[(j, i)].re.to_bits(), full[(i, j)].to_bits(), "complex n {n} ({j}, {i})");
+                }
+            }
+        }
     }
 
     #[test]
