@@ -20,6 +20,10 @@ pub struct RunArgs {
     /// Redo every tape, even those whose manifest says they are up to date.
     #[arg(long)]
     pub force: bool,
+    /// Re-hash the outputs of tapes found up to date (default: their presence and sizes are
+    /// checked; the inputs are always re-hashed).
+    #[arg(long)]
+    pub verify: bool,
     /// Take the tapes from this list (one path per line, relative to the list) instead of the
     /// pipeline's `inputs.tapes`.
     #[arg(long, value_name = "LIST")]
@@ -48,7 +52,7 @@ pub fn run(a: &RunArgs) -> Result<i32> {
     let result = if a.summary_only {
         batch::summarize(&p)?
     } else {
-        batch::run(&p, &BatchOptions { force: a.force, index, progress: !a.no_progress })?
+        batch::run(&p, &BatchOptions { force: a.force, index, progress: !a.no_progress, verify: a.verify })?
     };
     for t in &result.tapes {
         let status = match t.status {

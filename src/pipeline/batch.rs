@@ -51,6 +51,8 @@ pub struct BatchOptions {
     pub index: Option<usize>,
     /// Show a progress bar (when stderr is a terminal).
     pub progress: bool,
+    /// Re-hash the outputs of an up-to-date tape instead of checking their sizes.
+    pub verify: bool,
 }
 
 /// The whole run.
@@ -97,6 +99,7 @@ fn manifest_for(p: &Pipeline, tape: &Path) -> Result<Manifest, PipelineError> {
         params_sha256: bytes_sha256(params.to_string().as_bytes()),
         inputs,
         outputs: Default::default(),
+        output_bytes: Default::default(),
     })
 }
 
@@ -127,7 +130,7 @@ fn clean_stale(out: &Path, id: &str) -> Result<(), PipelineError> {
     Ok(())
 }
 
-fn process_tape(p: &Pipeline, tape: &Path, id: &str, force: bool) -> TapeResult {
+fn process_tape(p: &Pipeline, tape: &Path, id: &str, force: bool, verify: bool) -> TapeResult {
     let result = |status, reason: Option<String>, data_loss| TapeResult {
         id: id.into(),
         tape: tape.display().to_string(),
@@ -135,7 +138,7 @@ fn process_tape(p: &Pipeline, tape: &Path, id: &str, force: bool) -> TapeResult 
         reason,
         data_loss,
     };
-    match process_tape_inner(p, tape, id, force) {
+    match process_tape_inner(p, tape, id, force, verify) {
         Ok((status, reason, data_loss)) => result(status, reason, data_loss),
         Err(e) => {
             tracing::error!(tape = %tape.display(), "{e}");
@@ -149,6 +152,7 @@ fn process_tape_inner(
     tape: &Path,
     id: &str,
     force: bool,
+    verify: bool,
 ) -> Result<(Status, Option<String>, Vec<String>), PipelineError> {
     let out = &p.out_dir;
     clean_stale(out, id)?;
@@ -156,7 +160,7 @@ fn process_tape_inner(
     let mut manifest = manifest_for(p, tape)?;
     if !force {
         if let Some(old) = Manifest::read(&final_dir) {
-            if old.same_inputs(&manifest) && old.outputs_intact(&final_dir) {
+            if old.same_inputs(&manifest) && old.outputs_intact(&final_dir, verify) {
                 let loss = std::fs::read_to_string(final_dir.join("data-loss.json"))
                     .ok()
                     .and_then(|t| serde_json::from_str(&t).ok())
@@ -180,7 +184,7 @@ fn process_tape_inner(
             write_atomic(&path, format!("{}\n", serde_json::to_string_pretty(&loss).unwrap_or_default()).as_bytes())
                 .map_err(PipelineError::io(&path))?;
         }
-        manifest.outputs = output_hashes(&work)?;
+        (manifest.outputs, manifest.output_bytes) = output_hashes(&work)?;
         let path = work.join("manifest.json");
         let text = serde_json::to_string_pretty(&manifest).map_err(|e| PipelineError::Stage {
             tape: tape.into(),
@@ -261,7 +265,7 @@ pub fn run(p: &Pipeline, options: &BatchOptions) -> Result<BatchResult, Pipeline
             .par_iter()
             .map(|&i| {
                 let t0 = std::time::Instant::now();
-                let r = process_tape(p, &p.tapes[i], &ids[i], options.force);
+                let r = process_tape(p, &p.tapes[i], &ids[i], options.force, options.verify);
                 tracing::info!(tape = %r.id, status = ?r.status, seconds = t0.elapsed().as_secs_f64(), data_loss = r.data_loss.len(), "tape done");
                 if let Some(b) = &bar {
                     b.inc(1);
@@ -293,7 +297,7 @@ pub fn summarize(p: &Pipeline) -> Result<BatchResult, PipelineError> {
             let dir = p.out_dir.join(id);
             let current = manifest_for(p, tape);
             let (status, reason) = match (Manifest::read(&dir), current) {
-                (Some(m), Ok(c)) if m.same_inputs(&c) && m.outputs_intact(&dir) => (Status::Processed, None),
+                (Some(m), Ok(c)) if m.same_inputs(&c) && m.outputs_intact(&dir, false) => (Status::Processed, None),
                 (Some(_), Ok(_)) => (Status::Failed, Some("outputs are out of date or damaged; rerun".to_string())),
                 (None, _) => (Status::Failed, Some("no outputs: the tape's job failed or did not run".to_string())),
                 (_, Err(e)) => (Status::Failed, Some(e.to_string())),

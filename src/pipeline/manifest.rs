@@ -1,6 +1,9 @@
 //! Per-tape manifests: what went in (content hashes of the tape and every other input, a hash of
 //! the effective parameters, the dovetail version) and what came out (the hash of every output
-//! file). A tape whose manifest still matches is skipped on a rerun.
+//! file, and its size). A tape whose manifest still matches is skipped on a rerun: its inputs
+//! are re-hashed every time; its outputs are checked for presence and size (a rerun stays a
+//! small fraction of the first run even when the strips are gigabytes), or re-hashed with
+//! `--verify`.
 //! Must not: trust a file's name or time stamp for its content; hashes are SHA-256 of the bytes.
 
 use std::collections::BTreeMap;
@@ -22,6 +25,10 @@ pub struct Manifest {
     pub inputs: BTreeMap<String, String>,
     /// Output file (relative to the tape's folder) → content hash.
     pub outputs: BTreeMap<String, String>,
+    /// Output file → size in bytes (absent in manifests of earlier versions: then the outputs
+    /// are re-hashed).
+    #[serde(default)]
+    pub output_bytes: BTreeMap<String, u64>,
 }
 
 impl Manifest {
@@ -38,9 +45,15 @@ impl Manifest {
         serde_json::from_str(&text).ok()
     }
 
-    /// True when every output listed is present with its recorded hash.
-    pub fn outputs_intact(&self, dir: &Path) -> bool {
-        self.outputs.iter().all(|(name, hash)| file_sha256(&dir.join(name)).is_ok_and(|h| &h == hash))
+    /// True when every output listed is present with its recorded size — or, with `verify` (or
+    /// no sizes recorded), with its recorded hash.
+    pub fn outputs_intact(&self, dir: &Path, verify: bool) -> bool {
+        if verify || self.output_bytes.len() != self.outputs.len() {
+            return self.outputs.iter().all(|(name, hash)| file_sha256(&dir.join(name)).is_ok_and(|h| &h == hash));
+        }
+        self.output_bytes.iter().all(|(name, &bytes)| {
+            self.outputs.contains_key(name) && std::fs::metadata(dir.join(name)).is_ok_and(|m| m.len() == bytes)
+        })
     }
 }
 
@@ -68,9 +81,12 @@ fn hex(d: &[u8]) -> String {
     d.iter().map(|b| format!("{b:02x}")).collect()
 }
 
-/// Hashes of every file under `dir` (relative names, sorted), skipping `manifest.json`.
-pub fn output_hashes(dir: &Path) -> Result<BTreeMap<String, String>, PipelineError> {
+/// Hashes and sizes of every file under `dir` (relative names, sorted), skipping
+/// `manifest.json`.
+#[allow(clippy::type_complexity)]
+pub fn output_hashes(dir: &Path) -> Result<(BTreeMap<String, String>, BTreeMap<String, u64>), PipelineError> {
     let mut out = BTreeMap::new();
+    let mut sizes = BTreeMap::new();
     let mut stack = vec![dir.to_path_buf()];
     while let Some(d) = stack.pop() {
         for entry in std::fs::read_dir(&d).map_err(PipelineError::io(&d))? {
@@ -81,10 +97,12 @@ pub fn output_hashes(dir: &Path) -> Result<BTreeMap<String, String>, PipelineErr
             } else {
                 let rel = p.strip_prefix(dir).unwrap_or(&p).to_string_lossy().into_owned();
                 if rel != "manifest.json" {
-                    out.insert(rel, file_sha256(&p)?);
+                    let bytes = entry.metadata().map_err(PipelineError::io(&p))?.len();
+                    out.insert(rel.clone(), file_sha256(&p)?);
+                    sizes.insert(rel, bytes);
                 }
             }
         }
     }
-    Ok(out)
+    Ok((out, sizes))
 }

@@ -14,6 +14,7 @@ pub mod grid;
 pub mod raster;
 pub mod rows;
 pub mod run;
+pub mod tiled;
 
 use std::path::PathBuf;
 

@@ -9,12 +9,15 @@
 //! No hole filling: a cell is covered only when it lies within half an along-track footprint
 //! (range × ifov, with 15 % tolerance for rounding) of the nearest line. Where consecutive lines
 //! are spread apart by a manoeuvre, the cells between them are left nodata and counted as holes.
-//! Lines arrive one at a time and only a window of four is held, so memory is bounded by the
-//! output window, not by the raw strip. Must not: fill a hole, or resample a sample twice.
+//! Lines arrive one at a time and only a window of four is held, and the output cells live in
+//! tiles allocated where the footprint falls ([`super::tiled`]), so memory is bounded by the
+//! footprint, not by the raw strip or its bounding box. Must not: fill a hole, or resample a
+//! sample twice.
 
 use std::collections::VecDeque;
 
 use super::grid::Grid;
+use super::tiled::Tiled;
 use crate::georef::GroundPoint;
 
 /// The resampling kernel.
@@ -43,14 +46,14 @@ pub struct StripRaster {
     ifov_rad: f64,
     resampling: Resampling,
     /// Resampled DN, 0 = nodata.
-    pub dn: Vec<u16>,
+    pub dn: Tiled<u16>,
     /// Nearest raw sample per cell (row-local line, sample), −1 where none.
-    pub glt_line: Vec<i32>,
-    pub glt_sample: Vec<i32>,
+    pub glt_line: Tiled<i32>,
+    pub glt_sample: Tiled<i32>,
     /// |sample − N/2| of the winning sample, in pixels (smaller is more nadir).
-    pub score: Vec<f32>,
+    pub score: Tiled<f32>,
     /// Cells some quad spans geometrically but no raw sample covers.
-    gap: Vec<bool>,
+    gap: Tiled<bool>,
     window: VecDeque<LineData>,
     lines: i64,
 }
@@ -74,17 +77,17 @@ fn cubic_weights(t: f64) -> [f64; 4] {
 impl StripRaster {
     /// An empty strip on `grid` for a scanner of `pixels` samples.
     pub fn new(grid: Grid, pixels: usize, ifov_rad: f64, resampling: Resampling) -> Self {
-        let n = grid.len();
+        let (c, r) = (grid.cols, grid.rows);
         StripRaster {
             grid,
             pixels,
             ifov_rad,
             resampling,
-            dn: vec![0; n],
-            glt_line: vec![-1; n],
-            glt_sample: vec![-1; n],
-            score: vec![f32::INFINITY; n],
-            gap: vec![false; n],
+            dn: Tiled::new(c, r, 0),
+            glt_line: Tiled::new(c, r, -1),
+            glt_sample: Tiled::new(c, r, -1),
+            score: Tiled::new(c, r, f32::INFINITY),
+            gap: Tiled::new(c, r, false),
             window: VecDeque::with_capacity(5),
             lines: 0,
         }
@@ -108,12 +111,16 @@ impl StripRaster {
             self.pair(self.lines - 2);
         }
         self.window.clear();
-        self.gap.iter().zip(&self.glt_line).filter(|(g, l)| **g && **l < 0).count() as u64
+        let mut holes = 0;
+        self.gap.for_each_set(|i, _| holes += u64::from(self.glt_line.get(i) < 0));
+        holes
     }
 
     /// Defined (non-nodata) cells.
     pub fn defined(&self) -> u64 {
-        self.glt_line.iter().filter(|l| **l >= 0).count() as u64
+        let mut n = 0;
+        self.glt_line.for_each_set(|_, _| n += 1);
+        n
     }
 
     fn get(&self, line: i64) -> Option<&LineData> {
@@ -213,16 +220,16 @@ impl StripRaster {
         let centre = n as f64 / 2.0;
         for (idx, fl, fs, covered) in cells {
             if !covered {
-                self.gap[idx] = true;
+                *self.gap.get_mut(idx) = true;
                 continue;
             }
             let score = (fs + 0.5 - centre).abs() as f32;
-            if self.glt_line[idx] < 0 || score < self.score[idx] {
+            if self.glt_line.get(idx) < 0 || score < self.score.get(idx) {
                 let v = self.resample(fl, fs);
-                self.dn[idx] = v;
-                self.glt_line[idx] = fl.round() as i32;
-                self.glt_sample[idx] = fs.round() as i32;
-                self.score[idx] = score;
+                *self.dn.get_mut(idx) = v;
+                *self.glt_line.get_mut(idx) = fl.round() as i32;
+                *self.glt_sample.get_mut(idx) = fs.round() as i32;
+                *self.score.get_mut(idx) = score;
             }
         }
     }
@@ -251,12 +258,12 @@ mod tests {
             r.push_line(line(-(l as f64) - 2.5, 8), dn);
         }
         let holes = r.finish();
-        assert_eq!(r.dn[3 * 8 + 2], 303);
-        assert_eq!((r.glt_line[3 * 8 + 2], r.glt_sample[3 * 8 + 2]), (3, 2));
+        assert_eq!(r.dn.get(3 * 8 + 2), 303);
+        assert_eq!((r.glt_line.get(3 * 8 + 2), r.glt_sample.get(3 * 8 + 2)), (3, 2));
         // Rows 6 and 7 (centres 6.5, 7.5) are 1 m from the nearest line, beyond half a
         // footprint (0.575 m): uncovered. Row 8 is line 6.
         assert_eq!(holes, 2 * 8);
-        assert_eq!(r.glt_line[7 * 8 + 3], -1);
-        assert_eq!(r.dn[8 * 8 + 3], 604);
+        assert_eq!(r.glt_line.get(7 * 8 + 3), -1);
+        assert_eq!(r.dn.get(8 * 8 + 3), 604);
     }
 }

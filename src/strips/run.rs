@@ -13,10 +13,11 @@ use std::time::Instant;
 
 use super::align::{align, Alignment, RowCorrection};
 use super::coverage::{analyse, PairCoverage, RowEdges};
-use super::geotiff::{write_raster, GeoTiffWriter, SampleType};
+use super::geotiff::{GeoTiffWriter, Sample, SampleType};
 use super::grid::Grid;
 use super::raster::{Resampling, StripRaster};
 use super::rows::{find_rows, RowSpan};
+use super::tiled::Tiled;
 use super::StripsError;
 use crate::export::atomic::write_atomic;
 use crate::georef::retro::{retro_csv, BlobTracker, Sighting, SightingContext, SurveyPoint};
@@ -242,8 +243,8 @@ pub fn georeference_tape(
     });
     let px = opts.pixel_m;
     let grid = Grid::covering(utm.epsg(), px, all[0] - px, all[1] - px, all[2] + px, all[3] + px);
-    let mut mosaic_dn = vec![0u16; grid.len()];
-    let mut mosaic_score = vec![f32::INFINITY; grid.len()];
+    let mut mosaic_dn = Tiled::new(grid.cols, grid.rows, 0u16);
+    let mut mosaic_score = Tiled::new(grid.cols, grid.rows, f32::INFINITY);
     let strips_dir = out.join("strips");
     // Pass 2.
     let mut row_summaries = Vec::new();
@@ -276,58 +277,44 @@ pub fn georeference_tape(
         }
         Ok(())
     };
-    let mut finish_row = |c: Current,
-                          flush: &mut dyn FnMut(&mut Current) -> Result<(), StripsError>|
-     -> Result<(), StripsError> {
-        let mut c = c;
-        flush(&mut c)?;
-        let holes = c.raster.finish();
-        let r = &rows[c.k];
-        let name = format!("row_{:02}", r.number);
-        let w = c.raster.grid;
-        c.igm.finish()?;
-        write_raster(
-            &strips_dir.join(format!("{name}.tif")),
-            w.cols as u32,
-            w.rows as u32,
-            1,
-            &c.raster.dn,
-            Some(&w.georef()),
-            Some("0"),
-        )?;
-        let glt: Vec<i32> = c.raster.glt_line.iter().zip(&c.raster.glt_sample).flat_map(|(l, s)| [*l, *s]).collect();
-        write_raster(
-            &strips_dir.join(format!("{name}.glt.tif")),
-            w.cols as u32,
-            w.rows as u32,
-            2,
-            &glt,
-            Some(&w.georef()),
-            Some("-1"),
-        )?;
-        let (c0, r0) = w.offset_in(&grid);
-        for row in 0..w.rows {
-            for col in 0..w.cols {
-                let i = row * w.cols + col;
-                let j = (r0 + row) * grid.cols + c0 + col;
-                if c.raster.glt_line[i] >= 0 && c.raster.score[i] < mosaic_score[j] {
-                    mosaic_score[j] = c.raster.score[i];
-                    mosaic_dn[j] = c.raster.dn[i];
+    let mut finish_row =
+        |c: Current, flush: &mut dyn FnMut(&mut Current) -> Result<(), StripsError>| -> Result<(), StripsError> {
+            let mut c = c;
+            flush(&mut c)?;
+            let holes = c.raster.finish();
+            let r = &rows[c.k];
+            let name = format!("row_{:02}", r.number);
+            let w = c.raster.grid;
+            c.igm.finish()?;
+            write_tiled(&strips_dir.join(format!("{name}.tif")), &w, &[&c.raster.dn], "0")?;
+            write_tiled(
+                &strips_dir.join(format!("{name}.glt.tif")),
+                &w,
+                &[&c.raster.glt_line, &c.raster.glt_sample],
+                "-1",
+            )?;
+            let (c0, r0) = w.offset_in(&grid);
+            let (raster, cols) = (&c.raster, w.cols);
+            raster.glt_line.for_each_set(|i, _| {
+                let j = (r0 + i / cols) * grid.cols + c0 + i % cols;
+                let score = raster.score.get(i);
+                if score < mosaic_score.get(j) {
+                    *mosaic_score.get_mut(j) = score;
+                    *mosaic_dn.get_mut(j) = raster.dn.get(i);
                 }
-            }
-        }
-        row_summaries.push(RowSummary {
-            row: r.clone(),
-            grid_left_m: w.left_m,
-            grid_top_m: w.top_m,
-            cols: w.cols,
-            rows: w.rows,
-            defined_cells: c.raster.defined(),
-            hole_cells: holes,
-            missed_samples: c.missed,
-        });
-        Ok(())
-    };
+            });
+            row_summaries.push(RowSummary {
+                row: r.clone(),
+                grid_left_m: w.left_m,
+                grid_top_m: w.top_m,
+                cols: w.cols,
+                rows: w.rows,
+                defined_cells: c.raster.defined(),
+                hole_cells: holes,
+                missed_samples: c.missed,
+            });
+            Ok(())
+        };
     for m in tape.messages()? {
         let Body::ScannerLine(line) = m.body else { continue };
         let i = m.seq as usize;
@@ -365,15 +352,8 @@ pub fn georeference_tape(
         finish_row(c, &mut flush)?;
     }
     drop(finish_row);
-    write_raster(
-        &out.join("mosaic.tif"),
-        grid.cols as u32,
-        grid.rows as u32,
-        1,
-        &mosaic_dn,
-        Some(&grid.georef()),
-        Some("0"),
-    )?;
+    drop(mosaic_score);
+    write_tiled(&out.join("mosaic.tif"), &grid, &[&mosaic_dn], "0")?;
     write_vrt(&out.join("mosaic.vrt"), &grid)?;
     let geojson_path = out.join("coverage.geojson");
     write_atomic(&geojson_path, coverage_geojson.as_bytes())
@@ -410,6 +390,42 @@ pub fn georeference_tape(
         coverage,
         seconds: started.elapsed().as_secs_f64(),
     })
+}
+
+/// A GeoTIFF on `grid` from tiled bands (pixel-interleaved), streamed row by row.
+fn write_tiled<T: Sample + PartialEq>(
+    path: &Path,
+    grid: &Grid,
+    bands: &[&Tiled<T>],
+    nodata: &str,
+) -> Result<(), StripsError> {
+    let mut w = GeoTiffWriter::create(
+        path,
+        grid.cols as u32,
+        grid.rows as u32,
+        bands.len() as u16,
+        T::TYPE,
+        Some(&grid.georef()),
+        Some(nodata),
+    )?;
+    let (mut one, mut row) = (Vec::new(), Vec::with_capacity(grid.cols * bands.len()));
+    let mut per_band: Vec<Vec<T>> = vec![Vec::new(); bands.len()];
+    for r in 0..grid.rows {
+        if let [b] = bands {
+            b.row_into(r, &mut one);
+            w.write_rows(&one)?;
+            continue;
+        }
+        for (b, buf) in bands.iter().zip(per_band.iter_mut()) {
+            b.row_into(r, buf);
+        }
+        row.clear();
+        for c in 0..grid.cols {
+            row.extend(per_band.iter().map(|b| b[c]));
+        }
+        w.write_rows(&row)?;
+    }
+    w.finish()
 }
 
 /// mosaic.vrt: a GDAL VRT over mosaic.tif on the shared grid (the overlap rule, nadir-most

@@ -361,3 +361,26 @@ fn the_sample_pipeline_names_the_committed_sample_tape() {
     assert!(p.tapes[0].ends_with("sample-data/sim/tape.mcap"));
     assert_eq!(p.tape_ids().unwrap(), vec!["tape".to_string()]);
 }
+
+#[test]
+fn damaged_outputs_are_redone_by_size_or_with_verify_by_hash() {
+    let b = Batch::new(&[1]);
+    assert_eq!(b.run(&[], &[]).status.code(), Some(0));
+    let reference = outputs(&b.path("out"));
+    // A truncated strip: the size check finds it and the tape is redone.
+    let strip = b.path("out/flight-0/strips/row_01.tif");
+    let bytes = std::fs::read(&strip).unwrap();
+    std::fs::write(&strip, &bytes[..bytes.len() / 2]).unwrap();
+    let o = b.run(&[], &[]);
+    assert!(stdout(&o).contains("processed"), "{}", stdout(&o));
+    assert_eq!(outputs(&b.path("out")), reference);
+    // Same size, different bytes: only --verify re-hashes and finds it.
+    let mut flipped = bytes.clone();
+    let k = flipped.len() - 1;
+    flipped[k] ^= 0xff;
+    std::fs::write(&strip, &flipped).unwrap();
+    assert!(stdout(&b.run(&[], &[])).contains("up to date"));
+    let o = b.run(&["--verify"], &[]);
+    assert!(stdout(&o).contains("processed"), "{}", stdout(&o));
+    assert_eq!(outputs(&b.path("out")), reference);
+}

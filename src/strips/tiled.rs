@@ -1,0 +1,100 @@
+//! A raster stored in square tiles that are allocated when first written: a long row flown
+//! across the grid's axes has a bounding box many times its footprint (a 100 km row at a
+//! fraction of a degree of grid convergence spans 1.5 km across), and only the tiles the
+//! footprint touches hold memory. Reads of a tile never written give the fill value.
+//! Must not: allocate on a read.
+
+/// Side of a tile, cells.
+pub const TILE: usize = 64;
+
+/// A `cols` × `rows` raster of `T` (row-major cell index `row * cols + col`).
+#[derive(Debug, Clone)]
+pub struct Tiled<T> {
+    cols: usize,
+    rows: usize,
+    tiles_x: usize,
+    fill: T,
+    tiles: Vec<Option<Box<[T]>>>,
+}
+
+impl<T: Copy + PartialEq> Tiled<T> {
+    pub fn new(cols: usize, rows: usize, fill: T) -> Self {
+        let (tiles_x, tiles_y) = (cols.div_ceil(TILE), rows.div_ceil(TILE));
+        Tiled { cols, rows, tiles_x, fill, tiles: vec![None; tiles_x * tiles_y] }
+    }
+
+    fn locate(&self, idx: usize) -> (usize, usize) {
+        let (row, col) = (idx / self.cols, idx % self.cols);
+        ((row / TILE) * self.tiles_x + col / TILE, (row % TILE) * TILE + col % TILE)
+    }
+
+    /// The value of cell `idx`.
+    pub fn get(&self, idx: usize) -> T {
+        let (t, o) = self.locate(idx);
+        self.tiles[t].as_ref().map_or(self.fill, |tile| tile[o])
+    }
+
+    /// Cell `idx`, its tile allocated (filled) if it was not.
+    pub fn get_mut(&mut self, idx: usize) -> &mut T {
+        let (t, o) = self.locate(idx);
+        let fill = self.fill;
+        &mut self.tiles[t].get_or_insert_with(|| vec![fill; TILE * TILE].into_boxed_slice())[o]
+    }
+
+    /// Row `row` into `out` (replaced).
+    pub fn row_into(&self, row: usize, out: &mut Vec<T>) {
+        out.clear();
+        out.resize(self.cols, self.fill);
+        let (ty, oy) = (row / TILE, row % TILE);
+        for tx in 0..self.tiles_x {
+            if let Some(tile) = &self.tiles[ty * self.tiles_x + tx] {
+                let c0 = tx * TILE;
+                let n = TILE.min(self.cols - c0);
+                out[c0..c0 + n].copy_from_slice(&tile[oy * TILE..oy * TILE + n]);
+            }
+        }
+    }
+
+    /// Calls `f(idx, value)` for every cell of the allocated tiles whose value is not the fill.
+    pub fn for_each_set(&self, mut f: impl FnMut(usize, T)) {
+        for (t, tile) in self.tiles.iter().enumerate() {
+            let Some(tile) = tile else { continue };
+            let (r0, c0) = ((t / self.tiles_x) * TILE, (t % self.tiles_x) * TILE);
+            for (o, &v) in tile.iter().enumerate() {
+                let (r, c) = (r0 + o / TILE, c0 + o % TILE);
+                if v != self.fill && r < self.rows && c < self.cols {
+                    f(r * self.cols + c, v);
+                }
+            }
+        }
+    }
+
+    /// Memory held by the tiles, bytes.
+    pub fn allocated_bytes(&self) -> usize {
+        self.tiles.iter().flatten().count() * TILE * TILE * std::mem::size_of::<T>()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tiles_appear_on_write_and_rows_read_back() {
+        let mut t = Tiled::new(150, 70, 0u16);
+        assert_eq!(t.allocated_bytes(), 0);
+        *t.get_mut(69 * 150 + 149) = 7;
+        *t.get_mut(5) = 3;
+        assert_eq!(t.get(69 * 150 + 149), 7);
+        assert_eq!(t.get(6), 0);
+        assert_eq!(t.allocated_bytes(), 2 * TILE * TILE * 2);
+        let mut row = Vec::new();
+        t.row_into(69, &mut row);
+        assert_eq!(row.len(), 150);
+        assert_eq!((row[149], row[148], row[0]), (7, 0, 0));
+        let mut seen = Vec::new();
+        t.for_each_set(|i, v| seen.push((i, v)));
+        seen.sort();
+        assert_eq!(seen, vec![(5, 3), (69 * 150 + 149, 7)]);
+    }
+}
