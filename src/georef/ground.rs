@@ -13,7 +13,7 @@ use rayon::prelude::*;
 
 use super::pose::{Pose, PoseSource};
 use super::scanner::ScannerGeometry;
-use super::terrain::{intersect, up_in_ecef, Terrain};
+use super::terrain::{intersect, intersect_from, up_in_ecef, RayOrigin, Terrain};
 use super::utm::Utm;
 use super::GeorefError;
 
@@ -108,10 +108,11 @@ impl LineGeoreferencer<'_> {
     /// The ground points of every pixel of one line seen from `pose`, into `out` (cleared).
     pub fn line_into(&self, pose: &Pose, out: &mut Vec<GroundPoint>) {
         let (ecef_from_body, origin) = self.frame(pose);
+        let origin = RayOrigin::new(origin);
         out.clear();
         out.extend(self.scanner.rays_in_body.iter().map(|r| {
             let dir = ecef_from_body * r;
-            match intersect(self.terrain, &origin, &dir) {
+            match intersect_from(self.terrain, &origin, &dir) {
                 Some(hit) => {
                     let (east_m, north_m) = self.utm.forward(hit.point.lat_deg, hit.point.lon_deg);
                     GroundPoint { east_m, north_m, height_m: hit.point.height_m, range_m: hit.range_m }

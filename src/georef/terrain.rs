@@ -20,6 +20,8 @@ use crate::geo::{Ecef, Geodetic};
 pub const MAX_REFINE: usize = 60;
 /// The intersection is converged when the step along the ray is below this, m.
 pub const TOLERANCE_M: f64 = 1e-4;
+/// A flat-terrain intersection is converged when its height is this close to the surface, m.
+pub const HEIGHT_TOLERANCE_M: f64 = 1e-6;
 
 /// A terrain surface of ellipsoidal heights.
 pub trait Terrain: Sync {
@@ -70,41 +72,71 @@ fn geodetic(p: &Vector3<f64>) -> Geodetic {
 }
 
 /// Newton on f(t) = h(o + t·d) − target for a surface of constant height, from `t0`.
-fn newton_height(origin: &Vector3<f64>, dir: &Vector3<f64>, target_m: f64, t0: f64) -> Option<(f64, Geodetic)> {
+/// Newton iteration on the height along the ray towards `target_m`, with the slope taken from
+/// `up` (the ellipsoid normal at the ray's origin: within 1e-4 rad of the normal at any ground
+/// point a scanner sees, so the iteration still converges in two or three steps). Returns the
+/// first iterate whose height is within [`HEIGHT_TOLERANCE_M`] of the target (a point exactly
+/// on the ray; no geodetic conversion is spent after convergence).
+fn newton_height(
+    origin: &Vector3<f64>,
+    dir: &Vector3<f64>,
+    up: &Vector3<f64>,
+    target_m: f64,
+    t0: f64,
+) -> Option<(f64, Geodetic)> {
+    let slope = up.dot(dir);
+    if slope > -1e-6 {
+        return None;
+    }
     let mut t = t0;
     for _ in 0..MAX_REFINE {
         let g = geodetic(&(origin + dir * t));
-        let slope = up_in_ecef(g.lat_deg, g.lon_deg).dot(dir);
-        if slope > -1e-6 {
-            return None;
-        }
-        let step = (g.height_m - target_m) / slope;
-        t -= step;
-        if step.abs() < TOLERANCE_M {
-            let g = geodetic(&(origin + dir * t));
+        if (g.height_m - target_m).abs() < HEIGHT_TOLERANCE_M {
             return (t > 0.0).then_some((t, g));
         }
+        t -= (g.height_m - target_m) / slope;
     }
     None
+}
+
+/// A ray origin with its geodetic position and ellipsoid normal, computed once for all the
+/// rays of a scan line.
+#[derive(Debug, Clone, Copy)]
+pub struct RayOrigin {
+    pub ecef_m: Vector3<f64>,
+    pub geodetic: Geodetic,
+    pub up_ecef: Vector3<f64>,
+}
+
+impl RayOrigin {
+    pub fn new(ecef_m: Vector3<f64>) -> Self {
+        let geodetic = geodetic(&ecef_m);
+        RayOrigin { ecef_m, geodetic, up_ecef: up_in_ecef(geodetic.lat_deg, geodetic.lon_deg) }
+    }
 }
 
 /// The first point where the ray from `origin` along the unit `dir` (both ECEF) meets the
 /// terrain, or `None` (ray above the horizon, outside the DEM, or no convergence).
 pub fn intersect(terrain: &dyn Terrain, origin: &Vector3<f64>, dir: &Vector3<f64>) -> Option<Hit> {
-    let g0 = geodetic(origin);
-    let down = -up_in_ecef(g0.lat_deg, g0.lon_deg).dot(dir);
+    intersect_from(terrain, &RayOrigin::new(*origin), dir)
+}
+
+/// [`intersect`] from an origin prepared once per line.
+pub fn intersect_from(terrain: &dyn Terrain, o: &RayOrigin, dir: &Vector3<f64>) -> Option<Hit> {
+    let (origin, g0, up) = (&o.ecef_m, &o.geodetic, &o.up_ecef);
+    let down = -up.dot(dir);
     if down <= 1e-6 {
         return None;
     }
     let (lo_m, hi_m) = terrain.bounds_m();
     let guess = |h: f64| ((g0.height_m - h) / down).max(0.0);
     let Some(cell_m) = terrain.cell_m() else {
-        let (t, point) = newton_height(origin, dir, lo_m, guess(lo_m))?;
+        let (t, point) = newton_height(origin, dir, up, lo_m, guess(lo_m))?;
         return Some(Hit { point, range_m: t });
     };
     // Ray marching between the top and the bottom of the DEM's height range.
-    let t_top = if g0.height_m > hi_m { newton_height(origin, dir, hi_m, guess(hi_m))?.0 } else { 0.0 };
-    let t_bottom = newton_height(origin, dir, lo_m - 1.0, guess(lo_m - 1.0))?.0;
+    let t_top = if g0.height_m > hi_m { newton_height(origin, dir, up, hi_m, guess(hi_m))?.0 } else { 0.0 };
+    let t_bottom = newton_height(origin, dir, up, lo_m - 1.0, guess(lo_m - 1.0))?.0;
     let horizontal = (1.0 - down * down).max(0.0).sqrt().max(1e-3);
     let step = (0.5 * cell_m / horizontal).min((t_bottom - t_top).max(TOLERANCE_M));
     let f = |t: f64| -> Option<f64> {
