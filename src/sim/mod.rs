@@ -23,6 +23,7 @@ pub mod run;
 pub mod scanner;
 pub mod scenario;
 pub mod scene;
+pub mod sections;
 pub mod truth;
 
 use std::path::PathBuf;
