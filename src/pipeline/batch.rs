@@ -16,7 +16,7 @@ use super::config::Pipeline;
 use super::lock::{acquire, OutputLock};
 use super::manifest::{bytes_sha256, file_sha256, output_hashes, Manifest};
 use super::stages::{run_chain, STAGES};
-use super::PipelineError;
+use super::{write_json, PipelineError};
 use crate::export::atomic::write_atomic;
 
 /// Memory one tape in flight is budgeted (a one-hour tape through the whole chain), GB.
@@ -180,18 +180,10 @@ fn process_tape_inner(
         let loss: Vec<String> =
             stages.iter().flat_map(|(name, o)| o.data_loss.iter().map(move |d| format!("{name}: {d}"))).collect();
         if !loss.is_empty() {
-            let path = work.join("data-loss.json");
-            write_atomic(&path, format!("{}\n", serde_json::to_string_pretty(&loss).unwrap_or_default()).as_bytes())
-                .map_err(PipelineError::io(&path))?;
+            write_json(&work.join("data-loss.json"), &loss)?;
         }
         (manifest.outputs, manifest.output_bytes) = output_hashes(&work)?;
-        let path = work.join("manifest.json");
-        let text = serde_json::to_string_pretty(&manifest).map_err(|e| PipelineError::Stage {
-            tape: tape.into(),
-            stage: "manifest",
-            message: e.to_string(),
-        })?;
-        write_atomic(&path, format!("{text}\n").as_bytes()).map_err(PipelineError::io(&path))?;
+        write_json(&work.join("manifest.json"), &manifest)?;
         Ok(loss)
     })();
     let loss = match outcome {
@@ -329,9 +321,7 @@ fn write_summary(p: &Pipeline, b: &BatchResult) -> Result<(), PipelineError> {
     let failed = b.tapes.iter().filter(|t| t.status == Status::Failed).count();
     let with_loss = b.tapes.iter().filter(|t| !t.data_loss.is_empty()).count();
     let v = json!({"pipeline": b.pipeline, "stages": b.stages, "dovetail_version": env!("CARGO_PKG_VERSION"), "tapes": tapes, "failed": failed, "with_data_loss": with_loss});
-    let path = p.out_dir.join("summary.json");
-    write_atomic(&path, format!("{}\n", serde_json::to_string_pretty(&v).unwrap_or_default()).as_bytes())
-        .map_err(PipelineError::io(&path))?;
+    write_json(&p.out_dir.join("summary.json"), &v)?;
     let mut html = format!(
         "<!doctype html>\n<html><head><meta charset=\"utf-8\"><title>{name}</title>\n<style>body{{font-family:sans-serif;margin:2em}}td,th{{padding:.3em .8em;border-bottom:1px solid #ddd;text-align:left}}.bad{{color:#b00}}</style></head><body>\n<h1>{name}</h1>\n<p>{n} tapes, {failed} failed, {with_loss} with data loss. Stages: {stages}.</p>\n<table><tr><th>tape</th><th>status</th><th>data loss</th><th>outputs</th></tr>\n",
         name = html_escape(&b.pipeline),

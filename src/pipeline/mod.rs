@@ -36,6 +36,14 @@ pub enum PipelineError {
     Stage { tape: PathBuf, stage: &'static str, message: String },
 }
 
+/// Writes `v` as pretty JSON with a final newline, atomically (temporary name, then rename).
+pub(crate) fn write_json(path: &std::path::Path, v: &impl serde::Serialize) -> Result<(), PipelineError> {
+    let mut text = serde_json::to_string_pretty(v)
+        .map_err(|e| PipelineError::Io { path: path.into(), source: std::io::Error::other(e.to_string()) })?;
+    text.push('\n');
+    crate::export::atomic::write_atomic(path, text.as_bytes()).map_err(PipelineError::io(path))
+}
+
 impl PipelineError {
     pub(crate) fn io(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> PipelineError {
         let path = path.into();

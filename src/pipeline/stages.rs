@@ -13,7 +13,7 @@ use std::path::Path;
 use serde_json::{json, Value};
 
 use super::config::Pipeline;
-use super::PipelineError;
+use super::{write_json, PipelineError};
 use crate::export::atomic::write_atomic;
 use crate::georef::retro::read_survey;
 use crate::georef::{DemTerrain, FlatTerrain, Terrain, TrajectoryTable};
@@ -131,7 +131,7 @@ fn georef(p: &Pipeline, tape: &Path, work: &Path) -> Result<(StageOutcome, Value
     if let Some(o) = v.as_object_mut() {
         o.remove("seconds");
     }
-    write_json(&work.join("georef.json"), &v).map_err(|e| err(e.to_string()))?;
+    write_json(&work.join("georef.json"), &v)?;
     let holes: u64 = summary.rows.iter().map(|r| r.hole_cells).sum();
     let mut data_loss = Vec::new();
     if holes > 0 {
@@ -156,7 +156,7 @@ fn merge_report(p: &Pipeline, tape: &Path, work: &Path, georef: Option<&Value>) 
     let text = std::fs::read_to_string(&json_path).map_err(PipelineError::io(&json_path))?;
     let mut report: Value = serde_json::from_str(&text).map_err(|e| err(format!("{}: {e}", json_path.display())))?;
     report["georef"] = g.clone();
-    write_json(&json_path, &report).map_err(|e| err(e.to_string()))?;
+    write_json(&json_path, &report)?;
     let html = std::fs::read_to_string(&html_path).map_err(PipelineError::io(&html_path))?;
     let mut table = String::from(
         "<h2>Strips and retroreflectors</h2>\n<table><tr><th>row</th><th>lines</th><th>cells with data</th>\
@@ -204,13 +204,6 @@ fn merge_report(p: &Pipeline, tape: &Path, work: &Path, georef: Option<&Value>) 
     Ok(StageOutcome::default())
 }
 
-fn write_json(path: &Path, v: &Value) -> Result<(), PipelineError> {
-    let mut text = serde_json::to_string_pretty(v)
-        .map_err(|e| PipelineError::Io { path: path.into(), source: std::io::Error::other(e.to_string()) })?;
-    text.push('\n');
-    write_atomic(path, text.as_bytes()).map_err(PipelineError::io(path))
-}
-
 /// Reads the whole tape once, checking every message, and writes `ingest.json`: streams,
 /// counts, rates, span, gaps and every problem with its message index.
 fn ingest(_p: &Pipeline, tape: &Path, work: &Path) -> Result<(StageOutcome, Report), PipelineError> {
@@ -220,15 +213,7 @@ fn ingest(_p: &Pipeline, tape: &Path, work: &Path) -> Result<(StageOutcome, Repo
         stage: "ingest",
         message: e.to_string(),
     })?;
-    let v = ingest_json(&report);
-    let mut text = serde_json::to_string_pretty(&v).map_err(|e| PipelineError::Stage {
-        tape: tape.into(),
-        stage: "ingest",
-        message: e.to_string(),
-    })?;
-    text.push('\n');
-    let path = work.join("ingest.json");
-    write_atomic(&path, text.as_bytes()).map_err(PipelineError::io(&path))?;
+    write_json(&work.join("ingest.json"), &ingest_json(&report))?;
     let mut data_loss: Vec<String> = report.problem_counts.iter().map(|(kind, n)| format!("{n} × {kind}")).collect();
     for s in &report.streams {
         if s.count == 0 && s.stream.name() == "gnss_fix" {
