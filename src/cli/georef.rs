@@ -5,10 +5,9 @@
 
 use std::path::PathBuf;
 
-use anyhow::Context;
-
 use crate::georef::retro::read_survey;
-use crate::georef::{DemTerrain, FlatTerrain, Terrain, TrajectoryTable};
+use crate::georef::terrain::tape_terrain;
+use crate::georef::TrajectoryTable;
 use crate::strips::{georeference_tape, GeorefOptions, Resampling};
 use crate::tape::{ReadOptions, Stream, Tape};
 
@@ -56,15 +55,7 @@ pub fn run(a: &GeorefArgs) -> anyhow::Result<i32> {
         || poses.sigma_tilt_rad.iter().any(|s| *s > 0.0)
         || a.trajectory.file_name().is_some_and(|n| n.to_string_lossy().starts_with("truth"));
     let tape = Tape::open(&a.tape, &ReadOptions { required: vec![Stream::ScannerLine], ..ReadOptions::default() })?;
-    let terrain: Box<dyn Terrain> = match &a.dem {
-        Some(p) => Box::new(DemTerrain::read(p)?),
-        None => Box::new(FlatTerrain {
-            height_m: tape
-                .mission_config()
-                .context("the tape has no dovetail.mission record; give --dem")?
-                .terrain_height_m,
-        }),
-    };
+    let terrain = tape_terrain(&tape, a.dem.as_deref())?;
     let survey = match &a.survey {
         Some(p) => read_survey(p)?,
         None => Vec::new(),

@@ -52,6 +52,19 @@ impl Terrain for FlatTerrain {
     }
 }
 
+/// The terrain to georeference a tape on: the DEM GeoTIFF when one is given, else flat at the
+/// height of the tape's `dovetail.mission` record.
+pub fn tape_terrain(tape: &crate::tape::Tape, dem: Option<&Path>) -> Result<Box<dyn Terrain>, GeorefError> {
+    if let Some(dem) = dem {
+        return Ok(Box::new(DemTerrain::read(dem)?));
+    }
+    let mission = tape.mission_config().map_err(|e| GeorefError::Invalid {
+        what: "terrain",
+        detail: format!("{e}; give a DEM GeoTIFF (`--dem`, or `inputs.dem` in a pipeline)"),
+    })?;
+    Ok(Box::new(FlatTerrain { height_m: mission.terrain_height_m }))
+}
+
 /// Where a ray met the terrain.
 #[derive(Debug, Clone, Copy)]
 pub struct Hit {

@@ -99,6 +99,13 @@ pub struct Grid {
     pub resampling: String,
 }
 
+impl Grid {
+    /// The resampling kernel named by `resampling` (None for an unknown name).
+    pub fn resampling_kernel(&self) -> Option<crate::strips::Resampling> {
+        <crate::strips::Resampling as clap::ValueEnum>::from_str(&self.resampling, false).ok()
+    }
+}
+
 impl Default for Grid {
     fn default() -> Self {
         Grid { pixel_size_m: 1.0, resampling: nearest() }
@@ -186,7 +193,7 @@ impl Pipeline {
                 format!("is {}; give a positive size in metres", config.grid.pixel_size_m),
             ));
         }
-        if !["nearest", "bilinear", "cubic"].contains(&config.grid.resampling.as_str()) {
+        if config.grid.resampling_kernel().is_none() {
             return Err(invalid(
                 "grid.resampling",
                 format!("is {:?}; use \"nearest\", \"bilinear\" or \"cubic\"", config.grid.resampling),

@@ -16,10 +16,11 @@ use super::config::Pipeline;
 use super::{write_json, PipelineError};
 use crate::export::atomic::write_atomic;
 use crate::georef::retro::read_survey;
-use crate::georef::{DemTerrain, FlatTerrain, Terrain, TrajectoryTable};
+use crate::georef::terrain::tape_terrain;
+use crate::georef::TrajectoryTable;
 use crate::ins::params::LasernavParams;
 use crate::smooth::{process, ProcessConfig, ProcessOptions};
-use crate::strips::{georeference_tape, GeorefOptions, Resampling};
+use crate::strips::{georeference_tape, GeorefOptions};
 use crate::tape::inspect::{inspect, Report};
 use crate::tape::{ReadOptions, Stream, Tape};
 
@@ -91,27 +92,15 @@ fn smooth(p: &Pipeline, tape: &Path, work: &Path) -> Result<StageOutcome, Pipeli
 fn georef(p: &Pipeline, tape: &Path, work: &Path) -> Result<(StageOutcome, Value), PipelineError> {
     let err = stage_err(tape, "georef");
     let poses = TrajectoryTable::read(&work.join("trajectory.parquet")).map_err(|e| err(e.to_string()))?;
-    let terrain: Box<dyn Terrain> = match &p.config.inputs.dem {
-        Some(dem) => Box::new(DemTerrain::read(&p.resolve(dem)).map_err(|e| err(e.to_string()))?),
-        None => {
-            let t = Tape::open(tape, &ReadOptions { required: vec![], ..ReadOptions::default() })
-                .map_err(|e| err(e.to_string()))?;
-            let height_m = t
-                .mission_config()
-                .map_err(|e| err(format!("{e}; give the pipeline an `inputs.dem`")))?
-                .terrain_height_m;
-            Box::new(FlatTerrain { height_m })
-        }
-    };
+    let t = Tape::open(tape, &ReadOptions { required: vec![], ..ReadOptions::default() })
+        .map_err(|e| err(e.to_string()))?;
+    let dem = p.config.inputs.dem.as_ref().map(|d| p.resolve(d));
+    let terrain = tape_terrain(&t, dem.as_deref()).map_err(|e| err(e.to_string()))?;
     let survey = match &p.config.inputs.survey {
         Some(s) => read_survey(&p.resolve(s)).map_err(|e| err(e.to_string()))?,
         None => Vec::new(),
     };
-    let resampling = match p.config.grid.resampling.as_str() {
-        "bilinear" => Resampling::Bilinear,
-        "cubic" => Resampling::Cubic,
-        _ => Resampling::Nearest,
-    };
+    let resampling = p.config.grid.resampling_kernel().unwrap_or_default(); // checked when the pipeline was loaded
     let opts = GeorefOptions { pixel_m: p.config.grid.pixel_size_m, resampling, ..GeorefOptions::default() };
     let summary =
         georeference_tape(tape, &poses, terrain.as_ref(), &survey, work, &opts).map_err(|e| err(e.to_string()))?;
