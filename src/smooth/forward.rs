@@ -74,9 +74,9 @@ pub fn first_epoch(n: &Node) -> usize {
     }
 }
 
-/// The linearization point at stamp `t` inside the INS span (interpolated between epochs).
-pub fn point_at(epochs: &[InsEpoch], t: UtcNs) -> NodePoint {
-    let k = epochs.partition_point(|e| e.t <= t).saturating_sub(1);
+/// The linearization point at stamp `t`, given `k`, the last epoch at or before it
+/// (interpolated towards epoch `k + 1`).
+fn point_from(epochs: &[InsEpoch], k: usize, t: UtcNs) -> NodePoint {
     if epochs[k].t == t || k + 1 == epochs.len() {
         return NodePoint::at_epoch(&epochs[k]);
     }
@@ -84,14 +84,14 @@ pub fn point_at(epochs: &[InsEpoch], t: UtcNs) -> NodePoint {
     NodePoint::between(a, b, t.seconds_since(a.t) / b.t.seconds_since(a.t))
 }
 
+/// The linearization point at stamp `t` inside the INS span (interpolated between epochs).
+pub fn point_at(epochs: &[InsEpoch], t: UtcNs) -> NodePoint {
+    point_from(epochs, epochs.partition_point(|e| e.t <= t).saturating_sub(1), t)
+}
+
 /// The linearization point of a node.
 pub fn node_point(epochs: &[InsEpoch], n: &Node) -> NodePoint {
-    if n.epoch != NONE {
-        return NodePoint::at_epoch(&epochs[n.epoch as usize]);
-    }
-    let (a, b) = (&epochs[n.before as usize], &epochs[n.before as usize + 1]);
-    let u = n.t.seconds_since(a.t) / b.t.seconds_since(a.t);
-    NodePoint::between(a, b, u)
+    point_from(epochs, n.before as usize, n.t)
 }
 
 /// The filter's estimate at a checkpoint node (after its update, if any).
