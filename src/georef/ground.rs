@@ -13,7 +13,7 @@ use rayon::prelude::*;
 
 use super::pose::{Pose, PoseSource};
 use super::scanner::ScannerGeometry;
-use super::terrain::{intersect, intersect_from, up_in_ecef, RayOrigin, Terrain};
+use super::terrain::{intersect, intersect_from, up_in_ecef, Hit, RayOrigin, Terrain};
 use super::utm::Utm;
 use super::GeorefError;
 
@@ -96,7 +96,12 @@ impl LineGeoreferencer<'_> {
 
     /// The ground point of a ray.
     pub fn ground(&self, ray: &Ray) -> GroundPoint {
-        match intersect(self.terrain, &ray.origin_ecef_m, &ray.dir_ecef) {
+        self.ground_point(intersect(self.terrain, &ray.origin_ecef_m, &ray.dir_ecef))
+    }
+
+    /// A terrain hit in grid coordinates, or the miss marker.
+    fn ground_point(&self, hit: Option<Hit>) -> GroundPoint {
+        match hit {
             Some(hit) => {
                 let (east_m, north_m) = self.utm.forward(hit.point.lat_deg, hit.point.lon_deg);
                 GroundPoint { east_m, north_m, height_m: hit.point.height_m, range_m: hit.range_m }
@@ -110,16 +115,12 @@ impl LineGeoreferencer<'_> {
         let (ecef_from_body, origin) = self.frame(pose);
         let origin = RayOrigin::new(origin);
         out.clear();
-        out.extend(self.scanner.rays_in_body.iter().map(|r| {
-            let dir = ecef_from_body * r;
-            match intersect_from(self.terrain, &origin, &dir) {
-                Some(hit) => {
-                    let (east_m, north_m) = self.utm.forward(hit.point.lat_deg, hit.point.lon_deg);
-                    GroundPoint { east_m, north_m, height_m: hit.point.height_m, range_m: hit.range_m }
-                }
-                None => GroundPoint::MISS,
-            }
-        }));
+        out.extend(
+            self.scanner
+                .rays_in_body
+                .iter()
+                .map(|r| self.ground_point(intersect_from(self.terrain, &origin, &(ecef_from_body * r)))),
+        );
     }
 
     /// The ground points of a block of lines (stamps in UTC seconds), in parallel; row-major,
