@@ -285,26 +285,14 @@ fn a_30_minute_survey_is_smoothed_to_centimetres_and_honest_sigmas() {
     let ins_rms = write_flight(dir.path(), &fl);
     let out = dir.path().join("out");
     let (tape, truth) = (dir.path().join("tape.mcap"), dir.path().join("truth.csv"));
-    let o = support::run(&[
-        "process",
-        tape.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--truth",
-        truth.to_str().unwrap(),
-        "--json",
-    ]);
-    let r = support::json_stdout(&o);
+    let (o, r) = process_with_truth(&tape, &truth, &out);
     assert_eq!(
         o.status.code(),
         Some(3),
         "gap bridged and outliers rejected are data loss: {}",
         String::from_utf8_lossy(&o.stderr)
     );
-    let c = &r["truth"]["comparison"];
-    let rms: Vec<f64> = (0..6).map(|i| c["rms"][i].as_f64().unwrap()).collect();
-    let hor = c["horizontal_rms_m"].as_f64().unwrap();
-    let nees = r["truth"]["nees"]["fraction_in_band"].as_f64().unwrap();
+    let (rms, hor, nees) = truth_figures(&r);
     eprintln!("rms e/n/u m {:?} horizontal {hor:.4}; r/p/h deg {:?}; unaided INS r/p/h deg {ins_rms:?}; NEES in band {nees:.3}",
         &rms[..3], &rms[3..]);
     eprintln!("consistency {}; innovations {}", r["consistency"], r["innovations"]);
@@ -366,6 +354,29 @@ fn a_30_minute_survey_is_smoothed_to_centimetres_and_honest_sigmas() {
         support::run(&["compare", out.join("trajectory.parquet").to_str().unwrap(), truth.to_str().unwrap(), "--json"]);
     let j = support::json_stdout(&o);
     assert!((j["heading_deg"]["rms"].as_f64().unwrap() - rms[5]).abs() < 1e-9);
+}
+
+/// `dovetail process TAPE --out OUT --truth TRUTH --json`: the output and the report.
+fn process_with_truth(tape: &Path, truth: &Path, out: &Path) -> (std::process::Output, serde_json::Value) {
+    let o = support::run(&[
+        "process",
+        tape.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--truth",
+        truth.to_str().unwrap(),
+        "--json",
+    ]);
+    let r = support::json_stdout(&o);
+    (o, r)
+}
+
+/// From a report against truth: RMS per component (e, n, u m; roll, pitch, heading deg),
+/// horizontal RMS (m) and the fraction of epochs with NEES inside its 95 % band.
+fn truth_figures(r: &serde_json::Value) -> (Vec<f64>, f64, f64) {
+    let c = &r["truth"]["comparison"];
+    let rms = (0..6).map(|i| c["rms"][i].as_f64().unwrap()).collect();
+    (rms, c["horizontal_rms_m"].as_f64().unwrap(), r["truth"]["nees"]["fraction_in_band"].as_f64().unwrap())
 }
 
 fn read_sigmas(path: &Path) -> [Vec<f64>; 3] {
@@ -476,21 +487,9 @@ fn the_simulators_30_minute_survey_meets_the_accuracy_targets_with_honest_sigmas
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let (tape, truth) = (sim.join("tape.mcap"), sim.join("truth.parquet"));
     let out = dir.path().join("out");
-    let o = support::run(&[
-        "process",
-        tape.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--truth",
-        truth.to_str().unwrap(),
-        "--json",
-    ]);
-    let r = support::json_stdout(&o);
+    let (o, r) = process_with_truth(&tape, &truth, &out);
     assert_eq!(o.status.code(), Some(3), "the dropout is data loss: {}", String::from_utf8_lossy(&o.stderr));
-    let c = &r["truth"]["comparison"];
-    let rms: Vec<f64> = (0..6).map(|i| c["rms"][i].as_f64().unwrap()).collect();
-    let hor = c["horizontal_rms_m"].as_f64().unwrap();
-    let nees = r["truth"]["nees"]["fraction_in_band"].as_f64().unwrap();
+    let (rms, hor, nees) = truth_figures(&r);
     let ins = unaided_attitude_rms(&tape, &truth);
     eprintln!(
         "simulator tape: horizontal {hor:.4} m, up {:.4} m, r/p/h {:?} deg; unaided {ins:?}; NEES {nees:.3}",
