@@ -14,6 +14,7 @@ use std::time::Instant;
 
 use dovetail::georef::{FlatTerrain, TrajectoryTable};
 use dovetail::sim::{simulate, Scenario};
+use dovetail::strips::run::geolocation_vrt;
 use dovetail::strips::{georeference_tape, GeorefOptions};
 use dovetail::tape::{Body, ReadOptions, Stream, Tape};
 
@@ -66,28 +67,7 @@ fn main() -> anyhow::Result<()> {
     let raw = d.join("row.raw");
     let width = write_raw(&tape, row.row.first_line, row.row.end_line, &raw)?;
     let igm = out.join("strips/row_01.igm.tif");
-    let vrt = format!(
-        r#"<VRTDataset rasterXSize="{width}" rasterYSize="{lines}">
-  <Metadata domain="GEOLOCATION">
-    <MDI key="SRS">EPSG:{epsg}</MDI>
-    <MDI key="X_DATASET">{igm}</MDI><MDI key="X_BAND">1</MDI>
-    <MDI key="Y_DATASET">{igm}</MDI><MDI key="Y_BAND">2</MDI>
-    <MDI key="PIXEL_OFFSET">0</MDI><MDI key="LINE_OFFSET">0</MDI>
-    <MDI key="PIXEL_STEP">1</MDI><MDI key="LINE_STEP">1</MDI>
-    <MDI key="GEOREFERENCING_CONVENTION">PIXEL_CENTER</MDI>
-  </Metadata>
-  <VRTRasterBand dataType="UInt16" band="1" subClass="VRTRawRasterBand">
-    <SourceFilename relativetoVRT="0">{raw}</SourceFilename>
-    <ImageOffset>0</ImageOffset><PixelOffset>2</PixelOffset><LineOffset>{lo}</LineOffset>
-    <ByteOrder>LSB</ByteOrder>
-  </VRTRasterBand>
-</VRTDataset>
-"#,
-        epsg = s.epsg,
-        igm = igm.display(),
-        raw = raw.display(),
-        lo = 2 * width
-    );
+    let vrt = geolocation_vrt(&raw, width, lines, &igm, s.epsg);
     let vrt_path = d.join("row.vrt");
     std::fs::write(&vrt_path, vrt)?;
     let (left, top, cols, rows) = (row.grid_left_m, row.grid_top_m, row.cols as f64, row.rows as f64);

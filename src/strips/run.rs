@@ -428,6 +428,33 @@ fn write_tiled<T: Sample + PartialEq>(
     w.finish()
 }
 
+/// A GDAL VRT over a row's raw lines (`raw`: `lines` × `width` little-endian uint16 DN) with
+/// geolocation arrays pointing at the easting and northing bands of its IGM (sample centres,
+/// PIXEL_CENTER), for tools that resample the raw lines themselves (`gdalwarp -geoloc`).
+pub fn geolocation_vrt(raw: &Path, width: usize, lines: usize, igm: &Path, epsg: u32) -> String {
+    format!(
+        r#"<VRTDataset rasterXSize="{width}" rasterYSize="{lines}">
+  <Metadata domain="GEOLOCATION">
+    <MDI key="SRS">EPSG:{epsg}</MDI>
+    <MDI key="X_DATASET">{igm}</MDI><MDI key="X_BAND">1</MDI>
+    <MDI key="Y_DATASET">{igm}</MDI><MDI key="Y_BAND">2</MDI>
+    <MDI key="PIXEL_OFFSET">0</MDI><MDI key="LINE_OFFSET">0</MDI>
+    <MDI key="PIXEL_STEP">1</MDI><MDI key="LINE_STEP">1</MDI>
+    <MDI key="GEOREFERENCING_CONVENTION">PIXEL_CENTER</MDI>
+  </Metadata>
+  <VRTRasterBand dataType="UInt16" band="1" subClass="VRTRawRasterBand">
+    <SourceFilename relativetoVRT="0">{raw}</SourceFilename>
+    <ImageOffset>0</ImageOffset><PixelOffset>2</PixelOffset><LineOffset>{lo}</LineOffset>
+    <ByteOrder>LSB</ByteOrder>
+  </VRTRasterBand>
+</VRTDataset>
+"#,
+        igm = igm.display(),
+        raw = raw.display(),
+        lo = 2 * width
+    )
+}
+
 /// mosaic.vrt: a GDAL VRT over mosaic.tif on the shared grid (the overlap rule, nadir-most
 /// wins, is already applied in mosaic.tif; a VRT cannot express it).
 fn write_vrt(path: &Path, grid: &Grid) -> Result<(), StripsError> {

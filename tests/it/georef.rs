@@ -294,27 +294,7 @@ fn gdalwarp_geoloc_on_the_igm_agrees_with_the_strip_at_99_percent() {
     // The raw lines with GDAL geolocation arrays pointing at the IGM's easting and northing
     // bands (sample centres: PIXEL_CENTER).
     let igm = f.out.join("strips/row_01.igm.tif");
-    let vrt = format!(
-        r#"<VRTDataset rasterXSize="{width}" rasterYSize="{lines}">
-  <Metadata domain="GEOLOCATION">
-    <MDI key="SRS">EPSG:32613</MDI>
-    <MDI key="X_DATASET">{igm}</MDI><MDI key="X_BAND">1</MDI>
-    <MDI key="Y_DATASET">{igm}</MDI><MDI key="Y_BAND">2</MDI>
-    <MDI key="PIXEL_OFFSET">0</MDI><MDI key="LINE_OFFSET">0</MDI>
-    <MDI key="PIXEL_STEP">1</MDI><MDI key="LINE_STEP">1</MDI>
-    <MDI key="GEOREFERENCING_CONVENTION">PIXEL_CENTER</MDI>
-  </Metadata>
-  <VRTRasterBand dataType="UInt16" band="1" subClass="VRTRawRasterBand">
-    <SourceFilename relativetoVRT="0">{raw}</SourceFilename>
-    <ImageOffset>0</ImageOffset><PixelOffset>2</PixelOffset><LineOffset>{lo}</LineOffset>
-    <ByteOrder>LSB</ByteOrder>
-  </VRTRasterBand>
-</VRTDataset>
-"#,
-        igm = igm.display(),
-        raw = raw.display(),
-        lo = 2 * width
-    );
+    let vrt = dovetail::strips::run::geolocation_vrt(&raw, width, lines, &igm, 32613);
     let vrt_path = dir.path().join("row_01.geoloc.vrt");
     std::fs::write(&vrt_path, vrt).unwrap();
     let (left, top) = (row["grid_left_m"].as_f64().unwrap(), row["grid_top_m"].as_f64().unwrap());
