@@ -1,10 +1,15 @@
 //! Georeferencing speed against GDAL, side by side:
 //! `cargo run --release --example georef_vs_gdalwarp [-- ROW_KM]` (needs `gdalwarp` on PATH).
 //!
-//! Issue 7's figure: dovetail's georeferencing and rasterizing of one flight row (ray casting
-//! every sample onto the terrain, IGM, GLT, strip, mosaic, retroreflectors) against
+//! Issue 7's figure: dovetail's georeferencing and rasterizing of one flight row against
 //! `gdalwarp -geoloc -r near` resampling the same row's raw lines onto the same grid from the
-//! IGM dovetail wrote (which leaves out all the ray casting); target: dovetail ≥ 10× faster.
+//! IGM dovetail wrote; target: dovetail ≥ 10× faster. Both start from what each needs in hand
+//! (dovetail: the decoded lines and the trajectory; gdalwarp: the raw lines and the IGM on
+//! disk) and end with the strip GeoTIFF written; dovetail's side includes the ray casting of
+//! every sample, which gdalwarp's leaves out (it reads the IGM). The two strips are compared
+//! (at least 99 % of the cells both define must be equal), and dovetail's strip must be
+//! byte-identical to the one of the whole `georeference_tape` run, whose time (tape read
+//! twice, retroreflectors, IGM, GLT, mosaic, coverage) is printed too.
 //! One row of `ROW_KM` km (default 10) at 70 m/s, 256 pixels at 70 lines/s, 500 ft AGL,
 //! simulated first (not timed), georeferenced with its true trajectory.
 
@@ -12,10 +17,11 @@ use std::path::Path;
 use std::process::Command;
 use std::time::Instant;
 
-use dovetail::georef::{FlatTerrain, TrajectoryTable};
+use dovetail::georef::{FlatTerrain, LineGeoreferencer, ScannerGeometry, TrajectoryTable, Utm};
 use dovetail::sim::{simulate, Scenario};
-use dovetail::strips::run::geolocation_vrt;
-use dovetail::strips::{georeference_tape, GeorefOptions};
+use dovetail::strips::align::RowCorrection;
+use dovetail::strips::run::{geolocation_vrt, rasterize_row};
+use dovetail::strips::{georeference_tape, GeorefOptions, Grid};
 use dovetail::tape::{Body, ReadOptions, Stream, Tape};
 
 fn plan(row_m: f64) -> String {
@@ -31,20 +37,27 @@ fn plan(row_m: f64) -> String {
 const SCENARIO: &str = "plan = \"plan.toml\"\n[flight]\nrows = 1\ntransit_in_s = 5.0\ntransit_out_s = 5.0\n\
                         [scanner]\npixels = 256\nline_rate_hz = 70.0\n";
 
-/// The raw DN of lines `first..end` as one little-endian uint16 file; returns the width.
-fn write_raw(tape: &Path, first: usize, end: usize, out: &Path) -> anyhow::Result<usize> {
+/// The stamps (UTC s) and DN of lines `first..end` of a tape.
+fn read_lines(tape: &Path, first: usize, end: usize) -> anyhow::Result<(Vec<f64>, Vec<Vec<u16>>)> {
     let t = Tape::open(tape, &ReadOptions { required: vec![Stream::ScannerLine], ..ReadOptions::default() })?;
-    let (mut bytes, mut width, mut k) = (Vec::new(), 0, 0);
-    for m in t.messages()? {
+    let (mut stamps, mut dn) = (Vec::new(), Vec::new());
+    for (k, m) in t.messages()?.filter(|m| matches!(m.body, Body::ScannerLine(_))).enumerate() {
         let Body::ScannerLine(line) = m.body else { continue };
         if (first..end).contains(&k) {
-            width = line.pixels.len();
-            bytes.extend(line.pixels.iter().flat_map(|d| d.to_le_bytes()));
+            stamps.push(m.stamp.as_secs_f64());
+            dn.push(line.pixels);
         }
-        k += 1;
     }
-    std::fs::write(out, bytes)?;
-    Ok(width)
+    Ok((stamps, dn))
+}
+
+/// The samples of a single-band uint16 GeoTIFF.
+fn read_u16(path: &Path) -> anyhow::Result<Vec<u16>> {
+    let mut dec = tiff::decoder::Decoder::new(std::io::BufReader::new(std::fs::File::open(path)?))?;
+    match dec.read_image()? {
+        tiff::decoder::DecodingResult::U16(v) => Ok(v),
+        _ => anyhow::bail!("{}: not uint16", path.display()),
+    }
 }
 
 fn main() -> anyhow::Result<()> {
@@ -55,40 +68,85 @@ fn main() -> anyhow::Result<()> {
     std::fs::write(d.join("row.toml"), SCENARIO)?;
     let sim = d.join("sim");
     simulate(&Scenario::load(&d.join("row.toml"))?, 1, &sim)?;
-    let tape = sim.join("tape.mcap");
+    let tape_path = sim.join("tape.mcap");
     let poses = TrajectoryTable::read(&sim.join("truth.parquet"))?;
-    let height_m = Tape::open(&tape, &ReadOptions::default())?.mission_config()?.terrain_height_m;
+    let tape = Tape::open(&tape_path, &ReadOptions::default())?;
+    let terrain = FlatTerrain { height_m: tape.mission_config()?.terrain_height_m };
+    let scanner = ScannerGeometry::new(tape.scanner_config()?);
+    let opts = GeorefOptions::default();
+
+    // The whole run: its strip is the reference, its IGM gdalwarp's input.
     let out = d.join("out");
     let started = Instant::now();
-    let s = georeference_tape(&tape, &poses, &FlatTerrain { height_m }, &[], &out, &GeorefOptions::default())?;
-    let ours_s = started.elapsed().as_secs_f64();
+    let s = georeference_tape(&tape_path, &poses, &terrain, &[], &out, &opts)?;
+    let whole_s = started.elapsed().as_secs_f64();
     let row = &s.rows[0];
-    let lines = row.row.end_line - row.row.first_line;
+    let (first, end) = (row.row.first_line, row.row.end_line);
+    let (stamps, dn) = read_lines(&tape_path, first, end)?;
+    let (lines, width) = (dn.len(), scanner.pixels);
     let raw = d.join("row.raw");
-    let width = write_raw(&tape, row.row.first_line, row.row.end_line, &raw)?;
+    std::fs::write(&raw, dn.iter().flatten().flat_map(|v| v.to_le_bytes()).collect::<Vec<u8>>())?;
+    let window = Grid {
+        epsg: s.epsg,
+        pixel_m: s.pixel_m,
+        left_m: row.grid_left_m,
+        top_m: row.grid_top_m,
+        cols: row.cols,
+        rows: row.rows,
+    };
+
+    // dovetail: rays of every sample, inverse mapping, resampling, strip GeoTIFF.
+    let georef = LineGeoreferencer { scanner: &scanner, terrain: &terrain, utm: Utm::from_epsg(s.epsg)? };
+    let strip = d.join("strip.tif");
+    let centre = (window.left_m + 0.5 * window.cols as f64, window.top_m - 0.5 * window.rows as f64);
+    let started = Instant::now();
+    rasterize_row(
+        &georef,
+        &poses,
+        &RowCorrection::identity(1, centre.0, centre.1),
+        &stamps,
+        dn,
+        window,
+        &opts,
+        &strip,
+    )?;
+    let ours_s = started.elapsed().as_secs_f64();
+    let ours = read_u16(&strip)?;
+    anyhow::ensure!(ours == read_u16(&out.join("strips/row_01.tif"))?, "the row's strip differs from the whole run's");
+
+    // gdalwarp: the raw lines and the IGM to the same grid.
     let igm = out.join("strips/row_01.igm.tif");
-    let vrt = geolocation_vrt(&raw, width, lines, &igm, s.epsg);
     let vrt_path = d.join("row.vrt");
-    std::fs::write(&vrt_path, vrt)?;
-    let (left, top, cols, rows) = (row.grid_left_m, row.grid_top_m, row.cols as f64, row.rows as f64);
+    std::fs::write(&vrt_path, geolocation_vrt(&raw, width, lines, &igm, s.epsg))?;
+    let (left, top, cols, rows) = (window.left_m, window.top_m, window.cols as f64, window.rows as f64);
+    let warped = d.join("warped.tif");
     let started = Instant::now();
     let o = Command::new("gdalwarp")
         .args(["-q", "-geoloc", "-t_srs", &format!("EPSG:{}", s.epsg), "-r", "near", "-dstnodata", "0", "-te"])
         .args([left, top - rows, left + cols, top].map(|v| v.to_string()))
         .args(["-ts", &cols.to_string(), &rows.to_string()])
         .arg(&vrt_path)
-        .arg(d.join("warped.tif"))
+        .arg(&warped)
         .output()?;
     let gdal_s = started.elapsed().as_secs_f64();
     anyhow::ensure!(o.status.success(), "gdalwarp: {}", String::from_utf8_lossy(&o.stderr));
+    let theirs = read_u16(&warped)?;
+    let both: Vec<(u16, u16)> =
+        ours.iter().zip(&theirs).filter(|(a, b)| **a != 0 && **b != 0).map(|(a, b)| (*a, *b)).collect();
+    let equal = both.iter().filter(|(a, b)| a == b).count() as f64 / both.len().max(1) as f64;
     println!(
-        "georef, one {row_km} km row ({lines} lines × {width} samples, {} × {} cells): dovetail {ours_s:.2} s \
-         (rays, IGM, GLT, strip, mosaic; {} threads), gdalwarp -geoloc -r near {gdal_s:.2} s (resampling only): \
-         {:.1}× (target ≥ 10×)",
+        "one {row_km} km row ({lines} lines × {width} samples onto {} × {} cells, {} threads):\n  \
+         dovetail georeference + rasterize {ours_s:.3} s (rays of every sample, inverse mapping, resampling, strip GeoTIFF)\n  \
+         gdalwarp -geoloc -r near {gdal_s:.3} s (resampling from the IGM, GeoTIFF)\n  \
+         speed-up {:.1}× (target ≥ 10×); {:.2} % of the {} cells both define are equal (≥ 99 %)\n  \
+         whole georeference_tape run {whole_s:.3} s (tape read twice, retroreflectors, IGM, GLT, strip, mosaic, coverage)",
         row.cols,
         row.rows,
         rayon::current_num_threads(),
-        gdal_s / ours_s
+        gdal_s / ours_s,
+        100.0 * equal,
+        both.len()
     );
+    anyhow::ensure!(equal >= 0.99, "only {:.2} % equal", 100.0 * equal);
     Ok(())
 }

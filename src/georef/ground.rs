@@ -11,6 +11,7 @@
 use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
 
+use super::flat::FlatPatch;
 use super::pose::{Pose, PoseSource};
 use super::scanner::ScannerGeometry;
 use super::terrain::{intersect, intersect_from, up_in_ecef, Hit, RayOrigin, Terrain};
@@ -112,15 +113,35 @@ impl LineGeoreferencer<'_> {
 
     /// The ground points of every pixel of one line seen from `pose`, into `out` (cleared).
     pub fn line_into(&self, pose: &Pose, out: &mut Vec<GroundPoint>) {
+        out.clear();
+        out.resize(self.scanner.pixels, GroundPoint::MISS);
+        self.line_into_slice(pose, out);
+    }
+
+    /// [`Self::line_into`] into a slice of `pixels` points. Over flat terrain every ray goes
+    /// through the line's local model ([`FlatPatch`]) and only the rays it cannot answer (far
+    /// off nadir, grazing) take the exact path.
+    fn line_into_slice(&self, pose: &Pose, out: &mut [GroundPoint]) {
         let (ecef_from_body, origin) = self.frame(pose);
         let origin = RayOrigin::new(origin);
-        out.clear();
-        out.extend(
-            self.scanner
-                .rays_in_body
-                .iter()
-                .map(|r| self.ground_point(intersect_from(self.terrain, &origin, &(ecef_from_body * r)))),
-        );
+        let exact = |dir_ecef: &Vector3<f64>| self.ground_point(intersect_from(self.terrain, &origin, dir_ecef));
+        let rays = self.scanner.rays_in_body.iter().zip(out.iter_mut());
+        let Some(height_m) = self.terrain.flat_height_m() else {
+            rays.for_each(|(r, p)| *p = exact(&(ecef_from_body * r)));
+            return;
+        };
+        let patch = FlatPatch::new(&self.utm, &origin.geodetic, height_m);
+        let enu_from_body = patch.enu_from_ecef * ecef_from_body;
+        for (r, p) in rays {
+            let dir_enu = enu_from_body * r;
+            *p = match patch.intersect(&dir_enu) {
+                Some(hit) => {
+                    let (east_m, north_m) = patch.utm_of(hit.east_m, hit.north_m);
+                    GroundPoint { east_m, north_m, height_m, range_m: hit.range_m }
+                }
+                None => exact(&(ecef_from_body * r)),
+            };
+        }
     }
 
     /// The ground points of a block of lines (stamps in UTC seconds), in parallel; row-major,
@@ -130,10 +151,7 @@ impl LineGeoreferencer<'_> {
         let mut out = vec![GroundPoint::MISS; stamps_s.len() * n];
         out.par_chunks_mut(n.max(1)).zip(stamps_s.par_iter()).try_for_each(
             |(chunk, &t)| -> Result<(), GeorefError> {
-                let pose = poses.pose_at(t)?;
-                let mut v = Vec::with_capacity(n);
-                self.line_into(&pose, &mut v);
-                chunk.copy_from_slice(&v);
+                self.line_into_slice(&poses.pose_at(t)?, chunk);
                 Ok(())
             },
         )?;
@@ -175,5 +193,51 @@ mod tests {
         assert!((pts[0].range_m - 152.4).abs() < 1e-3);
         let ray = g.ray(&t.pose_at(0.5).unwrap(), 1.0);
         assert!((ray.depression_rad() - std::f64::consts::FRAC_PI_2).abs() < 1e-6);
+    }
+
+    /// The per-line path (the flat-terrain model) and the exact single-ray path agree on every
+    /// pixel of a wide, rolled, pitched and yawed line, and a DEM-like terrain without the flat
+    /// shortcut gives the same points as well.
+    #[test]
+    fn a_line_matches_its_rays_one_by_one() {
+        let c = ScannerConfig {
+            pixels: 512,
+            ifov_rad: 2.5e-3,
+            boresight_roll_rad: 0.01,
+            boresight_pitch_rad: -0.02,
+            boresight_yaw_rad: 0.03,
+            lever_arm_m: [1.2, -0.4, 0.7],
+            saturation_dn: 4095,
+        };
+        let s = ScannerGeometry::new(&c);
+        let utm = Utm::from_epsg(32613).unwrap();
+        let p = Geodetic::new(32.8, -106.25, 1342.4);
+        let t = TrajectoryTable::from_euler(&[(0.0, p, [25.0, -9.0, 130.0]), (1.0, p, [25.0, -9.0, 130.0])]).unwrap();
+        let pose = t.pose_at(0.5).unwrap();
+        struct Sloped;
+        impl Terrain for Sloped {
+            fn height_m(&self, _lat: f64, _lon: f64) -> Option<f64> {
+                Some(1175.0)
+            }
+            fn bounds_m(&self) -> (f64, f64) {
+                (1175.0, 1175.0)
+            }
+            fn cell_m(&self) -> Option<f64> {
+                None
+            }
+        }
+        for terrain in [&FlatTerrain { height_m: 1175.0 } as &dyn Terrain, &Sloped] {
+            let g = LineGeoreferencer { scanner: &s, terrain, utm };
+            let mut line = Vec::new();
+            g.line_into(&pose, &mut line);
+            let mut worst: f64 = 0.0;
+            for (i, q) in line.iter().enumerate() {
+                let one = g.ground(&g.ray(&pose, i as f64 + 0.5));
+                assert_eq!(q.is_hit(), one.is_hit(), "pixel {i}");
+                worst = worst.max((q.east_m - one.east_m).hypot(q.north_m - one.north_m));
+                worst = worst.max((q.range_m - one.range_m).abs()).max((q.height_m - one.height_m).abs());
+            }
+            assert!(worst < 1e-4, "worst {worst:.2e} m");
+        }
     }
 }

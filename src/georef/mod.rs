@@ -6,7 +6,8 @@
 //! the scanner frame turned through the boresight into the body and through the attitude into
 //! local ENU, from the scanner origin at the lever arm ([`scanner`]); the ray meets the
 //! terrain ([`terrain`]: flat at an ellipsoidal height or a DEM GeoTIFF, by ray marching in
-//! ECEF with a convergence bound); the ground point is projected to UTM ([`utm`], a Krüger
+//! ECEF with a convergence bound; over flat terrain a closed-form local model per line,
+//! [`flat`]); the ground point is projected to UTM ([`utm`], a Krüger
 //! series checked against PROJ). [`ground`] ties these together per line; [`retro`] finds
 //! the retroreflectors in the lines and turns each sighting into a range and its σ.
 //! Must not: rasterize (that is `strips/`), read the tape's navigation streams (the trajectory
@@ -14,6 +15,7 @@
 
 pub mod attitude;
 pub mod disc;
+pub mod flat;
 pub mod ground;
 pub mod pose;
 pub mod retro;

@@ -32,6 +32,11 @@ pub trait Terrain: Sync {
     /// The horizontal scale of the model's detail, m (marching step is half of it); `None` for
     /// flat terrain.
     fn cell_m(&self) -> Option<f64>;
+    /// The height of a terrain that is flat (the ellipsoid raised by it), m; `None` otherwise.
+    /// Flat terrain takes the fast per-line path of [`super::flat`].
+    fn flat_height_m(&self) -> Option<f64> {
+        None
+    }
 }
 
 /// Flat terrain at one ellipsoidal height.
@@ -49,6 +54,9 @@ impl Terrain for FlatTerrain {
     }
     fn cell_m(&self) -> Option<f64> {
         None
+    }
+    fn flat_height_m(&self) -> Option<f64> {
+        Some(self.height_m)
     }
 }
 

@@ -9,15 +9,17 @@
 //! No hole filling: a cell is covered only when it lies within half an along-track footprint
 //! (range × ifov, with 15 % tolerance for rounding) of the nearest line. Where consecutive lines
 //! are spread apart by a manoeuvre, the cells between them are left nodata and counted as holes.
-//! Lines arrive one at a time and only a window of four is held, and the output cells live in
-//! tiles allocated where the footprint falls ([`super::tiled`]), so memory is bounded by the
-//! footprint, not by the raw strip or its bounding box. Must not: fill a hole, or resample a
-//! sample twice.
+//! Lines arrive in blocks; the quads of a block are rasterized in parallel into candidate cell
+//! values, which are then applied in line order with the nadir-most rule, so the result is the
+//! same for any thread count and block size. Only the block and the three lines before it are
+//! held, and the output cells live in tiles allocated where the footprint falls
+//! ([`super::tiled`]), so memory is bounded by line blocks and the footprint, not by the raw
+//! strip or its bounding box. Must not: fill a hole, or resample a sample twice.
 
-use std::collections::VecDeque;
+use rayon::prelude::*;
 
 use super::grid::Grid;
-use super::tiled::Tiled;
+use super::tiled::{Slot, Tiled};
 use crate::georef::GroundPoint;
 
 /// The resampling kernel.
@@ -35,7 +37,9 @@ const COVER_TOLERANCE: f64 = 1.15;
 
 struct LineData {
     line: i64,
-    ground: Vec<GroundPoint>,
+    /// Grid (col, row) of each sample's ground point; NaN where the ray missed.
+    xy: Vec<(f64, f64)>,
+    range_m: Vec<f64>,
     dn: Vec<u16>,
 }
 
@@ -54,8 +58,22 @@ pub struct StripRaster {
     pub score: Tiled<f32>,
     /// Cells some quad spans geometrically but no raw sample covers.
     gap: Tiled<bool>,
-    window: VecDeque<LineData>,
+    /// The held lines, consecutive, the oldest first.
+    held: Vec<LineData>,
+    /// Lines pushed so far.
     lines: i64,
+    /// The next pair (first line of its two) to rasterize.
+    next_pair: i64,
+}
+
+/// What a quad gives one cell: where, the image coordinate, and the resampled value; or that
+/// the cell lies in a gap no raw sample covers.
+struct Candidate {
+    cell: Slot,
+    line: f64,
+    sample: f64,
+    value: u16,
+    covered: bool,
 }
 
 fn cubic_weights(t: f64) -> [f64; 4] {
@@ -88,32 +106,76 @@ impl StripRaster {
             glt_sample: Tiled::new(c, r, -1),
             score: Tiled::new(c, r, f32::INFINITY),
             gap: Tiled::new(c, r, false),
-            window: VecDeque::with_capacity(5),
+            held: Vec::new(),
             lines: 0,
+            next_pair: 0,
         }
     }
 
     /// Adds the next raw line (its ground points and DN, `pixels` each).
-    pub fn push_line(&mut self, ground: Vec<GroundPoint>, dn: Vec<u16>) {
-        self.window.push_back(LineData { line: self.lines, ground, dn });
-        self.lines += 1;
-        if self.window.len() > 4 {
-            self.window.pop_front();
-        }
-        if self.lines >= 3 {
-            self.pair(self.lines - 3);
-        }
+    pub fn push_line(&mut self, ground: &[GroundPoint], dn: Vec<u16>) {
+        self.push_block(ground, vec![dn]);
+    }
+
+    /// Adds the next lines: their ground points (row-major, `pixels` per line) and DN. Every
+    /// pair whose four neighbouring lines (for the cubic kernel) are now held is rasterized.
+    pub fn push_block(&mut self, ground: &[GroundPoint], dn: Vec<Vec<u16>>) {
+        let n = self.pixels.max(1);
+        let grid = self.grid;
+        let first = self.lines;
+        let new: Vec<LineData> = ground
+            .par_chunks(n)
+            .zip(dn)
+            .enumerate()
+            .map(|(k, (g, dn))| {
+                let xy = g
+                    .iter()
+                    .map(|p| if p.is_hit() { grid.col_row(p.east_m, p.north_m) } else { (f64::NAN, f64::NAN) })
+                    .collect();
+                LineData { line: first + k as i64, xy, range_m: g.iter().map(|p| p.range_m).collect(), dn }
+            })
+            .collect();
+        self.lines += new.len() as i64;
+        self.held.extend(new);
+        self.rasterize_pairs(self.lines - 3);
     }
 
     /// Rasterizes the last pair; returns the number of hole cells.
     pub fn finish(&mut self) -> u64 {
-        if self.lines >= 2 {
-            self.pair(self.lines - 2);
-        }
-        self.window.clear();
+        self.rasterize_pairs(self.lines - 2);
+        self.held.clear();
         let mut holes = 0;
         self.gap.for_each_set(|i, _| holes += u64::from(self.glt_line.get(i) < 0));
         holes
+    }
+
+    /// Rasterizes the pairs from `next_pair` to `last` in parallel, applies their candidates in
+    /// order, and lets go of the lines no later pair needs.
+    fn rasterize_pairs(&mut self, last: i64) {
+        if last >= self.next_pair && last + 1 < self.lines {
+            let held = &self.held;
+            let candidates: Vec<Vec<Candidate>> =
+                (self.next_pair..=last).into_par_iter().map(|a| self.pair_candidates(held, a)).collect();
+            let centre = self.pixels as f64 / 2.0;
+            for c in candidates.into_iter().flatten() {
+                if !c.covered {
+                    *self.gap.at_mut(c.cell) = true;
+                    continue;
+                }
+                let score = (c.sample + 0.5 - centre).abs() as f32;
+                if self.glt_line.at(c.cell) < 0 || score < self.score.at(c.cell) {
+                    *self.dn.at_mut(c.cell) = c.value;
+                    *self.glt_line.at_mut(c.cell) = c.line.round() as i32;
+                    *self.glt_sample.at_mut(c.cell) = c.sample.round() as i32;
+                    *self.score.at_mut(c.cell) = score;
+                }
+            }
+            self.next_pair = last + 1;
+        }
+        // The next pair a needs lines a − 1 to a + 2.
+        let keep_from = self.next_pair - 1;
+        let drop = self.held.iter().take_while(|d| d.line < keep_from).count();
+        self.held.drain(..drop);
     }
 
     /// Defined (non-nodata) cells.
@@ -123,116 +185,140 @@ impl StripRaster {
         n
     }
 
-    fn get(&self, line: i64) -> Option<&LineData> {
-        self.window.iter().find(|d| d.line == line)
-    }
-
-    /// The DN at a fractional image coordinate (line, sample index units, centres at integers).
-    fn resample(&self, fl: f64, fs: f64) -> u16 {
-        let n = self.pixels as i64;
-        let dn_at = |l: i64, s: i64| -> Option<f64> {
-            let s = s.clamp(0, n - 1) as usize;
-            let d = self
-                .get(l)
-                .or_else(|| self.get(l.clamp(self.window[0].line, self.window[self.window.len() - 1].line)))?;
-            Some(f64::from(d.dn[s]))
-        };
-        let value = match self.resampling {
-            Resampling::Nearest => dn_at(fl.round() as i64, fs.round() as i64),
-            Resampling::Bilinear => {
-                let (l0, s0) = (fl.floor(), fs.floor());
-                let (tl, ts) = (fl - l0, fs - s0);
-                let (l0, s0) = (l0 as i64, s0 as i64);
-                (|| {
-                    let a = dn_at(l0, s0)? * (1.0 - ts) + dn_at(l0, s0 + 1)? * ts;
-                    let b = dn_at(l0 + 1, s0)? * (1.0 - ts) + dn_at(l0 + 1, s0 + 1)? * ts;
-                    Some(a * (1.0 - tl) + b * tl)
-                })()
-            }
-            Resampling::Cubic => {
-                let (l0, s0) = (fl.floor(), fs.floor());
-                let (wl, ws) = (cubic_weights(fl - l0), cubic_weights(fs - s0));
-                let (l0, s0) = (l0 as i64, s0 as i64);
-                (|| {
-                    let mut acc = 0.0;
-                    for (i, wli) in wl.iter().enumerate() {
-                        let mut row = 0.0;
-                        for (j, wsj) in ws.iter().enumerate() {
-                            row += wsj * dn_at(l0 - 1 + i as i64, s0 - 1 + j as i64)?;
-                        }
-                        acc += wli * row;
-                    }
-                    Some(acc)
-                })()
-            }
-        };
-        value.map(|v| v.round().clamp(1.0, 65535.0) as u16).unwrap_or(0)
-    }
-
-    /// Rasterizes the quads between lines `a` and `a + 1`.
-    fn pair(&mut self, a: i64) {
-        let (Some(la), Some(lb)) = (self.get(a), self.get(a + 1)) else { return };
+    /// The candidates of the quads between lines `a` and `a + 1`, in quad and cell order.
+    fn pair_candidates(&self, held: &[LineData], a: i64) -> Vec<Candidate> {
+        let mut out = Vec::new();
+        let first = held[0].line;
+        let (la, lb) = (&held[(a - first) as usize], &held[(a + 1 - first) as usize]);
+        // Lines outside the held ones clamp to the first line of the strip and the last pushed.
+        let window = (a - 1).max(0)..=(a + 2).min(self.lines - 1);
+        let lines = &held[(window.start() - first) as usize..=(window.end() - first) as usize];
         let n = self.pixels;
-        let mut cells: Vec<(usize, f64, f64, bool)> = Vec::new();
+        let (cols, rows) = (self.grid.cols, self.grid.rows);
+        let along = |s: usize| {
+            let (p, q) = (la.xy[s], lb.xy[s]);
+            ((p.0 - q.0) * (p.0 - q.0) + (p.1 - q.1) * (p.1 - q.1)).sqrt() * self.grid.pixel_m
+        };
         for s in 0..n.saturating_sub(1) {
-            let q = [la.ground[s], la.ground[s + 1], lb.ground[s + 1], lb.ground[s]];
-            if q.iter().any(|p| !p.is_hit()) {
+            // Corners in (line, sample) order 0: (a, s), 1: (a, s+1), 2: (a+1, s+1), 3: (a+1, s).
+            let xy = [la.xy[s], la.xy[s + 1], lb.xy[s + 1], lb.xy[s]];
+            if xy.iter().any(|p| !p.0.is_finite()) {
                 continue;
             }
-            let xy: Vec<(f64, f64)> = q.iter().map(|p| self.grid.col_row(p.east_m, p.north_m)).collect();
-            let img = [(0.0, 0.0), (0.0, 1.0), (1.0, 1.0), (1.0, 0.0)]; // (line, sample) offsets
             let min_c = xy.iter().map(|p| p.0).fold(f64::INFINITY, f64::min).floor().max(0.0) as usize;
-            let max_c =
-                xy.iter().map(|p| p.0).fold(f64::NEG_INFINITY, f64::max).ceil().min(self.grid.cols as f64) as usize;
+            let max_c = xy.iter().map(|p| p.0).fold(f64::NEG_INFINITY, f64::max).ceil().min(cols as f64) as usize;
             let min_r = xy.iter().map(|p| p.1).fold(f64::INFINITY, f64::min).floor().max(0.0) as usize;
-            let max_r =
-                xy.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max).ceil().min(self.grid.rows as f64) as usize;
-            let along = |p: &GroundPoint, r: &GroundPoint| (p.east_m - r.east_m).hypot(p.north_m - r.north_m);
-            let (g0, g1) = (along(&q[0], &q[3]), along(&q[1], &q[2]));
-            let range = 0.25 * q.iter().map(|p| p.range_m).sum::<f64>();
+            let max_r = xy.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max).ceil().min(rows as f64) as usize;
+            if min_c >= max_c || min_r >= max_r {
+                continue;
+            }
+            let (g0, g1) = (along(s), along(s + 1));
+            let range = 0.25 * (la.range_m[s] + la.range_m[s + 1] + lb.range_m[s + 1] + lb.range_m[s]);
             let half_footprint = 0.5 * range * self.ifov_rad * COVER_TOLERANCE;
+            let tris = [
+                Triangle::new(xy[0], xy[1], xy[2], [(0.0, 0.0), (0.0, 1.0), (1.0, 1.0)]),
+                Triangle::new(xy[0], xy[2], xy[3], [(0.0, 0.0), (1.0, 1.0), (1.0, 0.0)]),
+            ];
             for row in min_r..max_r {
                 for col in min_c..max_c {
                     let (px, py) = (col as f64 + 0.5, row as f64 + 0.5);
-                    for tri in [[0usize, 1, 2], [0, 2, 3]] {
-                        let (p0, p1, p2) = (xy[tri[0]], xy[tri[1]], xy[tri[2]]);
-                        let det = (p1.0 - p0.0) * (p2.1 - p0.1) - (p2.0 - p0.0) * (p1.1 - p0.1);
-                        if det.abs() < 1e-12 {
-                            continue;
-                        }
-                        let w1 = ((px - p0.0) * (p2.1 - p0.1) - (p2.0 - p0.0) * (py - p0.1)) / det;
-                        let w2 = ((p1.0 - p0.0) * (py - p0.1) - (px - p0.0) * (p1.1 - p0.1)) / det;
-                        let w0 = 1.0 - w1 - w2;
-                        if w0 < -1e-9 || w1 < -1e-9 || w2 < -1e-9 {
-                            continue;
-                        }
-                        let w = [w0, w1, w2];
-                        let tl: f64 = (0..3).map(|k| w[k] * img[tri[k]].0).sum();
-                        let ts: f64 = (0..3).map(|k| w[k] * img[tri[k]].1).sum();
-                        let gap_along = g0 * (1.0 - ts) + g1 * ts;
-                        let covered = tl.min(1.0 - tl) * gap_along <= half_footprint;
-                        cells.push((row * self.grid.cols + col, a as f64 + tl, s as f64 + ts, covered));
-                        break;
-                    }
+                    let Some((tl, ts)) = tris.iter().find_map(|t| t.image_at(px, py)) else { continue };
+                    let gap_along = g0 * (1.0 - ts) + g1 * ts;
+                    let covered = tl.min(1.0 - tl) * gap_along <= half_footprint;
+                    let (line, sample) = (a as f64 + tl, s as f64 + ts);
+                    let value = if covered { resample(lines, n, self.resampling, line, sample) } else { 0 };
+                    out.push(Candidate { cell: self.dn.slot(row, col), line, sample, value, covered });
                 }
             }
         }
-        let centre = n as f64 / 2.0;
-        for (idx, fl, fs, covered) in cells {
-            if !covered {
-                *self.gap.get_mut(idx) = true;
-                continue;
-            }
-            let score = (fs + 0.5 - centre).abs() as f32;
-            if self.glt_line.get(idx) < 0 || score < self.score.get(idx) {
-                let v = self.resample(fl, fs);
-                *self.dn.get_mut(idx) = v;
-                *self.glt_line.get_mut(idx) = fl.round() as i32;
-                *self.glt_sample.get_mut(idx) = fs.round() as i32;
-                *self.score.get_mut(idx) = score;
-            }
+        out
+    }
+}
+
+/// One triangle of a quad: barycentric coordinates of a point from precomputed edge terms,
+/// and the image coordinates (line, sample offsets) of its corners.
+struct Triangle {
+    p0: (f64, f64),
+    /// w1 = (x − x0)·a1 + (y − y0)·b1, w2 = (x − x0)·a2 + (y − y0)·b2 (divided by the determinant).
+    a1: f64,
+    b1: f64,
+    a2: f64,
+    b2: f64,
+    img: [(f64, f64); 3],
+    degenerate: bool,
+}
+
+impl Triangle {
+    fn new(p0: (f64, f64), p1: (f64, f64), p2: (f64, f64), img: [(f64, f64); 3]) -> Self {
+        let det = (p1.0 - p0.0) * (p2.1 - p0.1) - (p2.0 - p0.0) * (p1.1 - p0.1);
+        Triangle {
+            p0,
+            a1: (p2.1 - p0.1) / det,
+            b1: -(p2.0 - p0.0) / det,
+            a2: -(p1.1 - p0.1) / det,
+            b2: (p1.0 - p0.0) / det,
+            img,
+            degenerate: det.abs() < 1e-12,
         }
     }
+
+    /// The interpolated image coordinate (line, sample offset) at (x, y) if it lies inside.
+    fn image_at(&self, x: f64, y: f64) -> Option<(f64, f64)> {
+        if self.degenerate {
+            return None;
+        }
+        let (dx, dy) = (x - self.p0.0, y - self.p0.1);
+        let w1 = dx * self.a1 + dy * self.b1;
+        let w2 = dx * self.a2 + dy * self.b2;
+        let w0 = 1.0 - w1 - w2;
+        if w0 < -1e-9 || w1 < -1e-9 || w2 < -1e-9 {
+            return None;
+        }
+        let [i0, i1, i2] = self.img;
+        Some((w0 * i0.0 + w1 * i1.0 + w2 * i2.0, w0 * i0.1 + w1 * i1.1 + w2 * i2.1))
+    }
+}
+
+/// The DN at a fractional image coordinate (line, sample index units, centres at integers)
+/// from a window of consecutive lines; lines outside it clamp to its ends.
+fn resample(window: &[LineData], pixels: usize, resampling: Resampling, fl: f64, fs: f64) -> u16 {
+    let n = pixels as i64;
+    let (first, last) = (window[0].line, window[window.len() - 1].line);
+    let dn_at = |l: i64, s: i64| -> Option<f64> {
+        let s = s.clamp(0, n - 1) as usize;
+        let d = window.get((l.clamp(first, last) - first) as usize)?;
+        Some(f64::from(d.dn[s]))
+    };
+    let value = match resampling {
+        Resampling::Nearest => dn_at(fl.round() as i64, fs.round() as i64),
+        Resampling::Bilinear => {
+            let (l0, s0) = (fl.floor(), fs.floor());
+            let (tl, ts) = (fl - l0, fs - s0);
+            let (l0, s0) = (l0 as i64, s0 as i64);
+            (|| {
+                let a = dn_at(l0, s0)? * (1.0 - ts) + dn_at(l0, s0 + 1)? * ts;
+                let b = dn_at(l0 + 1, s0)? * (1.0 - ts) + dn_at(l0 + 1, s0 + 1)? * ts;
+                Some(a * (1.0 - tl) + b * tl)
+            })()
+        }
+        Resampling::Cubic => {
+            let (l0, s0) = (fl.floor(), fs.floor());
+            let (wl, ws) = (cubic_weights(fl - l0), cubic_weights(fs - s0));
+            let (l0, s0) = (l0 as i64, s0 as i64);
+            (|| {
+                let mut acc = 0.0;
+                for (i, wli) in wl.iter().enumerate() {
+                    let mut row = 0.0;
+                    for (j, wsj) in ws.iter().enumerate() {
+                        row += wsj * dn_at(l0 - 1 + i as i64, s0 - 1 + j as i64)?;
+                    }
+                    acc += wli * row;
+                }
+                Some(acc)
+            })()
+        }
+    };
+    value.map(|v| v.round().clamp(1.0, 65535.0) as u16).unwrap_or(0)
 }
 
 #[cfg(test)]
@@ -250,12 +336,12 @@ mod tests {
         // Lines at northings −0.5, −1.5, …: cell (col, row) centre = sample col, line row.
         for l in 0..6 {
             let dn: Vec<u16> = (0..8).map(|s| (100 * l + s + 1) as u16).collect();
-            r.push_line(line(-(l as f64) - 0.5, 8), dn);
+            r.push_line(&line(-(l as f64) - 0.5, 8), dn);
         }
         // A jump of 3 m between lines 5 and 6 (footprint 1 m): the two cells between are holes.
         for l in 6..8 {
             let dn: Vec<u16> = (0..8).map(|s| (100 * l + s + 1) as u16).collect();
-            r.push_line(line(-(l as f64) - 2.5, 8), dn);
+            r.push_line(&line(-(l as f64) - 2.5, 8), dn);
         }
         let holes = r.finish();
         assert_eq!(r.dn.get(3 * 8 + 2), 303);

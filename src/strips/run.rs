@@ -21,7 +21,7 @@ use super::tiled::Tiled;
 use super::StripsError;
 use crate::export::atomic::write_atomic;
 use crate::georef::retro::{retro_csv, BlobTracker, Sighting, SightingContext, SurveyPoint};
-use crate::georef::{LineGeoreferencer, PoseSource, ScannerGeometry, Terrain, Utm};
+use crate::georef::{GroundPoint, LineGeoreferencer, PoseSource, ScannerGeometry, Terrain, Utm};
 use crate::tape::{Body, ReadOptions, Stream, Tape};
 
 /// Lines between the edge points kept for the coverage analysis.
@@ -261,20 +261,14 @@ pub fn georeference_tape(
             return Ok(());
         }
         let stamps: Vec<f64> = c.block.iter().map(|(i, _)| stamps_s[*i]).collect();
-        let mut ground = georef.block(poses, &stamps)?;
-        let corr = &corrections[c.k];
-        for p in ground.iter_mut().filter(|p| p.is_hit()) {
-            (p.east_m, p.north_m) = corr.apply(p.east_m, p.north_m);
-        }
+        let dn = c.block.drain(..).map(|(_, dn)| dn).collect();
+        let ground = block_into_strip(&georef, poses, &corrections[c.k], &stamps, dn, &mut c.raster)?;
         let mut igm = Vec::with_capacity(ground.len() * 3);
         for p in &ground {
             igm.extend_from_slice(&[p.east_m, p.north_m, p.height_m]);
         }
         c.igm.write_rows(&igm)?;
         c.missed += ground.iter().filter(|p| !p.is_hit()).count() as u64;
-        for ((_, dn), g) in c.block.drain(..).zip(ground.chunks(n)) {
-            c.raster.push_line(g.to_vec(), dn);
-        }
         Ok(())
     };
     let mut finish_row =
@@ -390,6 +384,53 @@ pub fn georeference_tape(
         coverage,
         seconds: started.elapsed().as_secs_f64(),
     })
+}
+
+/// One block of a row's lines: their ground points (the rays of every sample, in parallel),
+/// moved by the row's alignment correction and pushed into the strip; returns the points (the
+/// block's IGM rows).
+fn block_into_strip(
+    georef: &LineGeoreferencer,
+    poses: &dyn PoseSource,
+    correction: &RowCorrection,
+    stamps_s: &[f64],
+    dn: Vec<Vec<u16>>,
+    raster: &mut StripRaster,
+) -> Result<Vec<GroundPoint>, StripsError> {
+    let mut ground = georef.block(poses, stamps_s)?;
+    for p in ground.iter_mut().filter(|p| p.is_hit()) {
+        (p.east_m, p.north_m) = correction.apply(p.east_m, p.north_m);
+    }
+    raster.push_block(&ground, dn);
+    Ok(ground)
+}
+
+/// Georeferences and rasterizes one row whose lines are in memory (stamps in UTC seconds, DN
+/// per line) onto `window` and writes the strip GeoTIFF to `path`: pass 2 of
+/// [`georeference_tape`] for one row without the IGM, GLT and mosaic files, block by block as
+/// there. The benchmark against `gdalwarp -geoloc` times this (examples/georef_vs_gdalwarp.rs).
+/// Returns the strip's hole count.
+#[allow(clippy::too_many_arguments)]
+pub fn rasterize_row(
+    georef: &LineGeoreferencer,
+    poses: &dyn PoseSource,
+    correction: &RowCorrection,
+    stamps_s: &[f64],
+    dn: Vec<Vec<u16>>,
+    window: Grid,
+    opts: &GeorefOptions,
+    path: &Path,
+) -> Result<u64, StripsError> {
+    let mut raster = StripRaster::new(window, georef.scanner.pixels, georef.scanner.ifov_rad, opts.resampling);
+    let block = opts.block_lines.max(1);
+    let mut dn = dn.into_iter();
+    for stamps in stamps_s.chunks(block) {
+        let lines = dn.by_ref().take(stamps.len()).collect();
+        block_into_strip(georef, poses, correction, stamps, lines, &mut raster)?;
+    }
+    let holes = raster.finish();
+    write_tiled(path, &window, &[&raster.dn], "0")?;
+    Ok(holes)
 }
 
 /// A GeoTIFF on `grid` from tiled bands (pixel-interleaved), streamed row by row.

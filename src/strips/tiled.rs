@@ -7,6 +7,13 @@
 /// Side of a tile, cells.
 pub const TILE: usize = 64;
 
+/// The place of a cell in the tiles of a raster of a given size.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Slot {
+    tile: usize,
+    offset: usize,
+}
+
 /// A `cols` × `rows` raster of `T` (row-major cell index `row * cols + col`).
 #[derive(Debug, Clone)]
 pub struct Tiled<T> {
@@ -23,22 +30,31 @@ impl<T: Copy + PartialEq> Tiled<T> {
         Tiled { cols, rows, tiles_x, fill, tiles: vec![None; tiles_x * tiles_y] }
     }
 
-    fn locate(&self, idx: usize) -> (usize, usize) {
-        let (row, col) = (idx / self.cols, idx % self.cols);
-        ((row / TILE) * self.tiles_x + col / TILE, (row % TILE) * TILE + col % TILE)
+    /// Where cell (row, col) lives. Rasters of the same size share slots, so one lookup serves
+    /// several bands of a cell.
+    pub fn slot(&self, row: usize, col: usize) -> Slot {
+        Slot { tile: (row / TILE) * self.tiles_x + col / TILE, offset: (row % TILE) * TILE + col % TILE }
+    }
+
+    /// The value in a slot.
+    pub fn at(&self, s: Slot) -> T {
+        self.tiles[s.tile].as_ref().map_or(self.fill, |tile| tile[s.offset])
+    }
+
+    /// The cell in a slot, its tile allocated (filled) if it was not.
+    pub fn at_mut(&mut self, s: Slot) -> &mut T {
+        let fill = self.fill;
+        &mut self.tiles[s.tile].get_or_insert_with(|| vec![fill; TILE * TILE].into_boxed_slice())[s.offset]
     }
 
     /// The value of cell `idx`.
     pub fn get(&self, idx: usize) -> T {
-        let (t, o) = self.locate(idx);
-        self.tiles[t].as_ref().map_or(self.fill, |tile| tile[o])
+        self.at(self.slot(idx / self.cols, idx % self.cols))
     }
 
     /// Cell `idx`, its tile allocated (filled) if it was not.
     pub fn get_mut(&mut self, idx: usize) -> &mut T {
-        let (t, o) = self.locate(idx);
-        let fill = self.fill;
-        &mut self.tiles[t].get_or_insert_with(|| vec![fill; TILE * TILE].into_boxed_slice())[o]
+        self.at_mut(self.slot(idx / self.cols, idx % self.cols))
     }
 
     /// Row `row` into `out` (replaced).
