@@ -5,7 +5,7 @@
 //! `gdalwarp -geoloc -r near` resampling the same row's raw lines onto the same grid from the
 //! IGM dovetail wrote; target: dovetail ≥ 10× faster. Both start from what each needs in hand
 //! (dovetail: the decoded lines and the trajectory; gdalwarp: the raw lines and the IGM on
-//! disk) and end with the strip GeoTIFF written; dovetail's side includes the ray casting of
+//! disk) and end with the strip GeoTIFF written; each runs five times, the best time counts; dovetail's side includes the ray casting of
 //! every sample, which gdalwarp's leaves out (it reads the IGM). The two strips are compared
 //! (at least 99 % of the cells both define must be equal), and dovetail's strip must be
 //! byte-identical to the one of the whole `georeference_tape` run, whose time (tape read
@@ -34,6 +34,9 @@ fn plan(row_m: f64) -> String {
     )
 }
 
+/// Each side runs this many times and its best time counts (the least disturbed by other work).
+const REPEATS: usize = 5;
+
 const SCENARIO: &str = "plan = \"plan.toml\"\n[flight]\nrows = 1\ntransit_in_s = 5.0\ntransit_out_s = 5.0\n\
                         [scanner]\npixels = 256\nline_rate_hz = 70.0\n";
 
@@ -49,6 +52,17 @@ fn read_lines(tape: &Path, first: usize, end: usize) -> anyhow::Result<(Vec<f64>
         }
     }
     Ok((stamps, dn))
+}
+
+/// CPU time (user + system) of this process and of its waited-for children so far, s.
+fn cpu_s() -> (f64, f64) {
+    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    // After the command name `(…)` the fields start at 3 (state): utime, stime, cutime, cstime
+    // are fields 14–17, i.e. f[10..14] of the numbers that follow the state letter.
+    let after = stat.rsplit_once(')').map_or("", |(_, rest)| rest);
+    let f: Vec<f64> = after.split_whitespace().filter_map(|x| x.parse().ok()).collect();
+    let tick = |i: usize| f.get(i).copied().unwrap_or(0.0) / 100.0;
+    (tick(10) + tick(11), tick(12) + tick(13))
 }
 
 /// The samples of a single-band uint16 GeoTIFF.
@@ -99,18 +113,17 @@ fn main() -> anyhow::Result<()> {
     let georef = LineGeoreferencer { scanner: &scanner, terrain: &terrain, utm: Utm::from_epsg(s.epsg)? };
     let strip = d.join("strip.tif");
     let centre = (window.left_m + 0.5 * window.cols as f64, window.top_m - 0.5 * window.rows as f64);
-    let started = Instant::now();
-    rasterize_row(
-        &georef,
-        &poses,
-        &RowCorrection::identity(1, centre.0, centre.1),
-        &stamps,
-        dn,
-        window,
-        &opts,
-        &strip,
-    )?;
-    let ours_s = started.elapsed().as_secs_f64();
+    let correction = RowCorrection::identity(1, centre.0, centre.1);
+    let mut ours_s = f64::INFINITY;
+    let mut peak_bytes = 0;
+    let cpu0 = cpu_s();
+    for _ in 0..REPEATS {
+        let lines = dn.clone();
+        let started = Instant::now();
+        (_, peak_bytes) = rasterize_row(&georef, &poses, &correction, &stamps, lines, window, &opts, &strip)?;
+        ours_s = ours_s.min(started.elapsed().as_secs_f64());
+    }
+    let ours_cpu_s = (cpu_s().0 - cpu0.0) / REPEATS as f64;
     let ours = read_u16(&strip)?;
     anyhow::ensure!(ours == read_u16(&out.join("strips/row_01.tif"))?, "the row's strip differs from the whole run's");
 
@@ -120,30 +133,39 @@ fn main() -> anyhow::Result<()> {
     std::fs::write(&vrt_path, geolocation_vrt(&raw, width, lines, &igm, s.epsg))?;
     let (left, top, cols, rows) = (window.left_m, window.top_m, window.cols as f64, window.rows as f64);
     let warped = d.join("warped.tif");
-    let started = Instant::now();
-    let o = Command::new("gdalwarp")
-        .args(["-q", "-geoloc", "-t_srs", &format!("EPSG:{}", s.epsg), "-r", "near", "-dstnodata", "0", "-te"])
-        .args([left, top - rows, left + cols, top].map(|v| v.to_string()))
-        .args(["-ts", &cols.to_string(), &rows.to_string()])
-        .arg(&vrt_path)
-        .arg(&warped)
-        .output()?;
-    let gdal_s = started.elapsed().as_secs_f64();
-    anyhow::ensure!(o.status.success(), "gdalwarp: {}", String::from_utf8_lossy(&o.stderr));
+    let mut gdal_s = f64::INFINITY;
+    let cpu0 = cpu_s();
+    for _ in 0..REPEATS {
+        let _ = std::fs::remove_file(&warped);
+        let started = Instant::now();
+        let o = Command::new("gdalwarp")
+            .args(["-q", "-geoloc", "-t_srs", &format!("EPSG:{}", s.epsg), "-r", "near", "-dstnodata", "0", "-te"])
+            .args([left, top - rows, left + cols, top].map(|v| v.to_string()))
+            .args(["-ts", &cols.to_string(), &rows.to_string()])
+            .arg(&vrt_path)
+            .arg(&warped)
+            .output()?;
+        gdal_s = gdal_s.min(started.elapsed().as_secs_f64());
+        anyhow::ensure!(o.status.success(), "gdalwarp: {}", String::from_utf8_lossy(&o.stderr));
+    }
+    let gdal_cpu_s = (cpu_s().1 - cpu0.1) / REPEATS as f64;
     let theirs = read_u16(&warped)?;
     let both: Vec<(u16, u16)> =
         ours.iter().zip(&theirs).filter(|(a, b)| **a != 0 && **b != 0).map(|(a, b)| (*a, *b)).collect();
     let equal = both.iter().filter(|(a, b)| a == b).count() as f64 / both.len().max(1) as f64;
     println!(
         "one {row_km} km row ({lines} lines × {width} samples onto {} × {} cells, {} threads):\n  \
-         dovetail georeference + rasterize {ours_s:.3} s (rays of every sample, inverse mapping, resampling, strip GeoTIFF)\n  \
-         gdalwarp -geoloc -r near {gdal_s:.3} s (resampling from the IGM, GeoTIFF)\n  \
-         speed-up {:.1}× (target ≥ 10×); {:.2} % of the {} cells both define are equal (≥ 99 %)\n  \
+         dovetail georeference + rasterize {ours_s:.3} s (best of {REPEATS};  rays of every sample, inverse mapping, resampling, strip GeoTIFF; CPU {ours_cpu_s:.3} s per run)\n  \
+         gdalwarp -geoloc -r near {gdal_s:.3} s (best of {REPEATS}; resampling from the IGM, GeoTIFF; CPU {gdal_cpu_s:.3} s per run)\n  \
+         raster memory at most {:.1} MB (tiles under the recent lines: flat with the row's length)\n  \
+         speed-up {:.1}× in wall time (target ≥ 10×), {:.1}× in CPU time; {:.2} % of the {} cells both define are equal (≥ 99 %)\n  \
          whole georeference_tape run {whole_s:.3} s (tape read twice, retroreflectors, IGM, GLT, strip, mosaic, coverage)",
         row.cols,
         row.rows,
         rayon::current_num_threads(),
+        peak_bytes as f64 / 1e6,
         gdal_s / ours_s,
+        gdal_cpu_s / ours_cpu_s,
         100.0 * equal,
         both.len()
     );

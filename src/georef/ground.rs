@@ -14,7 +14,7 @@ use rayon::prelude::*;
 use super::flat::FlatPatch;
 use super::pose::{Pose, PoseSource};
 use super::scanner::ScannerGeometry;
-use super::terrain::{intersect, intersect_from, up_in_ecef, Hit, RayOrigin, Terrain};
+use super::terrain::{intersect, intersect_from, up_in_ecef, FlatTerrain, Hit, RayOrigin, Terrain};
 use super::utm::Utm;
 use super::GeorefError;
 
@@ -53,6 +53,10 @@ impl Ray {
         (-self.up_at_origin.dot(&self.dir_ecef)).clamp(-1.0, 1.0).asin()
     }
 }
+
+/// Widening of a line's box ([`LineGeoreferencer::line_box`]) for the chord's sag (2 mm over
+/// 300 m on the Earth's curvature) and rounding, m.
+pub const LINE_BOX_MARGIN_M: f64 = 0.05;
 
 /// R_ecef_from_enu at a geodetic point: columns east, north, up.
 pub fn ecef_from_enu(lat_deg: f64, lon_deg: f64) -> Matrix3<f64> {
@@ -142,6 +146,30 @@ impl LineGeoreferencer<'_> {
                 None => exact(&(ecef_from_body * r)),
             };
         }
+    }
+
+    /// A box (east/north min and max, grid CRS, m) that holds every ground point of the line
+    /// seen from `pose`: the rays of one line lie in a plane through the origin, which meets a
+    /// surface of constant height in a curve within millimetres of the chord between the edge
+    /// hits, and each ray meets the terrain between its hits on the flat surfaces at the
+    /// terrain's lowest and highest heights; so the box of those four edge hits, widened by
+    /// [`LINE_BOX_MARGIN_M`], holds the line. `None` when an edge ray misses (the caller then
+    /// cannot bound the line).
+    pub fn line_box(&self, pose: &Pose) -> Option<[f64; 4]> {
+        let (lo_m, hi_m) = self.terrain.bounds_m();
+        let n = self.scanner.pixels as f64;
+        let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+        for height_m in [lo_m, hi_m] {
+            let flat = FlatTerrain { height_m };
+            for sample in [0.5, n - 0.5] {
+                let ray = self.ray(pose, sample);
+                let hit = intersect(&flat, &ray.origin_ecef_m, &ray.dir_ecef)?;
+                let (e, nn) = self.utm.forward(hit.point.lat_deg, hit.point.lon_deg);
+                b = [b[0].min(e), b[1].min(nn), b[2].max(e), b[3].max(nn)];
+            }
+        }
+        let m = LINE_BOX_MARGIN_M;
+        Some([b[0] - m, b[1] - m, b[2] + m, b[3] + m])
     }
 
     /// The ground points of a block of lines (stamps in UTC seconds), in parallel; row-major,
@@ -238,6 +266,12 @@ mod tests {
                 worst = worst.max((q.range_m - one.range_m).abs()).max((q.height_m - one.height_m).abs());
             }
             assert!(worst < 1e-4, "worst {worst:.2e} m");
+            let b = g.line_box(&pose).unwrap();
+            assert!(line.iter().all(|p| p.east_m > b[0] && p.north_m > b[1] && p.east_m < b[2] && p.north_m < b[3]));
+            // Tight: the edges are within the margin of the box.
+            let (first, last) = (line[0], line[line.len() - 1]);
+            let e_lo = first.east_m.min(last.east_m);
+            assert!(e_lo - b[0] <= LINE_BOX_MARGIN_M + 1e-6, "{e_lo} vs {}", b[0]);
         }
     }
 }

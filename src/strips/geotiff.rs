@@ -3,15 +3,17 @@
 //! outer corner, a GeoKey directory with RasterPixelIsArea and the projected EPSG code, and
 //! GDAL_NODATA).
 //!
-//! The header and directory come first and the pixel data follow in order, so rows are written
-//! as they are produced (an IGM never sits whole in memory); the file is written under a
-//! temporary name and renamed into place by [`GeoTiffWriter::finish`]. (The `tiff` crate's
+//! The header and directory come first and the pixel data follow, so data are written as they
+//! are produced: rows in order for a stripped file (an IGM never sits whole in memory), or
+//! square tiles in any order for a tiled one (a strip's tiles as the lines pass them; the tile
+//! offsets are patched in at the end). The file is written under a temporary name and renamed
+//! into place by [`GeoTiffWriter::finish`]. (The `tiff` crate's
 //! encoder borrows itself while a strip is open, which does not fit a push pipeline; the crate
 //! is used to read rasters back.) Must not: leave a partial file under the final name, or
 //! write more than 4 GiB (classic TIFF).
 
 use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::{BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 use super::StripsError;
@@ -75,7 +77,7 @@ pub struct GeoRef {
     pub pixel_m: f64,
 }
 
-/// A GeoTIFF being written row by row.
+/// A GeoTIFF being written row by row, or tile by tile.
 pub struct GeoTiffWriter {
     path: PathBuf,
     tmp: PathBuf,
@@ -84,6 +86,26 @@ pub struct GeoTiffWriter {
     rows_left: u64,
     ty: SampleType,
     buf: Vec<u8>,
+    tiles: Option<TileLayout>,
+}
+
+/// Where the tiles of a tiled file went.
+struct TileLayout {
+    size: u32,
+    /// File offset of each tile's data, 0 until written.
+    offsets: Vec<u32>,
+    /// File offset of the TileOffsets array, patched by `finish`.
+    offsets_at: u64,
+    tile_bytes: u64,
+    /// Where the next tile goes.
+    end: u64,
+}
+
+/// How the pixel data are laid out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Layout {
+    Strips,
+    Tiles(u32),
 }
 
 const ROWS_PER_STRIP: u32 = 16;
@@ -121,10 +143,46 @@ impl GeoTiffWriter {
         geo: Option<&GeoRef>,
         nodata: Option<&str>,
     ) -> Result<Self, StripsError> {
+        Self::start(path, width, height, bands, ty, geo, nodata, Layout::Strips)
+    }
+
+    /// Starts a tiled `path` of `tile` × `tile` pixel tiles (a multiple of 16), written in any
+    /// order with [`write_tile`](Self::write_tile); tile t covers columns (t mod tiles_across)·tile
+    /// and rows (t div tiles_across)·tile, tiles_across = ⌈width / tile⌉.
+    #[allow(clippy::too_many_arguments)]
+    pub fn create_tiled(
+        path: &Path,
+        width: u32,
+        height: u32,
+        bands: u16,
+        ty: SampleType,
+        geo: Option<&GeoRef>,
+        nodata: Option<&str>,
+        tile: u32,
+    ) -> Result<Self, StripsError> {
+        Self::start(path, width, height, bands, ty, geo, nodata, Layout::Tiles(tile))
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn start(
+        path: &Path,
+        width: u32,
+        height: u32,
+        bands: u16,
+        ty: SampleType,
+        geo: Option<&GeoRef>,
+        nodata: Option<&str>,
+        layout: Layout,
+    ) -> Result<Self, StripsError> {
         let io = |e: std::io::Error| StripsError::Io { path: path.to_path_buf(), source: e };
         let row_bytes = u64::from(width) * u64::from(bands) * u64::from(ty.bytes());
-        let total = row_bytes * u64::from(height);
-        if total + (1 << 20) > u64::from(u32::MAX) || width == 0 || height == 0 || bands == 0 {
+        let (padded_w, padded_h) = match layout {
+            Layout::Strips => (width, height),
+            Layout::Tiles(t) => (width.div_ceil(t.max(1)) * t, height.div_ceil(t.max(1)) * t),
+        };
+        let total = u64::from(padded_w) * u64::from(padded_h) * u64::from(bands) * u64::from(ty.bytes());
+        let bad_tile = matches!(layout, Layout::Tiles(t) if t == 0 || t % 16 != 0);
+        if total + (1 << 20) > u64::from(u32::MAX) || width == 0 || height == 0 || bands == 0 || bad_tile {
             return Err(StripsError::Raster {
                 path: path.to_path_buf(),
                 detail: format!("{width} × {height} × {bands} samples do not fit a classic TIFF (or are empty)"),
@@ -137,13 +195,26 @@ impl GeoTiffWriter {
         ifd.short(258, &vec![(ty.bytes() * 8) as u16; bands as usize]);
         ifd.short(259, &[1]);
         ifd.short(262, &[1]);
-        ifd.long(273, &vec![0; strips as usize]); // patched below
         ifd.short(277, &[bands]);
-        ifd.long(278, &[ROWS_PER_STRIP]);
-        let counts: Vec<u32> = (0..strips)
-            .map(|s| ((height - s * ROWS_PER_STRIP).min(ROWS_PER_STRIP) as u64 * row_bytes) as u32)
-            .collect();
-        ifd.long(279, &counts);
+        let (offsets_tag, pieces) = match layout {
+            Layout::Strips => {
+                ifd.long(273, &vec![0; strips as usize]); // patched below
+                ifd.long(278, &[ROWS_PER_STRIP]);
+                let counts: Vec<u32> = (0..strips)
+                    .map(|s| ((height - s * ROWS_PER_STRIP).min(ROWS_PER_STRIP) as u64 * row_bytes) as u32)
+                    .collect();
+                ifd.long(279, &counts);
+                (273, strips)
+            }
+            Layout::Tiles(t) => {
+                let n = (padded_w / t) * (padded_h / t);
+                ifd.long(322, &[t]);
+                ifd.long(323, &[t]);
+                ifd.long(324, &vec![0; n as usize]); // patched by `finish`
+                ifd.long(325, &vec![t * t * u32::from(bands) * ty.bytes(); n as usize]);
+                (324, n)
+            }
+        };
         ifd.short(284, &[1]);
         if bands > 1 {
             ifd.short(338, &vec![0; bands as usize - 1]);
@@ -180,16 +251,29 @@ impl GeoTiffWriter {
             }
         }
         let data_start = (ifd_end + extra.len() as u32).div_ceil(8) * 8;
-        // Patch the strip offsets now that the data start is known.
-        let strip_offsets: Vec<u8> =
-            (0..strips).flat_map(|s| (data_start + s * ROWS_PER_STRIP * row_bytes as u32).to_le_bytes()).collect();
-        let pos = ifd.entries.iter().position(|e| e.0 == 273).unwrap_or(0);
-        if let Some(off) = offsets[pos] {
-            let at = (off - ifd_end) as usize;
-            extra[at..at + strip_offsets.len()].copy_from_slice(&strip_offsets);
-        } else {
-            ifd.entries[pos].3 = strip_offsets;
+        // Patch the strip offsets now that the data start is known (tiles: at the end).
+        let pos = ifd.entries.iter().position(|e| e.0 == offsets_tag).unwrap_or(0);
+        if layout == Layout::Strips {
+            let strip_offsets: Vec<u8> =
+                (0..strips).flat_map(|s| (data_start + s * ROWS_PER_STRIP * row_bytes as u32).to_le_bytes()).collect();
+            if let Some(off) = offsets[pos] {
+                let at = (off - ifd_end) as usize;
+                extra[at..at + strip_offsets.len()].copy_from_slice(&strip_offsets);
+            } else {
+                ifd.entries[pos].3 = strip_offsets;
+            }
         }
+        let tiles = match layout {
+            Layout::Strips => None,
+            Layout::Tiles(t) => Some(TileLayout {
+                size: t,
+                offsets: vec![0; pieces as usize],
+                // Out of line, or (one tile) inline in the entry's value field.
+                offsets_at: u64::from(offsets[pos].unwrap_or(8 + 2 + 12 * pos as u32 + 8)),
+                tile_bytes: u64::from(t) * u64::from(t) * u64::from(bands) * u64::from(ty.bytes()),
+                end: u64::from(data_start),
+            }),
+        };
         let mut head = Vec::with_capacity(data_start as usize);
         head.extend_from_slice(b"II*\0");
         head.extend_from_slice(&8u32.to_le_bytes());
@@ -221,10 +305,36 @@ impl GeoTiffWriter {
             tmp,
             out: Some(out),
             row_bytes,
-            rows_left: u64::from(height),
+            rows_left: if tiles.is_some() { 0 } else { u64::from(height) },
             ty,
             buf: Vec::new(),
+            tiles,
         })
+    }
+
+    /// Writes tile `index` (`tile` × `tile` pixel-interleaved samples, rows beyond the image
+    /// padding) of a tiled file; each tile exactly once.
+    pub fn write_tile<T: Sample>(&mut self, index: usize, samples: &[T]) -> Result<(), StripsError> {
+        let path = self.path.clone();
+        let bad = |detail: &str| StripsError::Raster { path: path.clone(), detail: detail.into() };
+        let layout = self.tiles.as_mut().ok_or_else(|| bad("not a tiled file"))?;
+        let bytes = samples.len() as u64 * u64::from(self.ty.bytes());
+        if T::TYPE != self.ty || bytes != layout.tile_bytes {
+            return Err(bad("a tile of the wrong type or size"));
+        }
+        match layout.offsets.get(index) {
+            Some(0) => {}
+            Some(_) => return Err(bad(&format!("tile {index} written twice"))),
+            None => return Err(bad(&format!("tile {index} is outside the image"))),
+        }
+        layout.offsets[index] = layout.end as u32;
+        layout.end += bytes;
+        self.buf.clear();
+        for &v in samples {
+            v.put(&mut self.buf);
+        }
+        let out = self.out.as_mut().ok_or_else(|| bad("writer finished"))?;
+        out.write_all(&self.buf).map_err(|e| StripsError::Io { path: path.clone(), source: e })
     }
 
     /// Appends whole rows (pixel-interleaved samples).
@@ -259,8 +369,21 @@ impl GeoTiffWriter {
                 detail: format!("{} rows missing", self.rows_left),
             });
         }
+        if let Some(t) = &self.tiles {
+            if let Some(k) = t.offsets.iter().position(|&o| o == 0) {
+                return Err(StripsError::Raster {
+                    path: self.path.clone(),
+                    detail: format!("tile {k} of {} (size {}) never written", t.offsets.len(), t.size),
+                });
+            }
+        }
         if let Some(out) = self.out.take() {
-            let file = out.into_inner().map_err(|e| io(&self.path, e.into_error()))?;
+            let mut file = out.into_inner().map_err(|e| io(&self.path, e.into_error()))?;
+            if let Some(t) = &self.tiles {
+                let bytes: Vec<u8> = t.offsets.iter().flat_map(|o| o.to_le_bytes()).collect();
+                file.seek(SeekFrom::Start(t.offsets_at)).map_err(|e| io(&self.path, e))?;
+                file.write_all(&bytes).map_err(|e| io(&self.path, e))?;
+            }
             file.sync_all().map_err(|e| io(&self.path, e))?;
         }
         std::fs::rename(&self.tmp, &self.path).map_err(|e| io(&self.path, e))
@@ -309,6 +432,49 @@ mod tests {
             tiff::decoder::DecodingResult::U16(v) => assert_eq!(v, data),
             _ => panic!("type"),
         }
+        // Tiled, tiles written out of order: the same image.
+        let pt = dir.path().join("t.tif");
+        let (w, h, t) = (40usize, 70usize, 16usize);
+        let image: Vec<u16> = (0..w * h).map(|i| (i % 65521) as u16 + 1).collect();
+        let mut wr =
+            GeoTiffWriter::create_tiled(&pt, w as u32, h as u32, 1, SampleType::U16, Some(&geo), Some("0"), 16)
+                .unwrap();
+        let (tx, ty) = (w.div_ceil(t), h.div_ceil(t));
+        for k in (0..tx * ty).rev() {
+            let (c0, r0) = ((k % tx) * t, (k / tx) * t);
+            let tile: Vec<u16> = (0..t * t)
+                .map(|o| {
+                    let (r, c) = (r0 + o / t, c0 + o % t);
+                    if r < h && c < w {
+                        image[r * w + c]
+                    } else {
+                        0
+                    }
+                })
+                .collect();
+            wr.write_tile(k, &tile).unwrap();
+        }
+        assert!(wr.write_tile(0, &vec![0u16; t * t]).is_err(), "a tile twice");
+        wr.finish().unwrap();
+        let mut dec = tiff::decoder::Decoder::new(std::fs::File::open(&pt).unwrap()).unwrap();
+        match dec.read_image().unwrap() {
+            tiff::decoder::DecodingResult::U16(v) => assert_eq!(v, image),
+            _ => panic!("type"),
+        }
+        let one = dir.path().join("one.tif");
+        let mut wr = GeoTiffWriter::create_tiled(&one, 5, 3, 1, SampleType::U16, None, None, 16).unwrap();
+        wr.write_tile(0, &(1..=256u16).collect::<Vec<_>>()).unwrap();
+        wr.finish().unwrap();
+        let mut dec = tiff::decoder::Decoder::new(std::fs::File::open(&one).unwrap()).unwrap();
+        match dec.read_image().unwrap() {
+            tiff::decoder::DecodingResult::U16(v) => {
+                assert_eq!(v, [1, 2, 3, 4, 5, 17, 18, 19, 20, 21, 33, 34, 35, 36, 37])
+            }
+            _ => panic!("type"),
+        }
+        let missing =
+            GeoTiffWriter::create_tiled(&dir.path().join("m.tif"), 40, 70, 1, SampleType::U16, None, None, 16).unwrap();
+        assert!(missing.finish().is_err(), "tiles never written");
         let p3 = dir.path().join("b.tif");
         let d3: Vec<f64> = (0..(5 * 3 * 3)).map(|i| i as f64 * 0.5).collect();
         write_raster(&p3, 5, 3, 3, &d3, None, None).unwrap();

@@ -13,13 +13,17 @@
 //! values, which are then applied in line order with the nadir-most rule, so the result is the
 //! same for any thread count and block size. Only the block and the three lines before it are
 //! held, and the output cells live in tiles allocated where the footprint falls
-//! ([`super::tiled`]), so memory is bounded by line blocks and the footprint, not by the raw
-//! strip or its bounding box. Must not: fill a hole, or resample a sample twice.
+//! ([`super::tiled`]). Given each line's footprint box beforehand ([`StripRaster::schedule`]),
+//! the raster knows the last pair of lines that can reach each tile, and hands a tile out
+//! ([`StripRaster::take_finished`]) as soon as that pair is done: the tiles in memory are then
+//! those under the recent lines, bounded by the block and the swath, not by the strip's
+//! length. Must not: fill a hole, resample a sample twice, or hand out a tile a later line
+//! can still reach.
 
 use rayon::prelude::*;
 
 use super::grid::Grid;
-use super::tiled::{Slot, Tiled};
+use super::tiled::{Slot, Tiled, TILE};
 use crate::georef::GroundPoint;
 
 /// The resampling kernel.
@@ -64,16 +68,58 @@ pub struct StripRaster {
     lines: i64,
     /// The next pair (first line of its two) to rasterize.
     next_pair: i64,
+    /// Tiles in the order they finish: (last pair that can reach the tile, tile index).
+    finish_order: Vec<(i64, usize)>,
+    /// How many of `finish_order` were handed out.
+    handed_out: usize,
+    /// Which tiles were handed out.
+    out: Vec<bool>,
+    /// Lines the schedule knows of (a later line holds every tile back to the end).
+    scheduled_lines: i64,
+    /// Hole and defined cells of the tiles handed out.
+    holes_out: u64,
+    defined_out: u64,
+    /// Candidates that fell in a tile already handed out (a broken footprint bound; must be 0).
+    pub late_cells: u64,
+    done: bool,
+}
+
+/// A finished tile of the strip: TILE × TILE cells row-major (cells beyond the strip's edge
+/// included, as nodata).
+pub struct FinishedTile {
+    pub index: usize,
+    pub dn: Box<[u16]>,
+    pub glt_line: Box<[i32]>,
+    pub glt_sample: Box<[i32]>,
+    pub score: Box<[f32]>,
 }
 
 /// What a quad gives one cell: where, the image coordinate, and the resampled value; or that
 /// the cell lies in a gap no raw sample covers.
 struct Candidate {
     cell: Slot,
-    line: f64,
-    sample: f64,
+    /// The nearest raw sample (row-local line, sample) and its nadir score.
+    line: i32,
+    sample: i32,
+    score: f32,
     value: u16,
     covered: bool,
+}
+
+/// Rounds a coordinate that is at least −0.5 to the nearest integer (halves up): `f64::round`
+/// without the library call.
+fn round_nonneg(x: f64) -> i64 {
+    (x + 0.5) as i64
+}
+
+/// The cell span [floor(lo), ceil(hi)) of an interval of continuous cell coordinates, clipped
+/// to [0, len).
+fn cell_span(lo: f64, hi: f64, len: usize) -> (usize, usize) {
+    let start = lo.max(0.0) as usize; // truncation is floor for non-negative values
+    let hi = hi.max(0.0);
+    let end = hi as usize;
+    let end = if (end as f64) < hi { end + 1 } else { end };
+    (start.min(len), end.min(len))
 }
 
 fn cubic_weights(t: f64) -> [f64; 4] {
@@ -109,7 +155,51 @@ impl StripRaster {
             held: Vec::new(),
             lines: 0,
             next_pair: 0,
+            finish_order: Vec::new(),
+            handed_out: 0,
+            out: Vec::new(),
+            scheduled_lines: 0,
+            late_cells: 0,
+            holes_out: 0,
+            defined_out: 0,
+            done: false,
         }
+    }
+
+    /// Sets when each tile finishes from the footprint of every line the strip will get
+    /// (east/north min and max of the line's ground points, grid CRS, m; `None` for a line with
+    /// no hit): pair a (lines a, a + 1) reaches at most the box around both footprints, widened
+    /// by a cell. Without a schedule every tile finishes with the strip.
+    pub fn schedule(&mut self, line_boxes: &[Option<[f64; 4]>]) {
+        let mut last = vec![-1i64; self.dn.tile_count()];
+        let tiles_across = self.dn.tiles_across();
+        let grid = self.grid;
+        let tile_span = |lo: f64, hi: f64, len: usize| -> (usize, usize) {
+            let (a, b) = cell_span(lo - 1.0, hi + 1.0, len);
+            (a / TILE, b.div_ceil(TILE))
+        };
+        for (a, pair) in line_boxes.windows(2).enumerate() {
+            let boxes: Vec<&[f64; 4]> = pair.iter().flatten().collect();
+            if boxes.is_empty() {
+                continue;
+            }
+            let b = boxes.iter().fold([f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY], |u, b| {
+                [u[0].min(b[0]), u[1].min(b[1]), u[2].max(b[2]), u[3].max(b[3])]
+            });
+            let (c0, r1) = grid.col_row(b[0], b[1]);
+            let (c1, r0) = grid.col_row(b[2], b[3]);
+            let (tx0, tx1) = tile_span(c0, c1, grid.cols);
+            let (ty0, ty1) = tile_span(r0, r1, grid.rows);
+            for ty in ty0..ty1 {
+                for tx in tx0..tx1 {
+                    last[ty * tiles_across + tx] = a as i64;
+                }
+            }
+        }
+        self.finish_order = last.into_iter().enumerate().map(|(t, a)| (a, t)).collect();
+        self.finish_order.sort_unstable();
+        self.out = vec![false; self.dn.tile_count()];
+        self.scheduled_lines = line_boxes.len() as i64;
     }
 
     /// Adds the next raw line (its ground points and DN, `pixels` each).
@@ -140,13 +230,56 @@ impl StripRaster {
         self.rasterize_pairs(self.lines - 3);
     }
 
-    /// Rasterizes the last pair; returns the number of hole cells.
+    /// Rasterizes the last pair; returns the number of hole cells of the whole strip.
     pub fn finish(&mut self) -> u64 {
         self.rasterize_pairs(self.lines - 2);
         self.held.clear();
-        let mut holes = 0;
+        self.done = true;
+        let mut holes = self.holes_out;
         self.gap.for_each_set(|i, _| holes += u64::from(self.glt_line.get(i) < 0));
         holes
+    }
+
+    /// Hands out the tiles no later line can reach (after [`Self::finish`]: all the rest), in
+    /// the order they finished, and lets go of their memory.
+    pub fn take_finished(&mut self) -> Vec<FinishedTile> {
+        if self.finish_order.is_empty() && !self.done {
+            return Vec::new();
+        }
+        if self.done && self.handed_out == self.finish_order.len() {
+            // No schedule: every tile at the end, once.
+            if self.finish_order.is_empty() {
+                self.finish_order = (0..self.dn.tile_count()).map(|t| (-1, t)).collect();
+            } else {
+                return Vec::new();
+            }
+        }
+        let mut out = Vec::new();
+        while let Some(&(last, t)) = self.finish_order.get(self.handed_out) {
+            if !self.done && (last >= self.next_pair || self.lines > self.scheduled_lines) {
+                break;
+            }
+            self.handed_out += 1;
+            if let Some(o) = self.out.get_mut(t) {
+                *o = true;
+            }
+            let gap = self.gap.take_tile(t);
+            let tile = FinishedTile {
+                index: t,
+                dn: self.dn.take_tile(t),
+                glt_line: self.glt_line.take_tile(t),
+                glt_sample: self.glt_sample.take_tile(t),
+                score: self.score.take_tile(t),
+            };
+            let (r0, c0) = self.dn.tile_origin(t);
+            for (o, (&g, &l)) in gap.iter().zip(tile.glt_line.iter()).enumerate() {
+                let inside = r0 + o / TILE < self.grid.rows && c0 + o % TILE < self.grid.cols;
+                self.holes_out += u64::from(inside && g && l < 0);
+                self.defined_out += u64::from(inside && l >= 0);
+            }
+            out.push(tile);
+        }
+        out
     }
 
     /// Rasterizes the pairs from `next_pair` to `last` in parallel, applies their candidates in
@@ -156,18 +289,20 @@ impl StripRaster {
             let held = &self.held;
             let candidates: Vec<Vec<Candidate>> =
                 (self.next_pair..=last).into_par_iter().map(|a| self.pair_candidates(held, a)).collect();
-            let centre = self.pixels as f64 / 2.0;
             for c in candidates.into_iter().flatten() {
+                if self.out.get(c.cell.tile()).copied().unwrap_or(false) {
+                    self.late_cells += 1;
+                    continue;
+                }
                 if !c.covered {
                     *self.gap.at_mut(c.cell) = true;
                     continue;
                 }
-                let score = (c.sample + 0.5 - centre).abs() as f32;
-                if self.glt_line.at(c.cell) < 0 || score < self.score.at(c.cell) {
+                if self.glt_line.at(c.cell) < 0 || c.score < self.score.at(c.cell) {
                     *self.dn.at_mut(c.cell) = c.value;
-                    *self.glt_line.at_mut(c.cell) = c.line.round() as i32;
-                    *self.glt_sample.at_mut(c.cell) = c.sample.round() as i32;
-                    *self.score.at_mut(c.cell) = score;
+                    *self.glt_line.at_mut(c.cell) = c.line;
+                    *self.glt_sample.at_mut(c.cell) = c.sample;
+                    *self.score.at_mut(c.cell) = c.score;
                 }
             }
             self.next_pair = last + 1;
@@ -178,16 +313,28 @@ impl StripRaster {
         self.held.drain(..drop);
     }
 
+    /// Memory held by the output tiles and the held lines, bytes.
+    pub fn memory_bytes(&self) -> usize {
+        let tiles = self.dn.allocated_bytes()
+            + self.glt_line.allocated_bytes()
+            + self.glt_sample.allocated_bytes()
+            + self.score.allocated_bytes()
+            + self.gap.allocated_bytes();
+        let per_sample = std::mem::size_of::<(f64, f64)>() + std::mem::size_of::<f64>() + std::mem::size_of::<u16>();
+        tiles + self.held.len() * self.pixels * per_sample
+    }
+
     /// Defined (non-nodata) cells.
     pub fn defined(&self) -> u64 {
-        let mut n = 0;
+        let mut n = self.defined_out;
         self.glt_line.for_each_set(|_, _| n += 1);
         n
     }
 
     /// The candidates of the quads between lines `a` and `a + 1`, in quad and cell order.
     fn pair_candidates(&self, held: &[LineData], a: i64) -> Vec<Candidate> {
-        let mut out = Vec::new();
+        let mut out = Vec::with_capacity(4 * self.pixels);
+        let centre = self.pixels as f64 / 2.0;
         let first = held[0].line;
         let (la, lb) = (&held[(a - first) as usize], &held[(a + 1 - first) as usize]);
         // Lines outside the held ones clamp to the first line of the strip and the last pushed.
@@ -205,10 +352,16 @@ impl StripRaster {
             if xy.iter().any(|p| !p.0.is_finite()) {
                 continue;
             }
-            let min_c = xy.iter().map(|p| p.0).fold(f64::INFINITY, f64::min).floor().max(0.0) as usize;
-            let max_c = xy.iter().map(|p| p.0).fold(f64::NEG_INFINITY, f64::max).ceil().min(cols as f64) as usize;
-            let min_r = xy.iter().map(|p| p.1).fold(f64::INFINITY, f64::min).floor().max(0.0) as usize;
-            let max_r = xy.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max).ceil().min(rows as f64) as usize;
+            let (min_c, max_c) = cell_span(
+                xy.iter().map(|p| p.0).fold(f64::INFINITY, f64::min),
+                xy.iter().map(|p| p.0).fold(f64::NEG_INFINITY, f64::max),
+                cols,
+            );
+            let (min_r, max_r) = cell_span(
+                xy.iter().map(|p| p.1).fold(f64::INFINITY, f64::min),
+                xy.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max),
+                rows,
+            );
             if min_c >= max_c || min_r >= max_r {
                 continue;
             }
@@ -227,7 +380,14 @@ impl StripRaster {
                     let covered = tl.min(1.0 - tl) * gap_along <= half_footprint;
                     let (line, sample) = (a as f64 + tl, s as f64 + ts);
                     let value = if covered { resample(lines, n, self.resampling, line, sample) } else { 0 };
-                    out.push(Candidate { cell: self.dn.slot(row, col), line, sample, value, covered });
+                    out.push(Candidate {
+                        cell: self.dn.slot(row, col),
+                        line: round_nonneg(line) as i32,
+                        sample: round_nonneg(sample) as i32,
+                        score: (sample + 0.5 - centre).abs() as f32,
+                        value,
+                        covered,
+                    });
                 }
             }
         }
@@ -251,12 +411,13 @@ struct Triangle {
 impl Triangle {
     fn new(p0: (f64, f64), p1: (f64, f64), p2: (f64, f64), img: [(f64, f64); 3]) -> Self {
         let det = (p1.0 - p0.0) * (p2.1 - p0.1) - (p2.0 - p0.0) * (p1.1 - p0.1);
+        let inv = 1.0 / det;
         Triangle {
             p0,
-            a1: (p2.1 - p0.1) / det,
-            b1: -(p2.0 - p0.0) / det,
-            a2: -(p1.1 - p0.1) / det,
-            b2: (p1.0 - p0.0) / det,
+            a1: (p2.1 - p0.1) * inv,
+            b1: -(p2.0 - p0.0) * inv,
+            a2: -(p1.1 - p0.1) * inv,
+            b2: (p1.0 - p0.0) * inv,
             img,
             degenerate: det.abs() < 1e-12,
         }
@@ -290,7 +451,7 @@ fn resample(window: &[LineData], pixels: usize, resampling: Resampling, fl: f64,
         Some(f64::from(d.dn[s]))
     };
     let value = match resampling {
-        Resampling::Nearest => dn_at(fl.round() as i64, fs.round() as i64),
+        Resampling::Nearest => dn_at(round_nonneg(fl), round_nonneg(fs)),
         Resampling::Bilinear => {
             let (l0, s0) = (fl.floor(), fs.floor());
             let (tl, ts) = (fl - l0, fs - s0);
@@ -318,7 +479,7 @@ fn resample(window: &[LineData], pixels: usize, resampling: Resampling, fl: f64,
             })()
         }
     };
-    value.map(|v| v.round().clamp(1.0, 65535.0) as u16).unwrap_or(0)
+    value.map(|v| round_nonneg(v.clamp(1.0, 65535.0)) as u16).unwrap_or(0)
 }
 
 #[cfg(test)]
@@ -351,5 +512,67 @@ mod tests {
         assert_eq!(holes, 2 * 8);
         assert_eq!(r.glt_line.get(7 * 8 + 3), -1);
         assert_eq!(r.dn.get(8 * 8 + 3), 604);
+    }
+
+    /// Tiles handed out as the lines pass them equal the tiles of the same strip kept whole to
+    /// the end, none is reached after it was handed out, and the memory held stays under the
+    /// recent lines: the same for a strip twice as long, a fraction of the whole strip's.
+    #[test]
+    fn a_scheduled_strip_hands_out_the_same_tiles_early() {
+        let n = 40usize;
+        // A row flown south-east at 1 m per line, samples 1 m apart across, slightly wavy.
+        let ground = |l: usize| -> Vec<GroundPoint> {
+            let (along, wave) = (l as f64, 0.3 * (l as f64 / 17.0).sin());
+            (0..n)
+                .map(|s| {
+                    let across = s as f64 + 0.5 + wave;
+                    let (e, nn) = (0.6 * along + 0.8 * across, -0.8 * along + 0.6 * across);
+                    GroundPoint { east_m: 5.0 + e, north_m: -5.0 + nn, height_m: 0.0, range_m: 100.0 }
+                })
+                .collect()
+        };
+        let dn = |l: usize| -> Vec<u16> { (0..n).map(|s| (1 + (l * 7 + s * 3) % 4000) as u16).collect() };
+        let grid = Grid { epsg: 32613, pixel_m: 1.0, left_m: 0.0, top_m: 0.0, cols: 1900, rows: 2450 };
+        let run = |scheduled: bool, lines: usize| -> (Vec<(usize, Vec<u16>, Vec<i32>)>, usize, u64) {
+            let mut r = StripRaster::new(grid, n, 0.01, Resampling::Bilinear);
+            if scheduled {
+                let boxes: Vec<Option<[f64; 4]>> =
+                    (0..lines)
+                        .map(|l| {
+                            let g = ground(l);
+                            Some(g.iter().fold(
+                                [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY],
+                                |b, p| {
+                                    [b[0].min(p.east_m), b[1].min(p.north_m), b[2].max(p.east_m), b[3].max(p.north_m)]
+                                },
+                            ))
+                        })
+                        .collect();
+                r.schedule(&boxes);
+            }
+            let (mut tiles, mut peak) = (Vec::new(), 0);
+            for block in (0..lines).collect::<Vec<_>>().chunks(100) {
+                let g: Vec<GroundPoint> = block.iter().flat_map(|&l| ground(l)).collect();
+                r.push_block(&g, block.iter().map(|&l| dn(l)).collect());
+                peak = peak.max(r.memory_bytes());
+                tiles.extend(r.take_finished().into_iter().map(|t| (t.index, t.dn.to_vec(), t.glt_line.to_vec())));
+            }
+            let holes = r.finish();
+            tiles.extend(r.take_finished().into_iter().map(|t| (t.index, t.dn.to_vec(), t.glt_line.to_vec())));
+            assert_eq!(r.late_cells, 0);
+            tiles.sort_by_key(|t| t.0);
+            (tiles, peak, holes)
+        };
+        let (whole, whole_peak, whole_holes) = run(false, 1500);
+        let (early, early_peak, early_holes) = run(true, 1500);
+        let (_, twice_whole_peak, _) = run(false, 3000);
+        let (_, twice_early_peak, _) = run(true, 3000);
+        assert_eq!(whole.len(), grid.cols.div_ceil(TILE) * grid.rows.div_ceil(TILE));
+        assert!(whole.iter().any(|t| t.2.iter().any(|&l| l > 1000)), "the strip reaches its last lines");
+        assert!(whole == early, "the early tiles differ from the whole strip's");
+        assert_eq!(whole_holes, early_holes);
+        assert!(early_peak * 5 < whole_peak, "held {early_peak} B of {whole_peak} B");
+        assert!(twice_whole_peak as f64 > 1.8 * whole_peak as f64, "{twice_whole_peak} vs {whole_peak}");
+        assert!((twice_early_peak as f64) < 1.1 * early_peak as f64, "{twice_early_peak} vs {early_peak}");
     }
 }

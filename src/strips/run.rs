@@ -9,15 +9,17 @@
 //! Must not: hold more than a block of raw lines, or write a file in place.
 
 use std::path::{Path, PathBuf};
+
+use rayon::prelude::*;
 use std::time::Instant;
 
 use super::align::{align, Alignment, RowCorrection};
 use super::coverage::{analyse, PairCoverage, RowEdges};
 use super::geotiff::{GeoTiffWriter, Sample, SampleType};
 use super::grid::Grid;
-use super::raster::{Resampling, StripRaster};
+use super::raster::{FinishedTile, Resampling, StripRaster};
 use super::rows::{find_rows, RowSpan};
-use super::tiled::Tiled;
+use super::tiled::{Tiled, TILE};
 use super::StripsError;
 use crate::export::atomic::write_atomic;
 use crate::georef::retro::{retro_csv, BlobTracker, Sighting, SightingContext, SurveyPoint};
@@ -170,11 +172,13 @@ pub fn georeference_tape(
     let georef = LineGeoreferencer { scanner: &scanner, terrain, utm };
     let mut boxes = Vec::new();
     let mut edges = Vec::new();
+    let mut line_boxes: Vec<Option<[f64; 4]>> = vec![None; stamps_s.len()];
     for r in &rows {
         let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
         let mut e = RowEdges { row: r.number, ..RowEdges::default() };
         for i in r.first_line..r.end_line {
             let pose = poses.pose_at(stamps_s[i])?;
+            line_boxes[i] = georef.line_box(&pose);
             let keep_edge = (i - r.first_line) % EDGE_EVERY_LINES == 0 || i + 1 == r.end_line;
             for (k, s) in [0.5, n as f64 / 2.0, n as f64 - 0.5].into_iter().enumerate() {
                 let p = georef.ground(&georef.ray(&pose, s));
@@ -243,60 +247,54 @@ pub fn georeference_tape(
     });
     let px = opts.pixel_m;
     let grid = Grid::covering(utm.epsg(), px, all[0] - px, all[1] - px, all[2] + px, all[3] + px);
-    let mut mosaic_dn = Tiled::new(grid.cols, grid.rows, 0u16);
-    let mut mosaic_score = Tiled::new(grid.cols, grid.rows, f32::INFINITY);
+    let mosaic_dn = Tiled::new(grid.cols, grid.rows, 0u16);
+    let mosaic_score = Tiled::new(grid.cols, grid.rows, f32::INFINITY);
     let strips_dir = out.join("strips");
     // Pass 2.
     let mut row_summaries = Vec::new();
     struct Current {
         k: usize,
         raster: StripRaster,
+        files: StripFiles,
         igm: GeoTiffWriter,
         block: Vec<(usize, Vec<u16>)>,
         missed: u64,
+        holes: u64,
+        pipeline: RowPipeline,
     }
+    let mut mosaic = Mosaic { dn: mosaic_dn, score: mosaic_score, grid };
     let mut cur: Option<Current> = None;
-    let mut flush = |c: &mut Current| -> Result<(), StripsError> {
-        if c.block.is_empty() {
-            return Ok(());
-        }
+    let block_to_files = |c: &mut Current| -> Result<(), StripsError> {
         let stamps: Vec<f64> = c.block.iter().map(|(i, _)| stamps_s[*i]).collect();
         let dn = c.block.drain(..).map(|(_, dn)| dn).collect();
-        let ground = block_into_strip(&georef, poses, &corrections[c.k], &stamps, dn, &mut c.raster)?;
+        let ground = c.pipeline.push(&georef, poses, &corrections[c.k], &stamps, dn, &mut c.raster)?;
         let mut igm = Vec::with_capacity(ground.len() * 3);
-        for p in &ground {
+        for p in ground {
             igm.extend_from_slice(&[p.east_m, p.north_m, p.height_m]);
         }
         c.igm.write_rows(&igm)?;
         c.missed += ground.iter().filter(|p| !p.is_hit()).count() as u64;
         Ok(())
     };
+    // Georeferences the block of lines held, and at the row's end the last pair; writes the
+    // tiles the raster finished.
+    let mut flush = |c: &mut Current, last: bool| -> Result<(), StripsError> {
+        if !c.block.is_empty() {
+            block_to_files(c)?;
+        }
+        if last {
+            c.pipeline.flush(&mut c.raster);
+            c.holes = c.raster.finish();
+        }
+        c.files.put(c.raster.take_finished(), Some(&mut mosaic))
+    };
     let mut finish_row =
-        |c: Current, flush: &mut dyn FnMut(&mut Current) -> Result<(), StripsError>| -> Result<(), StripsError> {
+        |c: Current, flush: &mut dyn FnMut(&mut Current, bool) -> Result<(), StripsError>| -> Result<(), StripsError> {
             let mut c = c;
-            flush(&mut c)?;
-            let holes = c.raster.finish();
-            let r = &rows[c.k];
-            let name = format!("row_{:02}", r.number);
-            let w = c.raster.grid;
+            flush(&mut c, true)?;
+            let (holes, r, w) = (c.holes, &rows[c.k], c.raster.grid);
             c.igm.finish()?;
-            write_tiled(&strips_dir.join(format!("{name}.tif")), &w, &[&c.raster.dn], "0")?;
-            write_tiled(
-                &strips_dir.join(format!("{name}.glt.tif")),
-                &w,
-                &[&c.raster.glt_line, &c.raster.glt_sample],
-                "-1",
-            )?;
-            let (c0, r0) = w.offset_in(&grid);
-            let (raster, cols) = (&c.raster, w.cols);
-            raster.glt_line.for_each_set(|i, _| {
-                let j = (r0 + i / cols) * grid.cols + c0 + i % cols;
-                let score = raster.score.get(i);
-                if score < mosaic_score.get(j) {
-                    *mosaic_score.get_mut(j) = score;
-                    *mosaic_dn.get_mut(j) = raster.dn.get(i);
-                }
-            });
+            c.files.finish(&c.raster)?;
             row_summaries.push(RowSummary {
                 row: r.clone(),
                 grid_left_m: w.left_m,
@@ -324,12 +322,23 @@ pub fn georeference_tape(
             let w = grid.window(b[0] - px, b[1] - px, b[2] + px, b[3] + px);
             let igm_path = strips_dir.join(format!("row_{:02}.igm.tif", r.number));
             let igm = GeoTiffWriter::create(&igm_path, n as u32, r.lines() as u32, 3, SampleType::F64, None, None)?;
+            let mut raster = StripRaster::new(w, n, scanner.ifov_rad, opts.resampling);
+            let corr = &corrections[k];
+            raster.schedule(&corrected_boxes(&line_boxes[r.first_line..r.end_line], corr));
+            let name = format!("row_{:02}", r.number);
             cur = Some(Current {
                 k,
-                raster: StripRaster::new(w, n, scanner.ifov_rad, opts.resampling),
+                files: StripFiles::create(
+                    &strips_dir.join(format!("{name}.tif")),
+                    Some(&strips_dir.join(format!("{name}.glt.tif"))),
+                    w,
+                )?,
+                raster,
                 igm,
                 block: Vec::with_capacity(opts.block_lines),
                 missed: 0,
+                holes: 0,
+                pipeline: RowPipeline::default(),
             });
         }
         if let Some(c) = cur.as_mut() {
@@ -338,7 +347,7 @@ pub fn georeference_tape(
             }
             c.block.push((i, line.pixels));
             if c.block.len() >= opts.block_lines {
-                flush(c)?;
+                flush(c, false)?;
             }
         }
     }
@@ -346,8 +355,8 @@ pub fn georeference_tape(
         finish_row(c, &mut flush)?;
     }
     drop(finish_row);
-    drop(mosaic_score);
-    write_tiled(&out.join("mosaic.tif"), &grid, &[&mosaic_dn], "0")?;
+    drop(flush);
+    write_tiled(&out.join("mosaic.tif"), &grid, &[&mosaic.dn], "0")?;
     write_vrt(&out.join("mosaic.vrt"), &grid)?;
     let geojson_path = out.join("coverage.geojson");
     write_atomic(&geojson_path, coverage_geojson.as_bytes())
@@ -386,30 +395,142 @@ pub fn georeference_tape(
     })
 }
 
-/// One block of a row's lines: their ground points (the rays of every sample, in parallel),
-/// moved by the row's alignment correction and pushed into the strip; returns the points (the
-/// block's IGM rows).
-fn block_into_strip(
-    georef: &LineGeoreferencer,
-    poses: &dyn PoseSource,
-    correction: &RowCorrection,
-    stamps_s: &[f64],
-    dn: Vec<Vec<u16>>,
-    raster: &mut StripRaster,
-) -> Result<Vec<GroundPoint>, StripsError> {
-    let mut ground = georef.block(poses, stamps_s)?;
-    for p in ground.iter_mut().filter(|p| p.is_hit()) {
-        (p.east_m, p.north_m) = correction.apply(p.east_m, p.north_m);
+/// The mosaic being built: the winning DN and its nadir score per cell of the shared grid.
+struct Mosaic {
+    dn: Tiled<u16>,
+    score: Tiled<f32>,
+    grid: Grid,
+}
+
+/// The line boxes of a row moved by its alignment correction (the box of the moved corners).
+fn corrected_boxes(boxes: &[Option<[f64; 4]>], c: &RowCorrection) -> Vec<Option<[f64; 4]>> {
+    boxes
+        .iter()
+        .map(|b| {
+            b.map(|b| {
+                let corners = [(b[0], b[1]), (b[0], b[3]), (b[2], b[1]), (b[2], b[3])].map(|(e, n)| c.apply(e, n));
+                corners.iter().fold([f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY], |a, p| {
+                    [a[0].min(p.0), a[1].min(p.1), a[2].max(p.0), a[3].max(p.1)]
+                })
+            })
+        })
+        .collect()
+}
+
+/// A row's strip GeoTIFF (and GLT) written tile by tile as the raster finishes the tiles.
+struct StripFiles {
+    strip: GeoTiffWriter,
+    glt: Option<GeoTiffWriter>,
+    window: Grid,
+}
+
+impl StripFiles {
+    fn create(strip: &Path, glt: Option<&Path>, window: Grid) -> Result<Self, StripsError> {
+        let (w, h, geo, tile) = (window.cols as u32, window.rows as u32, window.georef(), TILE as u32);
+        Ok(StripFiles {
+            strip: GeoTiffWriter::create_tiled(strip, w, h, 1, SampleType::U16, Some(&geo), Some("0"), tile)?,
+            glt: glt
+                .map(|p| GeoTiffWriter::create_tiled(p, w, h, 2, SampleType::I32, Some(&geo), Some("-1"), tile))
+                .transpose()?,
+            window,
+        })
     }
-    raster.push_block(&ground, dn);
-    Ok(ground)
+
+    /// Writes finished tiles, and merges their cells into the mosaic where they are more nadir.
+    fn put(&mut self, tiles: Vec<FinishedTile>, mut mosaic: Option<&mut Mosaic>) -> Result<(), StripsError> {
+        let w = self.window;
+        let tiles_across = w.cols.div_ceil(TILE);
+        let mut glt = Vec::with_capacity(2 * TILE * TILE);
+        for t in tiles {
+            self.strip.write_tile(t.index, &t.dn)?;
+            if let Some(g) = self.glt.as_mut() {
+                glt.clear();
+                glt.extend(t.glt_line.iter().zip(t.glt_sample.iter()).flat_map(|(l, s)| [*l, *s]));
+                g.write_tile(t.index, &glt)?;
+            }
+            let Some(m) = mosaic.as_deref_mut() else { continue };
+            let (c0, r0) = w.offset_in(&m.grid);
+            let (tr, tc) = ((t.index / tiles_across) * TILE, (t.index % tiles_across) * TILE);
+            for (o, &line) in t.glt_line.iter().enumerate() {
+                let (r, c) = (tr + o / TILE, tc + o % TILE);
+                if line < 0 || r >= w.rows || c >= w.cols {
+                    continue;
+                }
+                let j = (r0 + r) * m.grid.cols + c0 + c;
+                if t.score[o] < m.score.get(j) {
+                    *m.score.get_mut(j) = t.score[o];
+                    *m.dn.get_mut(j) = t.dn[o];
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Checks that the raster's footprint bound held, and closes the files.
+    fn finish(self, raster: &StripRaster) -> Result<(), StripsError> {
+        if raster.late_cells > 0 {
+            return Err(StripsError::Input(format!(
+                "{} cells fell in strip tiles already written (a line outside its footprint bound); \
+                 this is a dovetail bug: please report it with the tape",
+                raster.late_cells
+            )));
+        }
+        self.strip.finish()?;
+        self.glt.map_or(Ok(()), |g| g.finish())
+    }
+}
+
+/// A row's blocks of lines on their way into the strip: the rays of a block are cast while the
+/// block before it is rasterized (the two overlap on the cores; the result does not depend on
+/// it), so one block waits here between the two.
+#[derive(Default)]
+struct RowPipeline {
+    pending: Option<(Vec<GroundPoint>, Vec<Vec<u16>>)>,
+}
+
+impl RowPipeline {
+    /// Casts the rays of a new block (moved by the row's alignment correction) while the
+    /// previous block is rasterized; returns the new block's ground points (its IGM rows).
+    fn push(
+        &mut self,
+        georef: &LineGeoreferencer,
+        poses: &dyn PoseSource,
+        correction: &RowCorrection,
+        stamps_s: &[f64],
+        dn: Vec<Vec<u16>>,
+        raster: &mut StripRaster,
+    ) -> Result<&[GroundPoint], StripsError> {
+        let previous = self.pending.take();
+        let (ground, ()) = rayon::join(
+            || -> Result<Vec<GroundPoint>, StripsError> {
+                let mut ground = georef.block(poses, stamps_s)?;
+                for p in ground.iter_mut().filter(|p| p.is_hit()) {
+                    (p.east_m, p.north_m) = correction.apply(p.east_m, p.north_m);
+                }
+                Ok(ground)
+            },
+            || {
+                if let Some((g, d)) = previous {
+                    raster.push_block(&g, d);
+                }
+            },
+        );
+        Ok(&self.pending.insert((ground?, dn)).0)
+    }
+
+    /// Rasterizes the block still waiting.
+    fn flush(&mut self, raster: &mut StripRaster) {
+        if let Some((g, d)) = self.pending.take() {
+            raster.push_block(&g, d);
+        }
+    }
 }
 
 /// Georeferences and rasterizes one row whose lines are in memory (stamps in UTC seconds, DN
 /// per line) onto `window` and writes the strip GeoTIFF to `path`: pass 2 of
 /// [`georeference_tape`] for one row without the IGM, GLT and mosaic files, block by block as
 /// there. The benchmark against `gdalwarp -geoloc` times this (examples/georef_vs_gdalwarp.rs).
-/// Returns the strip's hole count.
+/// Returns the strip's hole count and the most memory its raster held at once, bytes.
 #[allow(clippy::too_many_arguments)]
 pub fn rasterize_row(
     georef: &LineGeoreferencer,
@@ -420,17 +541,28 @@ pub fn rasterize_row(
     window: Grid,
     opts: &GeorefOptions,
     path: &Path,
-) -> Result<u64, StripsError> {
+) -> Result<(u64, usize), StripsError> {
     let mut raster = StripRaster::new(window, georef.scanner.pixels, georef.scanner.ifov_rad, opts.resampling);
+    let boxes: Vec<Option<[f64; 4]>> =
+        stamps_s.par_iter().map(|&t| Ok(georef.line_box(&poses.pose_at(t)?))).collect::<Result<_, StripsError>>()?;
+    raster.schedule(&corrected_boxes(&boxes, correction));
+    let mut files = StripFiles::create(path, None, window)?;
     let block = opts.block_lines.max(1);
+    let mut peak_bytes = 0;
     let mut dn = dn.into_iter();
+    let mut pipeline = RowPipeline::default();
     for stamps in stamps_s.chunks(block) {
         let lines = dn.by_ref().take(stamps.len()).collect();
-        block_into_strip(georef, poses, correction, stamps, lines, &mut raster)?;
+        pipeline.push(georef, poses, correction, stamps, lines, &mut raster)?;
+        peak_bytes = peak_bytes.max(raster.memory_bytes());
+        files.put(raster.take_finished(), None)?;
     }
+    pipeline.flush(&mut raster);
     let holes = raster.finish();
-    write_tiled(path, &window, &[&raster.dn], "0")?;
-    Ok(holes)
+    peak_bytes = peak_bytes.max(raster.memory_bytes());
+    files.put(raster.take_finished(), None)?;
+    files.finish(&raster)?;
+    Ok((holes, peak_bytes))
 }
 
 /// A GeoTIFF on `grid` from tiled bands (pixel-interleaved), streamed row by row.

@@ -14,6 +14,13 @@ pub struct Slot {
     offset: usize,
 }
 
+impl Slot {
+    /// The tile the cell is in.
+    pub fn tile(&self) -> usize {
+        self.tile
+    }
+}
+
 /// A `cols` × `rows` raster of `T` (row-major cell index `row * cols + col`).
 #[derive(Debug, Clone)]
 pub struct Tiled<T> {
@@ -83,6 +90,25 @@ impl<T: Copy + PartialEq> Tiled<T> {
                 }
             }
         }
+    }
+
+    /// Tiles across and down.
+    pub fn tiles_across(&self) -> usize {
+        self.tiles_x
+    }
+    pub fn tile_count(&self) -> usize {
+        self.tiles.len()
+    }
+
+    /// Row and column of the first cell of tile `t`.
+    pub fn tile_origin(&self, t: usize) -> (usize, usize) {
+        ((t / self.tiles_x) * TILE, (t % self.tiles_x) * TILE)
+    }
+
+    /// Takes tile `t` out (its cells row-major, TILE × TILE, cells beyond the raster's edge
+    /// included), the fill where it was never written; the tile reads as fill afterwards.
+    pub fn take_tile(&mut self, t: usize) -> Box<[T]> {
+        self.tiles[t].take().unwrap_or_else(|| vec![self.fill; TILE * TILE].into_boxed_slice())
     }
 
     /// Memory held by the tiles, bytes.
