@@ -1,13 +1,23 @@
-//! Streaming over the records of an MCAP file with the `mcap` crate's sans-io linear reader:
-//! bytes are fed exactly as the reader asks for them (so the count fed is the file offset the
-//! reader has reached, which problems report), chunks are decompressed incrementally (so every
-//! record before a cut is yielded), and a record-length limit keeps corrupt lengths from
-//! allocating absurd buffers. Memory held: one record, or one decompression window.
+//! Streaming over the records of an MCAP file with the `mcap` crate's sans-io linear reader.
+//! Bytes are fed exactly as the reader asks for them, so the count fed is the file offset the
+//! reader has reached (which problems report), and a record-length limit keeps corrupt lengths
+//! from allocating absurd buffers.
+//!
+//! Chunks come whole: the reader hands over each chunk record, whose records are decompressed
+//! in one call, checked against the chunk's CRC in one pass and split by their lengths before
+//! any is visited. The first record that this cannot vouch for — a chunk cut short, a failed
+//! CRC or decompression, an unknown compression, any error of the reader — is read again from
+//! its first byte, and the rest of the file with it, record by record: chunks decompressed
+//! incrementally and their CRCs checked after their records, so every record before a cut or
+//! a corrupt byte is visited, and every problem is found at the offset and in the words of
+//! that reading. Memory held: one chunk and its records, or one record and one decompression
+//! window.
 //!
 //! Must not: interpret records beyond classifying why a scan stopped.
 
-use std::io::Read;
+use std::io::{Read, Seek, SeekFrom};
 
+use mcap::records::op;
 use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use mcap::McapError;
 
@@ -27,18 +37,33 @@ pub(crate) enum Stop {
 }
 
 /// A linear scan over `R`.
-pub(crate) struct Scanner<R: Read> {
+pub(crate) struct Scanner<R: Read + Seek> {
     src: R,
     reader: LinearReader,
     fed: u64,
+    /// Whether chunks come whole (until the first record read again record by record).
+    whole_chunks: bool,
+    /// The file offset where the next record starts, while chunks come whole.
+    record_start: u64,
+    zstd: Option<zstd::bulk::Decompressor<'static>>,
+    /// The records of the last whole chunk, decompressed.
+    chunk: Vec<u8>,
 }
 
-impl<R: Read> Scanner<R> {
+impl<R: Read + Seek> Scanner<R> {
     /// A scan from the start of the file (magic included).
     pub(crate) fn new(src: R) -> Self {
         let options =
-            LinearReaderOptions::default().with_validate_chunk_crcs(true).with_record_length_limit(RECORD_LENGTH_LIMIT);
-        Scanner { src, reader: LinearReader::new_with_options(options), fed: 0 }
+            LinearReaderOptions::default().with_emit_chunks(true).with_record_length_limit(RECORD_LENGTH_LIMIT);
+        Scanner {
+            src,
+            reader: LinearReader::new_with_options(options),
+            fed: 0,
+            whole_chunks: true,
+            record_start: 0,
+            zstd: None,
+            chunk: Vec::new(),
+        }
     }
 
     /// The file offset up to which bytes have been read.
@@ -46,30 +71,128 @@ impl<R: Read> Scanner<R> {
         self.fed
     }
 
-    /// Hands the next record (opcode, body) to `visit`; `Ok(false)` at the end of the file.
-    pub(crate) fn step(&mut self, visit: impl FnOnce(u8, &[u8])) -> Result<bool, Stop> {
+    /// Hands the next record (opcode, body) to `visit` — or every record of the next chunk, in
+    /// order, up to a data-end record; `Ok(false)` at the end of the file.
+    pub(crate) fn step(&mut self, mut visit: impl FnMut(u8, &[u8])) -> Result<bool, Stop> {
         loop {
+            let whole_chunks = self.whole_chunks;
             let need = match self.reader.next_event() {
                 None => return Ok(false),
-                Some(Err(e)) => return Err(classify(e, self.fed)),
+                Some(Err(e)) if !whole_chunks => return Err(classify(e, self.fed)),
+                Some(Err(_)) => None,
+                Some(Ok(LinearReadEvent::Record { opcode: op::CHUNK, data })) if whole_chunks => {
+                    match chunk_records(data, &mut self.zstd, &mut self.chunk) {
+                        Some(records) => {
+                            for (opcode, body) in split_records(records) {
+                                visit(opcode, body);
+                                if opcode == op::DATA_END {
+                                    break;
+                                }
+                            }
+                            self.record_start = self.fed;
+                            return Ok(true);
+                        }
+                        None => None,
+                    }
+                }
                 Some(Ok(LinearReadEvent::Record { opcode, data })) => {
                     visit(opcode, data);
+                    self.record_start = self.fed;
+                    // Only the end magic follows a footer: nothing to read again from there.
+                    self.whole_chunks &= opcode != op::FOOTER;
                     return Ok(true);
                 }
-                Some(Ok(LinearReadEvent::ReadRequest(need))) => need,
+                Some(Ok(LinearReadEvent::ReadRequest(need))) => Some(need),
             };
-            let buf = self.reader.insert(need);
-            let got = loop {
-                match self.src.read(buf) {
-                    Ok(n) => break n,
-                    Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
-                    Err(e) => return Err(Stop::Io(e)),
-                }
-            };
-            self.reader.notify_read(got);
-            self.fed += got as u64;
+            match need {
+                Some(need) => self.feed(need)?,
+                None => self.read_again_record_by_record()?,
+            }
         }
     }
+
+    fn feed(&mut self, need: usize) -> Result<(), Stop> {
+        let buf = self.reader.insert(need);
+        let got = loop {
+            match self.src.read(buf) {
+                Ok(n) => break n,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                Err(e) => return Err(Stop::Io(e)),
+            }
+        };
+        self.reader.notify_read(got);
+        self.fed += got as u64;
+        Ok(())
+    }
+
+    /// Goes back to the start of the record being read and reads on record by record.
+    fn read_again_record_by_record(&mut self) -> Result<(), Stop> {
+        self.src.seek(SeekFrom::Start(self.record_start)).map_err(Stop::Io)?;
+        let options = LinearReaderOptions::default()
+            .with_validate_chunk_crcs(true)
+            .with_record_length_limit(RECORD_LENGTH_LIMIT)
+            .with_skip_start_magic(self.record_start > 0);
+        self.reader = LinearReader::new_with_options(options);
+        self.fed = self.record_start;
+        self.whole_chunks = false;
+        self.chunk = Vec::new();
+        Ok(())
+    }
+}
+
+/// The records of a chunk (its `records` field, decompressed), when the chunk is whole, its
+/// compression none or zstd, its decompressed size as declared and within the record-length
+/// limit, its CRC right (or zero: not recorded) and every record in it whole; `None` otherwise.
+fn chunk_records<'a>(
+    body: &'a [u8],
+    zstd: &mut Option<zstd::bulk::Decompressor<'static>>,
+    out: &'a mut Vec<u8>,
+) -> Option<&'a [u8]> {
+    // Message start and end times (u64 each), uncompressed size (u64), uncompressed CRC (u32),
+    // compression (u32 length + text), compressed size (u64), the records, padding.
+    let (head, rest) = body.split_first_chunk::<32>()?;
+    let uncompressed_size = u64::from_le_bytes(*head[16..24].first_chunk::<8>()?);
+    let crc = u32::from_le_bytes(*head[24..28].first_chunk::<4>()?);
+    let compression_len = usize::try_from(u32::from_le_bytes(*head[28..32].first_chunk::<4>()?)).ok()?;
+    let (compression, rest) = rest.split_at_checked(compression_len)?;
+    let (compressed_size, rest) = rest.split_first_chunk::<8>()?;
+    let compressed = rest.get(..usize::try_from(u64::from_le_bytes(*compressed_size)).ok()?)?;
+    let records: &[u8] = match compression {
+        b"" => compressed,
+        b"zstd" => {
+            let size = usize::try_from(uncompressed_size).ok().filter(|n| *n <= RECORD_LENGTH_LIMIT)?;
+            let decompressor = match zstd {
+                Some(d) => d,
+                None => zstd.insert(zstd::bulk::Decompressor::new().ok()?),
+            };
+            out.clear();
+            out.reserve_exact(size);
+            let wrote = decompressor.decompress_to_buffer(compressed, out).ok()?;
+            (wrote == size).then_some(out.as_slice())?
+        }
+        _ => return None,
+    };
+    if crc != 0 && crc32fast::hash(records) != crc {
+        return None;
+    }
+    let mut rest = records;
+    while !rest.is_empty() {
+        let (head, after) = rest.split_first_chunk::<9>()?;
+        let len = u64::from_le_bytes(*head[1..].first_chunk::<8>()?);
+        rest = after.get(usize::try_from(len).ok().filter(|n| *n <= RECORD_LENGTH_LIMIT)?..)?;
+    }
+    Some(records)
+}
+
+/// The (opcode, body) of each record in `records`, which `chunk_records` found whole.
+fn split_records(mut records: &[u8]) -> impl Iterator<Item = (u8, &[u8])> {
+    std::iter::from_fn(move || {
+        let (head, after) = records.split_first_chunk::<9>()?;
+        let len = usize::try_from(u64::from_le_bytes(*head[1..].first_chunk::<8>()?)).ok()?;
+        let (body, rest) = after.split_at_checked(len)?;
+        records = rest;
+        Some((head[0], body))
+    })
 }
 
 fn classify(e: McapError, offset: u64) -> Stop {
@@ -103,7 +226,7 @@ mod tests {
 
     #[test]
     fn bad_magic_is_corrupt() {
-        let mut s = Scanner::new(&b"not an mcap file at all"[..]);
+        let mut s = Scanner::new(std::io::Cursor::new(b"not an mcap file at all"));
         assert!(matches!(s.step(|_, _| {}), Err(Stop::Corrupt { resumable: false, .. })));
     }
 }
