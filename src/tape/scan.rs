@@ -229,4 +229,82 @@ mod tests {
         let mut s = Scanner::new(std::io::Cursor::new(b"not an mcap file at all"));
         assert!(matches!(s.step(|_, _| {}), Err(Stop::Corrupt { resumable: false, .. })));
     }
+
+    /// A small tape of 4 kB chunks: 300 messages of 0 to 290 bytes.
+    fn tape(compression: Option<mcap::Compression>) -> Vec<u8> {
+        let mut file = std::io::Cursor::new(Vec::new());
+        let mut w =
+            mcap::WriteOptions::new().compression(compression).chunk_size(Some(4096)).create(&mut file).unwrap();
+        let schema = w.add_schema("s", "ros2msg", b"uint8[] x").unwrap();
+        let channel = w.add_channel(schema, "/t", "cdr", &std::collections::BTreeMap::new()).unwrap();
+        for k in 0..300u32 {
+            let data: Vec<u8> = (0..k % 97 * 3).map(|i| (i ^ k) as u8).collect();
+            let header = mcap::records::MessageHeader {
+                channel_id: channel,
+                sequence: k,
+                log_time: u64::from(k),
+                publish_time: u64::from(k),
+            };
+            w.write_to_known_channel(&header, &data).unwrap();
+        }
+        w.finish().unwrap();
+        drop(w);
+        file.into_inner()
+    }
+
+    /// Every record a scan visits and every stop, up to the end or a stop it cannot go past.
+    fn trace(mut s: Scanner<std::io::Cursor<Vec<u8>>>) -> Vec<String> {
+        let mut seen = Vec::new();
+        loop {
+            let step = s.step(|opcode, body| seen.push(format!("{opcode:#04x} {}", crc32fast::hash(body))));
+            match step {
+                Ok(true) => {}
+                Ok(false) => return seen,
+                Err(stop) => {
+                    let resumable = matches!(stop, Stop::Corrupt { resumable: true, .. });
+                    seen.push(format!("{stop:?}"));
+                    if !resumable {
+                        return seen;
+                    }
+                }
+            }
+        }
+    }
+
+    fn record_by_record(bytes: &[u8]) -> Scanner<std::io::Cursor<Vec<u8>>> {
+        let mut s = Scanner::new(std::io::Cursor::new(bytes.to_vec()));
+        s.read_again_record_by_record().unwrap();
+        s
+    }
+
+    #[test]
+    fn whole_chunks_visit_and_stop_exactly_as_record_by_record_reading_on_cut_and_flipped_tapes() {
+        for compression in [Some(mcap::Compression::Zstd), None] {
+            let good = tape(compression);
+            let whole = trace(Scanner::new(std::io::Cursor::new(good.clone())));
+            assert_eq!(whole, trace(record_by_record(&good)));
+            assert!(whole.len() > 300 && whole.iter().all(|t| !t.contains("Corrupt")), "{whole:?}");
+            let mut s = Scanner::new(std::io::Cursor::new(good.clone()));
+            let mut data_end = false;
+            while !data_end {
+                assert!(s.step(|opcode, _| data_end |= opcode == op::DATA_END).unwrap(), "a data-end record");
+            }
+            assert!(s.whole_chunks, "a sound tape is read in whole chunks");
+            for cut in (0..good.len()).step_by(193) {
+                let bytes = &good[..cut];
+                let whole = trace(Scanner::new(std::io::Cursor::new(bytes.to_vec())));
+                assert_eq!(whole, trace(record_by_record(bytes)), "cut at {cut}");
+                assert!(whole.last().is_some_and(|t| t.starts_with("Truncated")), "cut at {cut}: {whole:?}");
+            }
+            let mut corrupt = 0;
+            for at in (8..good.len() - 8).step_by(89) {
+                let mut bytes = good.clone();
+                bytes[at] ^= 0x5A;
+                let whole = trace(Scanner::new(std::io::Cursor::new(bytes.clone())));
+                assert_eq!(whole, trace(record_by_record(&bytes)), "flip at {at}");
+                corrupt += usize::from(whole.iter().any(|t| t.contains("Corrupt")));
+            }
+            assert!(corrupt > 10, "{corrupt} flips found corrupt");
+        }
+    }
 }
