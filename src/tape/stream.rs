@@ -41,8 +41,9 @@ enum Item {
     Wanted { index: u64, channel_id: u16, log_time_ns: u64, start: usize, end: usize },
     /// A message of a channel no stream uses.
     Other { index: u64, channel_id: u16 },
-    /// A problem of the container (the last item of the stream unless resumable).
-    Problem(TapeProblem),
+    /// A problem of the container (the last item of the stream unless resumable); boxed, so
+    /// that the frequent items stay small.
+    Problem(Box<TapeProblem>),
 }
 
 #[derive(Default)]
@@ -55,7 +56,8 @@ struct Batch {
 /// Scans `file` and sends batches until the end, a fatal problem, or a dropped receiver;
 /// batches the caller is done with come back through `spent` to be filled again.
 fn read_file(file: File, wanted: Vec<u16>, tx: SyncSender<Batch>, spent: Receiver<Batch>) {
-    let mut scanner = Scanner::new(BufReader::with_capacity(1 << 20, file));
+    // Chunk records are read whole: reads longer than the buffer go straight to the file.
+    let mut scanner = Scanner::new(BufReader::with_capacity(64 << 10, file));
     let mut index = 0u64;
     loop {
         let mut batch = match spent.try_recv() {
@@ -78,11 +80,11 @@ fn read_file(file: File, wanted: Vec<u16>, tx: SyncSender<Batch>, spent: Receive
                             Item::Wanted { index, channel_id, log_time_ns, start, end: data.len() }
                         }
                         Some((channel_id, ..)) => Item::Other { index, channel_id },
-                        None => Item::Problem(TapeProblem::Decode {
+                        None => Item::Problem(Box::new(TapeProblem::Decode {
                             index,
                             topic: "?".to_string(),
                             detail: "the message record is shorter than its header".to_string(),
-                        }),
+                        })),
                     };
                     items.push(item);
                     index += 1;
@@ -96,16 +98,16 @@ fn read_file(file: File, wanted: Vec<u16>, tx: SyncSender<Batch>, spent: Receive
                 Err(Stop::Io(e)) => {
                     let offset = scanner.offset();
                     let p = TapeProblem::Corrupt { offset, messages, detail: e.to_string(), resumed: false };
-                    batch.items.push(Item::Problem(p));
+                    batch.items.push(Item::Problem(Box::new(p)));
                     batch.last = true;
                 }
                 Err(Stop::Truncated { offset }) => {
-                    batch.items.push(Item::Problem(TapeProblem::Truncated { offset, messages }));
+                    batch.items.push(Item::Problem(Box::new(TapeProblem::Truncated { offset, messages })));
                     batch.last = true;
                 }
                 Err(Stop::Corrupt { offset, detail, resumable }) => {
                     let p = TapeProblem::Corrupt { offset, messages, detail, resumed: resumable };
-                    batch.items.push(Item::Problem(p));
+                    batch.items.push(Item::Problem(Box::new(p)));
                     batch.last = !resumable;
                 }
             }
@@ -247,7 +249,8 @@ impl MessageStream {
         self.next_item += 1;
         let (index, channel_id, log_time_ns, start, end) = match &mut self.batch.items[i] {
             Item::Problem(p) => {
-                let p = std::mem::replace(p, TapeProblem::Metadata { record: String::new(), detail: String::new() });
+                let p =
+                    std::mem::replace(&mut **p, TapeProblem::Metadata { record: String::new(), detail: String::new() });
                 if matches!(p, TapeProblem::Decode { .. }) {
                     self.seen += 1;
                 }
