@@ -46,8 +46,15 @@ pub(crate) struct Scanner<R: Read + Seek> {
     /// The file offset where the next record starts, while chunks come whole.
     record_start: u64,
     zstd: Option<zstd::bulk::Decompressor<'static>>,
-    /// The records of the last whole chunk, decompressed.
-    chunk: Vec<u8>,
+}
+
+/// A record a scan found.
+pub(crate) struct Record<'a> {
+    pub(crate) opcode: u8,
+    pub(crate) body: &'a [u8],
+    /// Where `body` starts in the chunk buffer handed to [`Scanner::step`], when it lies there
+    /// (a record of a compressed chunk): the caller may keep that buffer instead of copying.
+    pub(crate) in_chunk: Option<usize>,
 }
 
 impl<R: Read + Seek> Scanner<R> {
@@ -62,7 +69,6 @@ impl<R: Read + Seek> Scanner<R> {
             whole_chunks: true,
             record_start: 0,
             zstd: None,
-            chunk: Vec::new(),
         }
     }
 
@@ -71,9 +77,10 @@ impl<R: Read + Seek> Scanner<R> {
         self.fed
     }
 
-    /// Hands the next record (opcode, body) to `visit` — or every record of the next chunk, in
-    /// order, up to a data-end record; `Ok(false)` at the end of the file.
-    pub(crate) fn step(&mut self, mut visit: impl FnMut(u8, &[u8])) -> Result<bool, Stop> {
+    /// Hands the next record to `visit` — or every record of the next chunk, in order, up to a
+    /// data-end record, the chunk decompressed into `chunk` (cleared first); `Ok(false)` at the
+    /// end of the file.
+    pub(crate) fn step(&mut self, chunk: &mut Vec<u8>, mut visit: impl FnMut(Record)) -> Result<bool, Stop> {
         loop {
             let whole_chunks = self.whole_chunks;
             let need = match self.reader.next_event() {
@@ -81,10 +88,11 @@ impl<R: Read + Seek> Scanner<R> {
                 Some(Err(e)) if !whole_chunks => return Err(classify(e, self.fed)),
                 Some(Err(_)) => None,
                 Some(Ok(LinearReadEvent::Record { opcode: op::CHUNK, data })) if whole_chunks => {
-                    match chunk_records(data, &mut self.zstd, &mut self.chunk) {
-                        Some(records) => {
-                            for (opcode, body) in split_records(records) {
-                                visit(opcode, body);
+                    chunk.clear();
+                    match chunk_records(data, &mut self.zstd, chunk) {
+                        Some((records, decompressed)) => {
+                            for (at, opcode, body) in split_records(records) {
+                                visit(Record { opcode, body, in_chunk: decompressed.then_some(at) });
                                 if opcode == op::DATA_END {
                                     break;
                                 }
@@ -92,11 +100,14 @@ impl<R: Read + Seek> Scanner<R> {
                             self.record_start = self.fed;
                             return Ok(true);
                         }
-                        None => None,
+                        None => {
+                            chunk.clear();
+                            None
+                        }
                     }
                 }
                 Some(Ok(LinearReadEvent::Record { opcode, data })) => {
-                    visit(opcode, data);
+                    visit(Record { opcode, body: data, in_chunk: None });
                     self.record_start = self.fed;
                     // Only the end magic follows a footer: nothing to read again from there.
                     self.whole_chunks &= opcode != op::FOOTER;
@@ -135,19 +146,19 @@ impl<R: Read + Seek> Scanner<R> {
         self.reader = LinearReader::new_with_options(options);
         self.fed = self.record_start;
         self.whole_chunks = false;
-        self.chunk = Vec::new();
         Ok(())
     }
 }
 
-/// The records of a chunk (its `records` field, decompressed), when the chunk is whole, its
-/// compression none or zstd, its decompressed size as declared and within the record-length
-/// limit, its CRC right (or zero: not recorded) and every record in it whole; `None` otherwise.
+/// The records of a chunk (its `records` field, decompressed into `out` when compressed, and
+/// whether they were), when the chunk is whole, its compression none or zstd, its decompressed
+/// size as declared and within the record-length limit, its CRC right (or zero: not recorded)
+/// and every record in it whole; `None` otherwise.
 fn chunk_records<'a>(
     body: &'a [u8],
     zstd: &mut Option<zstd::bulk::Decompressor<'static>>,
     out: &'a mut Vec<u8>,
-) -> Option<&'a [u8]> {
+) -> Option<(&'a [u8], bool)> {
     // Message start and end times (u64 each), uncompressed size (u64), uncompressed CRC (u32),
     // compression (u32 length + text), compressed size (u64), the records, padding.
     let (head, rest) = body.split_first_chunk::<32>()?;
@@ -165,7 +176,6 @@ fn chunk_records<'a>(
                 Some(d) => d,
                 None => zstd.insert(zstd::bulk::Decompressor::new().ok()?),
             };
-            out.clear();
             out.reserve_exact(size);
             let wrote = decompressor.decompress_to_buffer(compressed, out).ok()?;
             (wrote == size).then_some(out.as_slice())?
@@ -181,17 +191,19 @@ fn chunk_records<'a>(
         let len = u64::from_le_bytes(*head[1..].first_chunk::<8>()?);
         rest = after.get(usize::try_from(len).ok().filter(|n| *n <= RECORD_LENGTH_LIMIT)?..)?;
     }
-    Some(records)
+    Some((records, !compression.is_empty()))
 }
 
-/// The (opcode, body) of each record in `records`, which `chunk_records` found whole.
-fn split_records(mut records: &[u8]) -> impl Iterator<Item = (u8, &[u8])> {
+/// The position of the body in `records`, the opcode and the body of each record in `records`,
+/// which `chunk_records` found whole.
+fn split_records(records: &[u8]) -> impl Iterator<Item = (usize, u8, &[u8])> {
+    let mut at = 0;
     std::iter::from_fn(move || {
-        let (head, after) = records.split_first_chunk::<9>()?;
+        let (head, after) = records.get(at..)?.split_first_chunk::<9>()?;
         let len = usize::try_from(u64::from_le_bytes(*head[1..].first_chunk::<8>()?)).ok()?;
-        let (body, rest) = after.split_at_checked(len)?;
-        records = rest;
-        Some((head[0], body))
+        let body = after.get(..len)?;
+        at += 9 + len;
+        Some((at - len, head[0], body))
     })
 }
 
@@ -221,13 +233,13 @@ mod tests {
     #[test]
     fn an_empty_stream_is_truncated_not_a_panic() {
         let mut s = Scanner::new(std::io::empty());
-        assert!(matches!(s.step(|_, _| {}), Err(Stop::Truncated { offset: 0 })));
+        assert!(matches!(s.step(&mut Vec::new(), |_| {}), Err(Stop::Truncated { offset: 0 })));
     }
 
     #[test]
     fn bad_magic_is_corrupt() {
         let mut s = Scanner::new(std::io::Cursor::new(b"not an mcap file at all"));
-        assert!(matches!(s.step(|_, _| {}), Err(Stop::Corrupt { resumable: false, .. })));
+        assert!(matches!(s.step(&mut Vec::new(), |_| {}), Err(Stop::Corrupt { resumable: false, .. })));
     }
 
     /// A small tape of 4 kB chunks: 300 messages of 0 to 290 bytes.
@@ -255,8 +267,9 @@ mod tests {
     /// Every record a scan visits and every stop, up to the end or a stop it cannot go past.
     fn trace(mut s: Scanner<std::io::Cursor<Vec<u8>>>) -> Vec<String> {
         let mut seen = Vec::new();
+        let mut chunk = Vec::new();
         loop {
-            let step = s.step(|opcode, body| seen.push(format!("{opcode:#04x} {}", crc32fast::hash(body))));
+            let step = s.step(&mut chunk, |r| seen.push(format!("{:#04x} {}", r.opcode, crc32fast::hash(r.body))));
             match step {
                 Ok(true) => {}
                 Ok(false) => return seen,
@@ -285,11 +298,21 @@ mod tests {
             assert_eq!(whole, trace(record_by_record(&good)));
             assert!(whole.len() > 300 && whole.iter().all(|t| !t.contains("Corrupt")), "{whole:?}");
             let mut s = Scanner::new(std::io::Cursor::new(good.clone()));
-            let mut data_end = false;
+            let (mut data_end, mut chunk, mut in_chunk) = (false, Vec::new(), 0);
             while !data_end {
-                assert!(s.step(|opcode, _| data_end |= opcode == op::DATA_END).unwrap(), "a data-end record");
+                let mut placed = Vec::new();
+                let step = s.step(&mut chunk, |r| {
+                    data_end |= r.opcode == op::DATA_END;
+                    placed.extend(r.in_chunk.map(|at| (at..at + r.body.len(), r.body.to_vec())));
+                });
+                assert!(step.unwrap(), "a data-end record");
+                for (range, body) in placed {
+                    assert_eq!(chunk[range], body[..], "a body where the scan says it lies");
+                    in_chunk += 1;
+                }
             }
             assert!(s.whole_chunks, "a sound tape is read in whole chunks");
+            assert_eq!(in_chunk > 300, compression.is_some(), "{in_chunk} records found in decompressed chunks");
             for cut in (0..good.len()).step_by(193) {
                 let bytes = &good[..cut];
                 let whole = trace(Scanner::new(std::io::Cursor::new(bytes.to_vec())));

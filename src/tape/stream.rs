@@ -30,7 +30,7 @@ use super::{Stream, TapeMessage};
 
 /// Warnings logged per kind of problem before the rest are only counted.
 const LOGGED_PER_KIND: u64 = 20;
-/// A batch is sent when it holds this many records or payload bytes.
+/// A batch is sent when it holds this many records or copied payload bytes, or one chunk.
 const BATCH_RECORDS: usize = 2048;
 const BATCH_BYTES: usize = 1 << 20;
 /// Batches in flight between the reading thread and the caller.
@@ -38,8 +38,9 @@ const BATCHES_IN_FLIGHT: usize = 2;
 
 /// One message record as the reading thread found it.
 enum Item {
-    /// A message of a wanted channel; its payload is `data[start..end]` of the batch.
-    Wanted { index: u64, channel_id: u16, log_time_ns: u64, start: usize, end: usize },
+    /// A message of a wanted channel; its payload is `chunk[start..end]` of the batch when
+    /// `in_chunk`, else `data[start..end]`.
+    Wanted { index: u64, channel_id: u16, log_time_ns: u64, start: usize, end: usize, in_chunk: bool },
     /// A message of a channel no stream uses.
     Other { index: u64, channel_id: u16 },
     /// A problem of the container (the last item of the stream unless resumable); boxed, so
@@ -49,7 +50,10 @@ enum Item {
 
 #[derive(Default)]
 struct Batch {
+    /// Payloads copied from records outside compressed chunks.
     data: Vec<u8>,
+    /// The decompressed records of at most one chunk, kept whole instead of copied.
+    chunk: Vec<u8>,
     items: Vec<Item>,
     last: bool,
 }
@@ -64,21 +68,32 @@ fn read_file(file: File, wanted: Vec<u16>, tx: SyncSender<Batch>, spent: Receive
         let mut batch = match spent.try_recv() {
             Ok(mut b) => {
                 b.data.clear();
+                b.chunk.clear();
                 b.items.clear();
                 b
             }
-            Err(_) => Batch { data: Vec::with_capacity(BATCH_BYTES + (64 << 10)), ..Batch::default() },
+            Err(_) => Batch::default(),
         };
-        while batch.items.len() < BATCH_RECORDS && batch.data.len() < BATCH_BYTES && !batch.last {
+        while batch.items.len() < BATCH_RECORDS
+            && batch.data.len() < BATCH_BYTES
+            && batch.chunk.is_empty()
+            && !batch.last
+        {
             let mut end_of_data = false;
-            let Batch { data, items, .. } = &mut batch;
-            let step = scanner.step(|opcode, body| match opcode {
+            let Batch { data, chunk, items, .. } = &mut batch;
+            let step = scanner.step(chunk, |r| match r.opcode {
                 op::MESSAGE => {
-                    let item = match message_record(body) {
+                    let item = match message_record(r.body) {
                         Some((channel_id, log_time_ns, payload)) if wanted.contains(&channel_id) => {
-                            let start = data.len();
-                            data.extend_from_slice(payload);
-                            Item::Wanted { index, channel_id, log_time_ns, start, end: data.len() }
+                            let (start, in_chunk) = match r.in_chunk {
+                                Some(at) => (at + MESSAGE_HEADER_LEN, true),
+                                None => {
+                                    data.extend_from_slice(payload);
+                                    (data.len() - payload.len(), false)
+                                }
+                            };
+                            let end = start + payload.len();
+                            Item::Wanted { index, channel_id, log_time_ns, start, end, in_chunk }
                         }
                         Some((channel_id, ..)) => Item::Other { index, channel_id },
                         None => Item::Problem(Box::new(TapeProblem::Decode {
@@ -120,11 +135,14 @@ fn read_file(file: File, wanted: Vec<u16>, tx: SyncSender<Batch>, spent: Receive
     }
 }
 
-/// A message record's channel id, log time and payload, read directly from its fixed 22-byte
-/// header (channel id u16, sequence u32, log and publish times u64, little-endian) as
+/// The fixed header of a message record: channel id u16, sequence u32, log and publish times
+/// u64, little-endian.
+const MESSAGE_HEADER_LEN: usize = 22;
+
+/// A message record's channel id, log time and payload, read directly from its fixed header as
 /// `mcap::parse_record` reads it; `None` when the record is shorter than that header.
 fn message_record(body: &[u8]) -> Option<(u16, u64, &[u8])> {
-    let (head, payload) = body.split_first_chunk::<22>()?;
+    let (head, payload) = body.split_first_chunk::<MESSAGE_HEADER_LEN>()?;
     let channel_id = u16::from_le_bytes([head[0], head[1]]);
     let log_time_ns = u64::from_le_bytes(*head[6..14].first_chunk::<8>()?);
     Some((channel_id, log_time_ns, payload))
@@ -248,7 +266,7 @@ impl MessageStream {
         }
         let i = self.next_item;
         self.next_item += 1;
-        let (index, channel_id, log_time_ns, start, end) = match &mut self.batch.items[i] {
+        let (index, channel_id, log_time_ns, start, end, in_chunk) = match &mut self.batch.items[i] {
             Item::Problem(p) => {
                 let p =
                     std::mem::replace(&mut **p, TapeProblem::Metadata { record: String::new(), detail: String::new() });
@@ -267,14 +285,15 @@ impl MessageStream {
                 }
                 return true;
             }
-            Item::Wanted { index, channel_id, log_time_ns, start, end } => {
-                (*index, *channel_id, *log_time_ns, *start, *end)
+            Item::Wanted { index, channel_id, log_time_ns, start, end, in_chunk } => {
+                (*index, *channel_id, *log_time_ns, *start, *end, *in_chunk)
             }
         };
         self.seen += 1;
         *self.raw_counts.entry(channel_id).or_insert(0) += 1;
         let Some((_, stream, topic)) = self.channels.iter().find(|c| c.0 == channel_id) else { return true };
-        let data = self.batch.data.get(start..end).unwrap_or_default();
+        let payloads = if in_chunk { &self.batch.chunk } else { &self.batch.data };
+        let data = payloads.get(start..end).unwrap_or_default();
         match decode_message(*stream, data, index, topic, log_time_ns) {
             Ok((msg, warning)) => {
                 if let Some(w) = warning {

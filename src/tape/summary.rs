@@ -207,12 +207,13 @@ pub(crate) fn read_index(path: &Path) -> Result<TapeIndex, TapeError> {
     let mut messages = 0;
     let mut problems = Vec::new();
     let mut done = false;
+    let mut chunk = Vec::new();
     while !done {
         let mut end_of_data = false;
-        let step = scanner.step(|opcode, body| {
-            end_of_data = opcode == op::DATA_END;
-            messages += u64::from(opcode == op::MESSAGE);
-            c.take(opcode, body);
+        let step = scanner.step(&mut chunk, |r| {
+            end_of_data = r.opcode == op::DATA_END;
+            messages += u64::from(r.opcode == op::MESSAGE);
+            c.take(r.opcode, r.body);
         });
         done = match step {
             Ok(more) => !more || end_of_data,
