@@ -1,14 +1,15 @@
 //! Streaming a tape's messages. A reading thread scans the file (I/O; each chunk read whole,
 //! decompressed in one call and checked against its CRC in one pass, see `scan`) and hands
-//! over batches of raw payloads of the wanted channels through a bounded channel; the caller's
-//! thread decodes and checks each payload and merges the messages in stamp order within the
-//! reorder window. The reading half costs less CPU than the `mcap` crate's record-by-record
-//! iteration (which decompresses into one record at a time), the decoding half (CDR fast path,
-//! checks, merge) a little less than the reading half, so on two free cores the stream keeps
-//! pace with bare record iteration; memory stays at a few batches, one chunk and one window of
-//! messages whatever the tape's length. Everything lost on the way (a cut, a corrupt record, a
-//! bad payload, a late or repeated stamp) becomes a [`TapeProblem`] kept on the stream and
-//! logged once as a warning.
+//! over batches through a bounded channel: a decompressed chunk whole, with the places of the
+//! wanted channels' payloads in it, or payloads copied from records outside compressed chunks.
+//! The caller's thread decodes and checks each payload and merges the messages in stamp order
+//! within the reorder window. The reading half costs less CPU than the `mcap` crate's
+//! record-by-record iteration (which decompresses into one record at a time), the decoding
+//! half (CDR fast path, checks, merge) about as much as the reading half, so on two free cores
+//! the stream keeps pace with bare record iteration; memory stays at a few batches (a chunk
+//! each) and one window of messages whatever the tape's length. Everything lost on the way (a
+//! cut, a corrupt record, a bad payload, a late or repeated stamp) becomes a [`TapeProblem`]
+//! kept on the stream and logged once as a warning.
 //!
 //! Must not: deliver a message that failed a check, or buffer more than the bounded batches.
 
