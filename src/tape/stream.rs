@@ -1,13 +1,15 @@
-//! Streaming a tape's messages. A reading thread scans the file (I/O, decompression, record
-//! parsing) and hands over batches of raw payloads of the wanted channels through a bounded
-//! channel; the caller's thread decodes and checks each payload and merges the messages in
-//! stamp order within the reorder window. The reading half is bare record iteration plus chunk
-//! CRC checks and one copy of the wanted payloads; the decoding half (CDR fast path, checks,
-//! merge) costs less than that, so on two free cores the stream runs near the speed of bare
-//! record iteration, and memory stays at a few batches plus one window of messages whatever
-//! the tape's length. Everything lost on the way (a cut, a corrupt record, a bad payload, a
-//! late or repeated stamp) becomes a [`TapeProblem`] kept on the stream and logged once as a
-//! warning.
+//! Streaming a tape's messages. A reading thread scans the file (I/O; each chunk read whole,
+//! decompressed in one call and checked against its CRC in one pass, see `scan`) and hands
+//! over batches through a bounded channel: a decompressed chunk whole, with the places of the
+//! wanted channels' payloads in it, or payloads copied from records outside compressed chunks.
+//! The caller's thread decodes and checks each payload and merges the messages in stamp order
+//! within the reorder window. The reading half costs less CPU than the `mcap` crate's
+//! record-by-record iteration (which decompresses into one record at a time), the decoding
+//! half (CDR fast path, checks, merge) about as much as the reading half, so on two free cores
+//! the stream keeps pace with bare record iteration; memory stays at a few batches (a chunk
+//! each) and one window of messages whatever the tape's length. Everything lost on the way (a
+//! cut, a corrupt record, a bad payload, a late or repeated stamp) becomes a [`TapeProblem`]
+//! kept on the stream and logged once as a warning.
 //!
 //! Must not: deliver a message that failed a check, or buffer more than the bounded batches.
 
@@ -29,7 +31,7 @@ use super::{Stream, TapeMessage};
 
 /// Warnings logged per kind of problem before the rest are only counted.
 const LOGGED_PER_KIND: u64 = 20;
-/// A batch is sent when it holds this many records or payload bytes.
+/// A batch is sent when it holds this many records or copied payload bytes, or one chunk.
 const BATCH_RECORDS: usize = 2048;
 const BATCH_BYTES: usize = 1 << 20;
 /// Batches in flight between the reading thread and the caller.
@@ -37,17 +39,22 @@ const BATCHES_IN_FLIGHT: usize = 2;
 
 /// One message record as the reading thread found it.
 enum Item {
-    /// A message of a wanted channel; its payload is `data[start..end]` of the batch.
-    Wanted { index: u64, channel_id: u16, log_time_ns: u64, start: usize, end: usize },
+    /// A message of a wanted channel; its payload is `chunk[start..end]` of the batch when
+    /// `in_chunk`, else `data[start..end]`.
+    Wanted { index: u64, channel_id: u16, log_time_ns: u64, start: usize, end: usize, in_chunk: bool },
     /// A message of a channel no stream uses.
     Other { index: u64, channel_id: u16 },
-    /// A problem of the container (the last item of the stream unless resumable).
-    Problem(TapeProblem),
+    /// A problem of the container (the last item of the stream unless resumable); boxed, so
+    /// that the frequent items stay small.
+    Problem(Box<TapeProblem>),
 }
 
 #[derive(Default)]
 struct Batch {
+    /// Payloads copied from records outside compressed chunks.
     data: Vec<u8>,
+    /// The decompressed records of at most one chunk, kept whole instead of copied.
+    chunk: Vec<u8>,
     items: Vec<Item>,
     last: bool,
 }
@@ -55,34 +62,46 @@ struct Batch {
 /// Scans `file` and sends batches until the end, a fatal problem, or a dropped receiver;
 /// batches the caller is done with come back through `spent` to be filled again.
 fn read_file(file: File, wanted: Vec<u16>, tx: SyncSender<Batch>, spent: Receiver<Batch>) {
-    let mut scanner = Scanner::new(BufReader::with_capacity(1 << 20, file));
+    // Chunk records are read whole: reads longer than the buffer go straight to the file.
+    let mut scanner = Scanner::new(BufReader::with_capacity(64 << 10, file));
     let mut index = 0u64;
     loop {
         let mut batch = match spent.try_recv() {
             Ok(mut b) => {
                 b.data.clear();
+                b.chunk.clear();
                 b.items.clear();
                 b
             }
-            Err(_) => Batch { data: Vec::with_capacity(BATCH_BYTES + (64 << 10)), ..Batch::default() },
+            Err(_) => Batch::default(),
         };
-        while batch.items.len() < BATCH_RECORDS && batch.data.len() < BATCH_BYTES && !batch.last {
+        while batch.items.len() < BATCH_RECORDS
+            && batch.data.len() < BATCH_BYTES
+            && batch.chunk.is_empty()
+            && !batch.last
+        {
             let mut end_of_data = false;
-            let Batch { data, items, .. } = &mut batch;
-            let step = scanner.step(|opcode, body| match opcode {
+            let Batch { data, chunk, items, .. } = &mut batch;
+            let step = scanner.step(chunk, |r| match r.opcode {
                 op::MESSAGE => {
-                    let item = match message_record(body) {
+                    let item = match message_record(r.body) {
                         Some((channel_id, log_time_ns, payload)) if wanted.contains(&channel_id) => {
-                            let start = data.len();
-                            data.extend_from_slice(payload);
-                            Item::Wanted { index, channel_id, log_time_ns, start, end: data.len() }
+                            let (start, in_chunk) = match r.in_chunk {
+                                Some(at) => (at + MESSAGE_HEADER_LEN, true),
+                                None => {
+                                    data.extend_from_slice(payload);
+                                    (data.len() - payload.len(), false)
+                                }
+                            };
+                            let end = start + payload.len();
+                            Item::Wanted { index, channel_id, log_time_ns, start, end, in_chunk }
                         }
                         Some((channel_id, ..)) => Item::Other { index, channel_id },
-                        None => Item::Problem(TapeProblem::Decode {
+                        None => Item::Problem(Box::new(TapeProblem::Decode {
                             index,
                             topic: "?".to_string(),
                             detail: "the message record is shorter than its header".to_string(),
-                        }),
+                        })),
                     };
                     items.push(item);
                     index += 1;
@@ -96,16 +115,16 @@ fn read_file(file: File, wanted: Vec<u16>, tx: SyncSender<Batch>, spent: Receive
                 Err(Stop::Io(e)) => {
                     let offset = scanner.offset();
                     let p = TapeProblem::Corrupt { offset, messages, detail: e.to_string(), resumed: false };
-                    batch.items.push(Item::Problem(p));
+                    batch.items.push(Item::Problem(Box::new(p)));
                     batch.last = true;
                 }
                 Err(Stop::Truncated { offset }) => {
-                    batch.items.push(Item::Problem(TapeProblem::Truncated { offset, messages }));
+                    batch.items.push(Item::Problem(Box::new(TapeProblem::Truncated { offset, messages })));
                     batch.last = true;
                 }
                 Err(Stop::Corrupt { offset, detail, resumable }) => {
                     let p = TapeProblem::Corrupt { offset, messages, detail, resumed: resumable };
-                    batch.items.push(Item::Problem(p));
+                    batch.items.push(Item::Problem(Box::new(p)));
                     batch.last = !resumable;
                 }
             }
@@ -117,11 +136,14 @@ fn read_file(file: File, wanted: Vec<u16>, tx: SyncSender<Batch>, spent: Receive
     }
 }
 
-/// A message record's channel id, log time and payload, read directly from its fixed 22-byte
-/// header (channel id u16, sequence u32, log and publish times u64, little-endian) as
+/// The fixed header of a message record: channel id u16, sequence u32, log and publish times
+/// u64, little-endian.
+const MESSAGE_HEADER_LEN: usize = 22;
+
+/// A message record's channel id, log time and payload, read directly from its fixed header as
 /// `mcap::parse_record` reads it; `None` when the record is shorter than that header.
 fn message_record(body: &[u8]) -> Option<(u16, u64, &[u8])> {
-    let (head, payload) = body.split_first_chunk::<22>()?;
+    let (head, payload) = body.split_first_chunk::<MESSAGE_HEADER_LEN>()?;
     let channel_id = u16::from_le_bytes([head[0], head[1]]);
     let log_time_ns = u64::from_le_bytes(*head[6..14].first_chunk::<8>()?);
     Some((channel_id, log_time_ns, payload))
@@ -245,9 +267,10 @@ impl MessageStream {
         }
         let i = self.next_item;
         self.next_item += 1;
-        let (index, channel_id, log_time_ns, start, end) = match &mut self.batch.items[i] {
+        let (index, channel_id, log_time_ns, start, end, in_chunk) = match &mut self.batch.items[i] {
             Item::Problem(p) => {
-                let p = std::mem::replace(p, TapeProblem::Metadata { record: String::new(), detail: String::new() });
+                let p =
+                    std::mem::replace(&mut **p, TapeProblem::Metadata { record: String::new(), detail: String::new() });
                 if matches!(p, TapeProblem::Decode { .. }) {
                     self.seen += 1;
                 }
@@ -263,14 +286,15 @@ impl MessageStream {
                 }
                 return true;
             }
-            Item::Wanted { index, channel_id, log_time_ns, start, end } => {
-                (*index, *channel_id, *log_time_ns, *start, *end)
+            Item::Wanted { index, channel_id, log_time_ns, start, end, in_chunk } => {
+                (*index, *channel_id, *log_time_ns, *start, *end, *in_chunk)
             }
         };
         self.seen += 1;
         *self.raw_counts.entry(channel_id).or_insert(0) += 1;
         let Some((_, stream, topic)) = self.channels.iter().find(|c| c.0 == channel_id) else { return true };
-        let data = self.batch.data.get(start..end).unwrap_or_default();
+        let payloads = if in_chunk { &self.batch.chunk } else { &self.batch.data };
+        let data = payloads.get(start..end).unwrap_or_default();
         match decode_message(*stream, data, index, topic, log_time_ns) {
             Ok((msg, warning)) => {
                 if let Some(w) = warning {
