@@ -106,6 +106,8 @@ struct TileLayout {
 enum Layout {
     Strips,
     Tiles(u32),
+    /// Stripped, with the CRS's GeoKeys and no grid.
+    Crs(u32),
 }
 
 const ROWS_PER_STRIP: u32 = 16;
@@ -146,6 +148,20 @@ impl GeoTiffWriter {
         Self::start(path, width, height, bands, ty, geo, nodata, Layout::Strips)
     }
 
+    /// Starts a stripped `path` that names its projected CRS (GeoKeys with the EPSG code) but
+    /// has no grid of its own (no tiepoint or pixel scale): an IGM, whose sample values are
+    /// coordinates in that CRS.
+    pub fn create_with_crs(
+        path: &Path,
+        width: u32,
+        height: u32,
+        bands: u16,
+        ty: SampleType,
+        epsg: u32,
+    ) -> Result<Self, StripsError> {
+        Self::start(path, width, height, bands, ty, None, None, Layout::Crs(epsg))
+    }
+
     /// Starts a tiled `path` of `tile` × `tile` pixel tiles (a multiple of 16), written in any
     /// order with [`write_tile`](Self::write_tile); tile t covers columns (t mod tiles_across)·tile
     /// and rows (t div tiles_across)·tile, tiles_across = ⌈width / tile⌉.
@@ -177,7 +193,7 @@ impl GeoTiffWriter {
         let io = |e: std::io::Error| StripsError::Io { path: path.to_path_buf(), source: e };
         let row_bytes = u64::from(width) * u64::from(bands) * u64::from(ty.bytes());
         let (padded_w, padded_h) = match layout {
-            Layout::Strips => (width, height),
+            Layout::Strips | Layout::Crs(_) => (width, height),
             Layout::Tiles(t) => (width.div_ceil(t.max(1)) * t, height.div_ceil(t.max(1)) * t),
         };
         let total = u64::from(padded_w) * u64::from(padded_h) * u64::from(bands) * u64::from(ty.bytes());
@@ -197,7 +213,7 @@ impl GeoTiffWriter {
         ifd.short(262, &[1]);
         ifd.short(277, &[bands]);
         let (offsets_tag, pieces) = match layout {
-            Layout::Strips => {
+            Layout::Strips | Layout::Crs(_) => {
                 ifd.long(273, &vec![0; strips as usize]); // patched below
                 ifd.long(278, &[ROWS_PER_STRIP]);
                 let counts: Vec<u32> = (0..strips)
@@ -223,9 +239,14 @@ impl GeoTiffWriter {
         if let Some(g) = geo {
             ifd.double(33550, &[g.pixel_m, g.pixel_m, 0.0]);
             ifd.double(33922, &[0.0, 0.0, 0.0, g.left_m, g.top_m, 0.0]);
-            let epsg = u16::try_from(g.epsg).map_err(|_| StripsError::Raster {
+        }
+        if let Some(epsg) = geo.map(|g| g.epsg).or(match layout {
+            Layout::Crs(e) => Some(e),
+            _ => None,
+        }) {
+            let epsg = u16::try_from(epsg).map_err(|_| StripsError::Raster {
                 path: path.to_path_buf(),
-                detail: format!("EPSG {} does not fit a GeoKey", g.epsg),
+                detail: format!("EPSG {epsg} does not fit a GeoKey"),
             })?;
             // GTModelType projected, GTRasterType PixelIsArea, ProjectedCSType, linear unit metre.
             ifd.short(34735, &[1, 1, 0, 4, 1024, 0, 1, 1, 1025, 0, 1, 1, 3072, 0, 1, epsg, 3076, 0, 1, 9001]);
@@ -253,7 +274,7 @@ impl GeoTiffWriter {
         let data_start = (ifd_end + extra.len() as u32).div_ceil(8) * 8;
         // Patch the strip offsets now that the data start is known (tiles: at the end).
         let pos = ifd.entries.iter().position(|e| e.0 == offsets_tag).unwrap_or(0);
-        if layout == Layout::Strips {
+        if matches!(layout, Layout::Strips | Layout::Crs(_)) {
             let strip_offsets: Vec<u8> =
                 (0..strips).flat_map(|s| (data_start + s * ROWS_PER_STRIP * row_bytes as u32).to_le_bytes()).collect();
             if let Some(off) = offsets[pos] {
@@ -264,7 +285,7 @@ impl GeoTiffWriter {
             }
         }
         let tiles = match layout {
-            Layout::Strips => None,
+            Layout::Strips | Layout::Crs(_) => None,
             Layout::Tiles(t) => Some(TileLayout {
                 size: t,
                 offsets: vec![0; pieces as usize],

@@ -321,7 +321,8 @@ pub fn georeference_tape(
             let b = boxes[k];
             let w = grid.window(b[0] - px, b[1] - px, b[2] + px, b[3] + px);
             let igm_path = strips_dir.join(format!("row_{:02}.igm.tif", r.number));
-            let igm = GeoTiffWriter::create(&igm_path, n as u32, r.lines() as u32, 3, SampleType::F64, None, None)?;
+            let igm =
+                GeoTiffWriter::create_with_crs(&igm_path, n as u32, r.lines() as u32, 3, SampleType::F64, utm.epsg())?;
             let mut raster = StripRaster::new(w, n, scanner.ifov_rad, opts.resampling);
             let corr = &corrections[k];
             raster.schedule(&corrected_boxes(&line_boxes[r.first_line..r.end_line], corr));

@@ -365,7 +365,9 @@ print(json.dumps(out))
         let t: Vec<f64> = d["transform"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
         if *kind == "igm" {
             // Raw geometry (outputs.md): lines × pixels, float64 E, N, h; no grid of its own, its
-            // coordinates on the strip's EPSG:32613 grid.
+            // coordinates on the strip's EPSG:32613 grid, which its GeoKeys name.
+            assert_eq!(d["epsg"], 32613, "{name}");
+            assert_eq!(t, [1.0, 0.0, 0.0, 0.0, 1.0, 0.0], "{name}: no grid");
             let r = &s["rows"][row.unwrap()];
             let lines = r["row"]["end_line"].as_u64().unwrap() - r["row"]["first_line"].as_u64().unwrap();
             assert_eq!(
