@@ -5,9 +5,15 @@
 //!
 //! F is piecewise constant: a straight row is one segment, a transit leg is split into pieces
 //! of `transit_piece_s`, a turn is one segment per second (its velocity and centripetal
-//! specific force turn by π/turn_s each second). On station every segment uses the patch
-//! centre's latitude (the patch spans < 0.1°), so all turns of one direction are the same
-//! segment and the study caches one Φ/Qd per distinct segment. Must not: know about fixes.
+//! specific force turn by π/turn_s each second). A constant-rate 180° turn of `turn_s` at
+//! 70 m/s is a semicircle 8 km across, but the next row is `row_spacing_m` (280 m) away: the
+//! real manoeuvre is a procedure turn whose net displacement is the row spacing. The turn's F
+//! (velocity, centripetal force) stays the constant-rate turn's; its ground track — which only
+//! the position-dependent navaids (VOR/DME geometry) see — is that semicircle compressed
+//! north–south to the row spacing, so every row lies on the patch. On station every segment
+//! uses the patch centre's latitude (the patch spans < 0.1°), so all turns of one direction are
+//! the same segment and the study caches one Φ/Qd per distinct segment. Must not: know about
+//! fixes.
 
 use crate::ins::model::metres_per_rad;
 use crate::ins::NavPoint;
@@ -76,6 +82,7 @@ impl Mission {
             lat0,
             height_m,
             piece_s: c.transit_piece_s.round().max(1.0) as usize,
+            row_spacing_m: c.row_spacing_m,
             total,
         };
         // The airport is due south of the patch's west end; the transit ends at the first row.
@@ -104,6 +111,8 @@ struct Builder {
     lat0: f64,
     height_m: f64,
     piece_s: usize,
+    /// North offset between adjacent rows, m: a turn's ground track ends this far north.
+    row_spacing_m: f64,
     total: usize,
 }
 
@@ -122,12 +131,13 @@ impl Builder {
         }
     }
 
-    fn step(&mut self, seg: usize, v_e: f64, v_n: f64) {
+    /// One step of `seg`, moving the ground track by (d_east, d_north) m.
+    fn step(&mut self, seg: usize, d_east_m: f64, d_north_m: f64) {
         if self.m.steps() >= self.total {
             return;
         }
-        self.north_m += v_n * self.m.step_s;
-        self.east_m += v_e * self.m.step_s;
+        self.north_m += d_north_m;
+        self.east_m += d_east_m;
         self.m.step_segment.push(seg);
         self.m.north_m.push(self.north_m);
         self.m.east_m.push(self.east_m);
@@ -151,16 +161,19 @@ impl Builder {
             };
             let seg = self.push(Segment { point, phase });
             for _ in 0..n {
-                self.step(seg, v_e, v_n);
+                self.step(seg, v_e * self.m.step_s, v_n * self.m.step_s);
             }
             done += n;
         }
     }
 
     /// A constant-rate 180° turn towards the north, from east-bound (counter-clockwise) or
-    /// from west-bound (clockwise); each second uses the mid-step heading.
+    /// from west-bound (clockwise); each second uses the mid-step heading. The ground track's
+    /// north steps are scaled so the turn ends `row_spacing_m` north of where it began.
     fn turn(&mut self, seconds: usize, v: f64, from_east_bound: bool) {
         let rate = std::f64::consts::PI / seconds as f64 * if from_east_bound { 1.0 } else { -1.0 };
+        let diameter_m: f64 = (0..seconds).map(|k| v * (rate * (k as f64 + 0.5)).sin().abs() * self.m.step_s).sum();
+        let north_scale = if diameter_m > 0.0 { self.row_spacing_m / diameter_m } else { 0.0 };
         let start = if from_east_bound { 0.0 } else { std::f64::consts::PI };
         for k in 0..seconds {
             let heading = start + rate * (k as f64 + 0.5); // angle of v from east, CCW
@@ -175,7 +188,7 @@ impl Builder {
                 f_north_mps2: f_n,
             };
             let seg = self.push(Segment { point, phase: Phase::Turn });
-            self.step(seg, v_e, v_n);
+            self.step(seg, v_e * self.m.step_s, v_n * self.m.step_s * north_scale);
         }
     }
 }
@@ -203,5 +216,36 @@ mod tests {
         assert_eq!(m.rows, 33); // 33 × 143 s + 32 × 180 s fill the 3 h on station
                                 // 2 row directions + 2 × 180 turn seconds + transit pieces.
         assert!(m.segments.len() < 2 + 360 + 70, "{}", m.segments.len());
+    }
+
+    #[test]
+    fn rows_lie_on_the_patch_row_spacing_apart() {
+        // 33 rows of 10 km, 280 m apart, centred on the patch: the turns' ground tracks must
+        // end on the next row (not 8 km north, the constant-rate semicircle's diameter).
+        let c = MissionConfig {
+            latitude_deg: 35.0,
+            height_ft: 500.0,
+            speed_mps: 70.0,
+            duration_h: 4.0,
+            transit_out_min: 30.0,
+            transit_back_min: 30.0,
+            row_length_km: 10.0,
+            row_spacing_m: 280.0,
+            turn_s: 180.0,
+            transit_piece_s: 60.0,
+        };
+        let m = Mission::build(&c);
+        let (out_s, row_s, turn_s) = (1800, 143, 180);
+        for r in 0..m.rows {
+            let k = out_s + r * (row_s + turn_s) + row_s / 2; // mid-row step
+            let want_north = (r as f64 - (m.rows as f64 - 1.0) / 2.0) * 280.0;
+            assert!((m.north_m[k] - want_north).abs() < 1e-6, "row {r}: north {} vs {want_north}", m.north_m[k]);
+            assert!(m.east_m[k].abs() < 100.0, "row {r}: mid-row east {}", m.east_m[k]);
+        }
+        let on_station = out_s..out_s + m.rows * (row_s + turn_s) - turn_s;
+        let max_north = on_station.clone().map(|k| m.north_m[k].abs()).fold(0.0, f64::max);
+        let max_east = on_station.map(|k| m.east_m[k].abs()).fold(0.0, f64::max);
+        assert!(max_north <= 16.0 * 280.0 + 1e-6, "{max_north}");
+        assert!(max_east < 5000.0 + 4100.0, "{max_east}"); // row ends ± the turn radius (4.0 km)
     }
 }
