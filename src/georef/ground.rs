@@ -159,7 +159,8 @@ impl LineGeoreferencer<'_> {
         let (lo_m, hi_m) = self.terrain.bounds_m();
         let n = self.scanner.pixels as f64;
         let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
-        for height_m in [lo_m, hi_m] {
+        let heights: &[f64] = if lo_m == hi_m { &[lo_m] } else { &[lo_m, hi_m] };
+        for &height_m in heights {
             let flat = FlatTerrain { height_m };
             for sample in [0.5, n - 0.5] {
                 let ray = self.ray(pose, sample);

@@ -176,12 +176,19 @@ pub fn georeference_tape(
     for r in &rows {
         let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
         let mut e = RowEdges { row: r.number, ..RowEdges::default() };
-        for i in r.first_line..r.end_line {
-            let pose = poses.pose_at(stamps_s[i])?;
-            line_boxes[i] = georef.line_box(&pose);
+        // Each line's box and its edge and centre points, in parallel.
+        let per_line: Vec<(Option<[f64; 4]>, [GroundPoint; 3])> = (r.first_line..r.end_line)
+            .into_par_iter()
+            .map(|i| {
+                let pose = poses.pose_at(stamps_s[i])?;
+                let points = [0.5, n as f64 / 2.0, n as f64 - 0.5].map(|s| georef.ground(&georef.ray(&pose, s)));
+                Ok((georef.line_box(&pose), points))
+            })
+            .collect::<Result<_, StripsError>>()?;
+        for (i, (line_box, points)) in (r.first_line..r.end_line).zip(per_line) {
+            line_boxes[i] = line_box;
             let keep_edge = (i - r.first_line) % EDGE_EVERY_LINES == 0 || i + 1 == r.end_line;
-            for (k, s) in [0.5, n as f64 / 2.0, n as f64 - 0.5].into_iter().enumerate() {
-                let p = georef.ground(&georef.ray(&pose, s));
+            for (k, p) in points.into_iter().enumerate() {
                 if p.is_hit() {
                     b = [b[0].min(p.east_m), b[1].min(p.north_m), b[2].max(p.east_m), b[3].max(p.north_m)];
                     match k {
