@@ -112,6 +112,19 @@ fn round_nonneg(x: f64) -> i64 {
     (x + 0.5) as i64
 }
 
+/// The cells whose centres (c + 0.5) lie in [lo, hi], an interval of continuous cell
+/// coordinates, widened by 1e-6 (more than the inside test's tolerance), clipped to [0, len).
+fn centre_span(lo: f64, hi: f64, len: usize) -> (usize, usize) {
+    let (lo, hi) = (lo - 0.5 - 1e-6, hi - 0.5 + 1e-6);
+    if hi < 0.0 {
+        return (0, 0);
+    }
+    let lo = lo.max(0.0);
+    let start = lo as usize; // truncation is floor for non-negative values
+    let start = if (start as f64) < lo { start + 1 } else { start };
+    ((start).min(len), (hi as usize + 1).min(len))
+}
+
 /// The cell span [floor(lo), ceil(hi)) of an interval of continuous cell coordinates, clipped
 /// to [0, len).
 fn cell_span(lo: f64, hi: f64, len: usize) -> (usize, usize) {
@@ -342,22 +355,25 @@ impl StripRaster {
         let lines = &held[(window.start() - first) as usize..=(window.end() - first) as usize];
         let n = self.pixels;
         let (cols, rows) = (self.grid.cols, self.grid.rows);
-        let along = |s: usize| {
-            let (p, q) = (la.xy[s], lb.xy[s]);
-            ((p.0 - q.0) * (p.0 - q.0) + (p.1 - q.1) * (p.1 - q.1)).sqrt() * self.grid.pixel_m
-        };
+        // Ground distance between the two lines at each sample, m.
+        let along: Vec<f64> = la
+            .xy
+            .iter()
+            .zip(&lb.xy)
+            .map(|(p, q)| ((p.0 - q.0) * (p.0 - q.0) + (p.1 - q.1) * (p.1 - q.1)).sqrt() * self.grid.pixel_m)
+            .collect();
         for s in 0..n.saturating_sub(1) {
             // Corners in (line, sample) order 0: (a, s), 1: (a, s+1), 2: (a+1, s+1), 3: (a+1, s).
             let xy = [la.xy[s], la.xy[s + 1], lb.xy[s + 1], lb.xy[s]];
             if xy.iter().any(|p| !p.0.is_finite()) {
                 continue;
             }
-            let (min_c, max_c) = cell_span(
+            let (min_c, max_c) = centre_span(
                 xy.iter().map(|p| p.0).fold(f64::INFINITY, f64::min),
                 xy.iter().map(|p| p.0).fold(f64::NEG_INFINITY, f64::max),
                 cols,
             );
-            let (min_r, max_r) = cell_span(
+            let (min_r, max_r) = centre_span(
                 xy.iter().map(|p| p.1).fold(f64::INFINITY, f64::min),
                 xy.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max),
                 rows,
@@ -365,7 +381,7 @@ impl StripRaster {
             if min_c >= max_c || min_r >= max_r {
                 continue;
             }
-            let (g0, g1) = (along(s), along(s + 1));
+            let (g0, g1) = (along[s], along[s + 1]);
             let range = 0.25 * (la.range_m[s] + la.range_m[s + 1] + lb.range_m[s + 1] + lb.range_m[s]);
             let half_footprint = 0.5 * range * self.ifov_rad * COVER_TOLERANCE;
             let tris = [
@@ -379,11 +395,20 @@ impl StripRaster {
                     let gap_along = g0 * (1.0 - ts) + g1 * ts;
                     let covered = tl.min(1.0 - tl) * gap_along <= half_footprint;
                     let (line, sample) = (a as f64 + tl, s as f64 + ts);
-                    let value = if covered { resample(lines, n, self.resampling, line, sample) } else { 0 };
+                    let (line_i, sample_i) = (round_nonneg(line), round_nonneg(sample));
+                    let value = match (covered, self.resampling) {
+                        (false, _) => 0,
+                        // The nearest raw sample is the GLT's ([`resample`] gives the same).
+                        (true, Resampling::Nearest) => {
+                            let l = &held[(line_i.clamp(*window.start(), *window.end()) - first) as usize];
+                            l.dn[sample_i.clamp(0, n as i64 - 1) as usize].max(1)
+                        }
+                        (true, kernel) => resample(lines, n, kernel, line, sample),
+                    };
                     out.push(Candidate {
                         cell: self.dn.slot(row, col),
-                        line: round_nonneg(line) as i32,
-                        sample: round_nonneg(sample) as i32,
+                        line: line_i as i32,
+                        sample: sample_i as i32,
                         score: (sample + 0.5 - centre).abs() as f32,
                         value,
                         covered,
