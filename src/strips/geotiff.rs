@@ -336,12 +336,26 @@ impl GeoTiffWriter {
     /// Writes tile `index` (`tile` × `tile` pixel-interleaved samples, rows beyond the image
     /// padding) of a tiled file; each tile exactly once.
     pub fn write_tile<T: Sample>(&mut self, index: usize, samples: &[T]) -> Result<(), StripsError> {
+        if T::TYPE != self.ty {
+            return Err(StripsError::Raster { path: self.path.clone(), detail: "a tile of the wrong type".into() });
+        }
+        let mut buf = std::mem::take(&mut self.buf);
+        buf.clear();
+        for &v in samples {
+            v.put(&mut buf);
+        }
+        let written = self.write_tile_bytes(index, &buf);
+        self.buf = buf;
+        written
+    }
+
+    /// [`Self::write_tile`] from the tile's little-endian bytes.
+    pub fn write_tile_bytes(&mut self, index: usize, bytes: &[u8]) -> Result<(), StripsError> {
         let path = self.path.clone();
         let bad = |detail: &str| StripsError::Raster { path: path.clone(), detail: detail.into() };
         let layout = self.tiles.as_mut().ok_or_else(|| bad("not a tiled file"))?;
-        let bytes = samples.len() as u64 * u64::from(self.ty.bytes());
-        if T::TYPE != self.ty || bytes != layout.tile_bytes {
-            return Err(bad("a tile of the wrong type or size"));
+        if bytes.len() as u64 != layout.tile_bytes {
+            return Err(bad("a tile of the wrong size"));
         }
         match layout.offsets.get(index) {
             Some(0) => {}
@@ -349,13 +363,9 @@ impl GeoTiffWriter {
             None => return Err(bad(&format!("tile {index} is outside the image"))),
         }
         layout.offsets[index] = layout.end as u32;
-        layout.end += bytes;
-        self.buf.clear();
-        for &v in samples {
-            v.put(&mut self.buf);
-        }
+        layout.end += bytes.len() as u64;
         let out = self.out.as_mut().ok_or_else(|| bad("writer finished"))?;
-        out.write_all(&self.buf).map_err(|e| StripsError::Io { path: path.clone(), source: e })
+        out.write_all(bytes).map_err(|e| StripsError::Io { path: path.clone(), source: e })
     }
 
     /// Appends whole rows (pixel-interleaved samples).

@@ -84,10 +84,15 @@ pub struct StripRaster {
     done: bool,
 }
 
-/// A finished tile of the strip: TILE × TILE cells row-major (cells beyond the strip's edge
-/// included, as nodata).
+/// A finished tile of the strip; `cells` is `None` where no sample fell (all nodata).
 pub struct FinishedTile {
     pub index: usize,
+    pub cells: Option<TileCells>,
+}
+
+/// The cells of a tile: TILE × TILE row-major (cells beyond the strip's edge included, as
+/// nodata).
+pub struct TileCells {
     pub dn: Box<[u16]>,
     pub glt_line: Box<[i32]>,
     pub glt_sample: Box<[i32]>,
@@ -253,46 +258,38 @@ impl StripRaster {
         holes
     }
 
-    /// Hands out the tiles no later line can reach (after [`Self::finish`]: all the rest), in
-    /// the order they finished, and lets go of their memory.
-    pub fn take_finished(&mut self) -> Vec<FinishedTile> {
-        if self.finish_order.is_empty() && !self.done {
-            return Vec::new();
-        }
-        if self.done && self.handed_out == self.finish_order.len() {
+    /// Hands out the next tile no later line can reach (after [`Self::finish`]: every other
+    /// tile), in the order they finish, and lets go of its memory; `None` when no tile is
+    /// finished yet (or none is left).
+    pub fn next_finished(&mut self) -> Option<FinishedTile> {
+        if self.done && self.finish_order.is_empty() {
             // No schedule: every tile at the end, once.
-            if self.finish_order.is_empty() {
-                self.finish_order = (0..self.dn.tile_count()).map(|t| (-1, t)).collect();
-            } else {
-                return Vec::new();
-            }
+            self.finish_order = (0..self.dn.tile_count()).map(|t| (-1, t)).collect();
         }
-        let mut out = Vec::new();
-        while let Some(&(last, t)) = self.finish_order.get(self.handed_out) {
-            if !self.done && (last >= self.next_pair || self.lines > self.scheduled_lines) {
-                break;
-            }
-            self.handed_out += 1;
-            if let Some(o) = self.out.get_mut(t) {
-                *o = true;
-            }
-            let gap = self.gap.take_tile(t);
-            let tile = FinishedTile {
-                index: t,
-                dn: self.dn.take_tile(t),
-                glt_line: self.glt_line.take_tile(t),
-                glt_sample: self.glt_sample.take_tile(t),
-                score: self.score.take_tile(t),
-            };
-            let (r0, c0) = self.dn.tile_origin(t);
-            for (o, (&g, &l)) in gap.iter().zip(tile.glt_line.iter()).enumerate() {
-                let inside = r0 + o / TILE < self.grid.rows && c0 + o % TILE < self.grid.cols;
-                self.holes_out += u64::from(inside && g && l < 0);
-                self.defined_out += u64::from(inside && l >= 0);
-            }
-            out.push(tile);
+        let &(last, t) = self.finish_order.get(self.handed_out)?;
+        if !self.done && (last >= self.next_pair || self.lines > self.scheduled_lines) {
+            return None;
         }
-        out
+        self.handed_out += 1;
+        if let Some(o) = self.out.get_mut(t) {
+            *o = true;
+        }
+        let gap = self.gap.take_tile_if_written(t);
+        let cells = self.dn.take_tile_if_written(t).map(|dn| TileCells {
+            dn,
+            glt_line: self.glt_line.take_tile(t),
+            glt_sample: self.glt_sample.take_tile(t),
+            score: self.score.take_tile(t),
+        });
+        let (r0, c0) = self.dn.tile_origin(t);
+        let inside = |o: usize| r0 + o / TILE < self.grid.rows && c0 + o % TILE < self.grid.cols;
+        let line = |o: usize| cells.as_ref().map_or(-1, |c| c.glt_line[o]);
+        for o in 0..TILE * TILE {
+            let gap = gap.as_ref().is_some_and(|g| g[o]);
+            self.holes_out += u64::from(inside(o) && gap && line(o) < 0);
+            self.defined_out += u64::from(inside(o) && line(o) >= 0);
+        }
+        Some(FinishedTile { index: t, cells })
     }
 
     /// Rasterizes the pairs from `next_pair` to `last` in parallel, applies their candidates in
@@ -556,6 +553,10 @@ mod tests {
                 })
                 .collect()
         };
+        let cells_of = |t: FinishedTile| match t.cells {
+            Some(c) => (t.index, c.dn.to_vec(), c.glt_line.to_vec()),
+            None => (t.index, vec![0; TILE * TILE], vec![-1; TILE * TILE]),
+        };
         let dn = |l: usize| -> Vec<u16> { (0..n).map(|s| (1 + (l * 7 + s * 3) % 4000) as u16).collect() };
         let grid = Grid { epsg: 32613, pixel_m: 1.0, left_m: 0.0, top_m: 0.0, cols: 1900, rows: 2450 };
         let run = |scheduled: bool, lines: usize| -> (Vec<(usize, Vec<u16>, Vec<i32>)>, usize, u64) {
@@ -580,10 +581,14 @@ mod tests {
                 let g: Vec<GroundPoint> = block.iter().flat_map(|&l| ground(l)).collect();
                 r.push_block(&g, block.iter().map(|&l| dn(l)).collect());
                 peak = peak.max(r.memory_bytes());
-                tiles.extend(r.take_finished().into_iter().map(|t| (t.index, t.dn.to_vec(), t.glt_line.to_vec())));
+                while let Some(t) = r.next_finished() {
+                    tiles.push(cells_of(t));
+                }
             }
             let holes = r.finish();
-            tiles.extend(r.take_finished().into_iter().map(|t| (t.index, t.dn.to_vec(), t.glt_line.to_vec())));
+            while let Some(t) = r.next_finished() {
+                tiles.push(cells_of(t));
+            }
             assert_eq!(r.late_cells, 0);
             tiles.sort_by_key(|t| t.0);
             (tiles, peak, holes)

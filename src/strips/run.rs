@@ -17,7 +17,7 @@ use super::align::{align, Alignment, RowCorrection};
 use super::coverage::{analyse, PairCoverage, RowEdges};
 use super::geotiff::{GeoTiffWriter, Sample, SampleType};
 use super::grid::Grid;
-use super::raster::{FinishedTile, Resampling, StripRaster};
+use super::raster::{Resampling, StripRaster};
 use super::rows::{find_rows, RowSpan};
 use super::tiled::{Tiled, TILE};
 use super::StripsError;
@@ -293,7 +293,7 @@ pub fn georeference_tape(
             c.pipeline.flush(&mut c.raster);
             c.holes = c.raster.finish();
         }
-        c.files.put(c.raster.take_finished(), Some(&mut mosaic))
+        c.files.put(&mut c.raster, Some(&mut mosaic))
     };
     let mut finish_row =
         |c: Current, flush: &mut dyn FnMut(&mut Current, bool) -> Result<(), StripsError>| -> Result<(), StripsError> {
@@ -430,6 +430,10 @@ struct StripFiles {
     strip: GeoTiffWriter,
     glt: Option<GeoTiffWriter>,
     window: Grid,
+    /// The bytes of a tile where no sample fell, for the strip and the GLT.
+    nodata_dn: Vec<u8>,
+    nodata_glt: Vec<u8>,
+    glt_buf: Vec<i32>,
 }
 
 impl StripFiles {
@@ -441,33 +445,43 @@ impl StripFiles {
                 .map(|p| GeoTiffWriter::create_tiled(p, w, h, 2, SampleType::I32, Some(&geo), Some("-1"), tile))
                 .transpose()?,
             window,
+            nodata_dn: vec![0; TILE * TILE * 2],
+            nodata_glt: (0..2 * TILE * TILE).flat_map(|_| (-1i32).to_le_bytes()).collect(),
+            glt_buf: Vec::with_capacity(2 * TILE * TILE),
         })
     }
 
-    /// Writes finished tiles, and merges their cells into the mosaic where they are more nadir.
-    fn put(&mut self, tiles: Vec<FinishedTile>, mut mosaic: Option<&mut Mosaic>) -> Result<(), StripsError> {
+    /// Writes the tiles the raster has finished, one at a time, and merges their cells into the
+    /// mosaic where they are more nadir.
+    fn put(&mut self, raster: &mut StripRaster, mut mosaic: Option<&mut Mosaic>) -> Result<(), StripsError> {
         let w = self.window;
         let tiles_across = w.cols.div_ceil(TILE);
-        let mut glt = Vec::with_capacity(2 * TILE * TILE);
-        for t in tiles {
-            self.strip.write_tile(t.index, &t.dn)?;
+        while let Some(t) = raster.next_finished() {
+            let Some(cells) = t.cells else {
+                self.strip.write_tile_bytes(t.index, &self.nodata_dn)?;
+                if let Some(g) = self.glt.as_mut() {
+                    g.write_tile_bytes(t.index, &self.nodata_glt)?;
+                }
+                continue;
+            };
+            self.strip.write_tile(t.index, &cells.dn)?;
             if let Some(g) = self.glt.as_mut() {
-                glt.clear();
-                glt.extend(t.glt_line.iter().zip(t.glt_sample.iter()).flat_map(|(l, s)| [*l, *s]));
-                g.write_tile(t.index, &glt)?;
+                self.glt_buf.clear();
+                self.glt_buf.extend(cells.glt_line.iter().zip(cells.glt_sample.iter()).flat_map(|(l, s)| [*l, *s]));
+                g.write_tile(t.index, &self.glt_buf)?;
             }
             let Some(m) = mosaic.as_deref_mut() else { continue };
             let (c0, r0) = w.offset_in(&m.grid);
             let (tr, tc) = ((t.index / tiles_across) * TILE, (t.index % tiles_across) * TILE);
-            for (o, &line) in t.glt_line.iter().enumerate() {
+            for (o, &line) in cells.glt_line.iter().enumerate() {
                 let (r, c) = (tr + o / TILE, tc + o % TILE);
                 if line < 0 || r >= w.rows || c >= w.cols {
                     continue;
                 }
                 let j = (r0 + r) * m.grid.cols + c0 + c;
-                if t.score[o] < m.score.get(j) {
-                    *m.score.get_mut(j) = t.score[o];
-                    *m.dn.get_mut(j) = t.dn[o];
+                if cells.score[o] < m.score.get(j) {
+                    *m.score.get_mut(j) = cells.score[o];
+                    *m.dn.get_mut(j) = cells.dn[o];
                 }
             }
         }
@@ -563,12 +577,12 @@ pub fn rasterize_row(
         let lines = dn.by_ref().take(stamps.len()).collect();
         pipeline.push(georef, poses, correction, stamps, lines, &mut raster)?;
         peak_bytes = peak_bytes.max(raster.memory_bytes());
-        files.put(raster.take_finished(), None)?;
+        files.put(&mut raster, None)?;
     }
     pipeline.flush(&mut raster);
     let holes = raster.finish();
     peak_bytes = peak_bytes.max(raster.memory_bytes());
-    files.put(raster.take_finished(), None)?;
+    files.put(&mut raster, None)?;
     files.finish(&raster)?;
     Ok((holes, peak_bytes))
 }

@@ -111,6 +111,11 @@ impl<T: Copy + PartialEq> Tiled<T> {
         self.tiles[t].take().unwrap_or_else(|| vec![self.fill; TILE * TILE].into_boxed_slice())
     }
 
+    /// Takes tile `t` out if it was ever written; the tile reads as fill afterwards.
+    pub fn take_tile_if_written(&mut self, t: usize) -> Option<Box<[T]>> {
+        self.tiles[t].take()
+    }
+
     /// Memory held by the tiles, bytes.
     pub fn allocated_bytes(&self) -> usize {
         self.tiles.iter().flatten().count() * TILE * TILE * std::mem::size_of::<T>()
