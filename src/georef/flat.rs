@@ -13,7 +13,9 @@
 //! Taylor polynomial, fitted exactly to six points converted the exact way (ECEF → geodetic
 //! → Krüger series) at ±[`FIT_M`]; the neglected third-order terms are of order d³/R², below
 //! 1e-5 m within [`REACH_M`]. A ray whose hit falls farther than [`REACH_M`] from F, or that
-//! the model misses, is left to the exact path by the caller.
+//! the model misses, is left to the exact path by the caller. Neighbouring lines a few metres
+//! away can share one model: their origins are then general points of its frame
+//! ([`FlatPatch::intersect_from`]).
 //! Must not: be used for a DEM, or answer beyond [`REACH_M`].
 
 use nalgebra::{Matrix3, Vector3};
@@ -36,6 +38,8 @@ pub struct FlatPatch {
     pub origin_height_m: f64,
     /// Terrain height (ellipsoidal), m.
     pub terrain_height_m: f64,
+    /// The foot point F in ECEF, m.
+    foot_ecef_m: Vector3<f64>,
     /// 1/(2(N + h)) and 1/(2(M + h)), 1/m: the surface's drop per x² and y².
     drop_per_east2: f64,
     drop_per_north2: f64,
@@ -68,6 +72,7 @@ impl FlatPatch {
             enu_from_ecef: ecef_from_local.transpose(),
             origin_height_m: origin.height_m - terrain_height_m,
             terrain_height_m,
+            foot_ecef_m: foot,
             drop_per_east2: 0.5 / (prime_vertical_m + terrain_height_m),
             drop_per_north2: 0.5 / (meridian_m + terrain_height_m),
             easting: [0.0; 6],
@@ -103,15 +108,29 @@ impl FlatPatch {
     /// The hit of a ray from the origin along the unit direction `dir_enu` (ENU at F), or `None`
     /// when the modelled surface is missed or the hit lies beyond [`REACH_M`].
     pub fn intersect(&self, dir_enu: &Vector3<f64>) -> Option<PatchHit> {
-        // (t dx)² a + (t dy)² b + H + t dz = 0, the root nearest the origin in a stable form.
-        let a = self.drop_per_east2 * dir_enu.x * dir_enu.x + self.drop_per_north2 * dir_enu.y * dir_enu.y;
-        let (b, c) = (dir_enu.z, self.origin_height_m);
+        self.intersect_from(&Vector3::new(0.0, 0.0, self.origin_height_m), dir_enu)
+    }
+
+    /// A point given in ECEF in this model's frame (ENU at F), m.
+    pub fn local_of(&self, ecef_m: &Vector3<f64>) -> Vector3<f64> {
+        self.enu_from_ecef * (ecef_m - self.foot_ecef_m)
+    }
+
+    /// The hit of a ray from `origin_local` (ENU at F, m) along the unit `dir_enu`, as
+    /// [`Self::intersect`].
+    pub fn intersect_from(&self, origin_local: &Vector3<f64>, dir_enu: &Vector3<f64>) -> Option<PatchHit> {
+        // a (ox + t dx)² + b (oy + t dy)² + oz + t dz = 0: the root nearest the origin, stably.
+        let (o, d) = (origin_local, dir_enu);
+        let (ke, kn) = (self.drop_per_east2, self.drop_per_north2);
+        let a = ke * d.x * d.x + kn * d.y * d.y;
+        let b = d.z + 2.0 * (ke * o.x * d.x + kn * o.y * d.y);
+        let c = o.z + ke * o.x * o.x + kn * o.y * o.y;
         let disc = b * b - 4.0 * a * c;
         if b >= -1e-6 || c <= 0.0 || disc < 0.0 {
             return None;
         }
         let range_m = 2.0 * c / (-b + disc.sqrt());
-        let (east_m, north_m) = (range_m * dir_enu.x, range_m * dir_enu.y);
+        let (east_m, north_m) = (o.x + range_m * d.x, o.y + range_m * d.y);
         (east_m * east_m + north_m * north_m < REACH_M * REACH_M).then_some(PatchHit { east_m, north_m, range_m })
     }
 
@@ -159,6 +178,32 @@ mod tests {
                 let (fe, fn_) = patch.utm_of(hit.east_m, hit.north_m);
                 worst = worst.max((fe - e).hypot(fn_ - n)).max((hit.range_m - exact.range_m).abs());
             }
+        }
+        assert!(worst < 1e-4, "worst difference {worst:.2e} m");
+    }
+
+    /// A model shared by a neighbouring line: an origin 14 m east, 9 m south and 3 m higher
+    /// than the model's own still lands every ray of a wide fan within 0.1 mm of the exact path.
+    #[test]
+    fn a_shared_model_serves_a_neighbouring_origin() {
+        let terrain = FlatTerrain { height_m: 1175.0 };
+        let utm = Utm::from_epsg(32613).unwrap();
+        let own = Geodetic::new(32.8, -106.25, 1175.0 + 152.4);
+        let patch = FlatPatch::new(&utm, &own, terrain.height_m);
+        let ecef_from_local = patch.enu_from_ecef.transpose();
+        let o = own.to_ecef();
+        let o = Vector3::new(o.x_m, o.y_m, o.z_m) + ecef_from_local * Vector3::new(14.0, -9.0, 3.0);
+        let local = patch.local_of(&o);
+        assert!((local - Vector3::new(14.0, -9.0, 155.4)).norm() < 1e-6, "{local}");
+        let mut worst: f64 = 0.0;
+        for k in 0..=30 {
+            let across = (-60.0 + 4.0 * k as f64).to_radians();
+            let dir = Vector3::new(across.sin(), 0.05, -across.cos()).normalize();
+            let exact = intersect(&terrain, &o, &(ecef_from_local * dir)).unwrap();
+            let (e, n) = utm.forward(exact.point.lat_deg, exact.point.lon_deg);
+            let hit = patch.intersect_from(&local, &dir).unwrap();
+            let (fe, fn_) = patch.utm_of(hit.east_m, hit.north_m);
+            worst = worst.max((fe - e).hypot(fn_ - n)).max((hit.range_m - exact.range_m).abs());
         }
         assert!(worst < 1e-4, "worst difference {worst:.2e} m");
     }

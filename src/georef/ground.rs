@@ -54,6 +54,9 @@ impl Ray {
     }
 }
 
+/// Lines of a block that share one flat-terrain model ([`LineGeoreferencer::block`]).
+pub const LINES_PER_PATCH: usize = 16;
+
 /// Widening of a line's box ([`LineGeoreferencer::line_box`]) for the chord's sag (2 mm over
 /// 300 m on the Earth's curvature) and rounding, m.
 pub const LINE_BOX_MARGIN_M: f64 = 0.05;
@@ -122,23 +125,29 @@ impl LineGeoreferencer<'_> {
         self.line_into_slice(pose, out);
     }
 
-    /// [`Self::line_into`] into a slice of `pixels` points. Over flat terrain every ray goes
-    /// through the line's local model ([`FlatPatch`]) and only the rays it cannot answer (far
-    /// off nadir, grazing) take the exact path.
+    /// [`Self::line_into`] into a slice of `pixels` points.
     fn line_into_slice(&self, pose: &Pose, out: &mut [GroundPoint]) {
-        let (ecef_from_body, origin) = self.frame(pose);
-        let origin = RayOrigin::new(origin);
+        self.line_with_patch(pose, &mut None, out);
+    }
+
+    /// The ground points of a line into `out`. Over flat terrain every ray goes through a local
+    /// model ([`FlatPatch`]) — `patch`, made at this line's origin when it is `None` — and only
+    /// the rays it cannot answer (far off nadir, grazing) take the exact path.
+    fn line_with_patch(&self, pose: &Pose, patch: &mut Option<FlatPatch>, out: &mut [GroundPoint]) {
+        let (ecef_from_body, origin_ecef_m) = self.frame(pose);
+        let origin = RayOrigin::new(origin_ecef_m);
         let exact = |dir_ecef: &Vector3<f64>| self.ground_point(intersect_from(self.terrain, &origin, dir_ecef));
         let rays = self.scanner.rays_in_body.iter().zip(out.iter_mut());
         let Some(height_m) = self.terrain.flat_height_m() else {
             rays.for_each(|(r, p)| *p = exact(&(ecef_from_body * r)));
             return;
         };
-        let patch = FlatPatch::new(&self.utm, &origin.geodetic, height_m);
+        let patch = patch.get_or_insert_with(|| FlatPatch::new(&self.utm, &origin.geodetic, height_m));
         let enu_from_body = patch.enu_from_ecef * ecef_from_body;
+        let origin_local = patch.local_of(&origin_ecef_m);
         for (r, p) in rays {
             let dir_enu = enu_from_body * r;
-            *p = match patch.intersect(&dir_enu) {
+            *p = match patch.intersect_from(&origin_local, &dir_enu) {
                 Some(hit) => {
                     let (east_m, north_m) = patch.utm_of(hit.east_m, hit.north_m);
                     GroundPoint { east_m, north_m, height_m, range_m: hit.range_m }
@@ -157,14 +166,15 @@ impl LineGeoreferencer<'_> {
     /// cannot bound the line).
     pub fn line_box(&self, pose: &Pose) -> Option<[f64; 4]> {
         let (lo_m, hi_m) = self.terrain.bounds_m();
-        let n = self.scanner.pixels as f64;
+        let (ecef_from_body, origin) = self.frame(pose);
+        let origin = RayOrigin::new(origin);
+        let edges = [self.scanner.rays_in_body.first()?, self.scanner.rays_in_body.last()?];
         let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
         let heights: &[f64] = if lo_m == hi_m { &[lo_m] } else { &[lo_m, hi_m] };
         for &height_m in heights {
             let flat = FlatTerrain { height_m };
-            for sample in [0.5, n - 0.5] {
-                let ray = self.ray(pose, sample);
-                let hit = intersect(&flat, &ray.origin_ecef_m, &ray.dir_ecef)?;
+            for r in edges {
+                let hit = intersect_from(&flat, &origin, &(ecef_from_body * r))?;
                 let (e, nn) = self.utm.forward(hit.point.lat_deg, hit.point.lon_deg);
                 b = [b[0].min(e), b[1].min(nn), b[2].max(e), b[3].max(nn)];
             }
@@ -174,13 +184,17 @@ impl LineGeoreferencer<'_> {
     }
 
     /// The ground points of a block of lines (stamps in UTC seconds), in parallel; row-major,
-    /// `pixels` per line.
+    /// `pixels` per line. Over flat terrain each run of [`LINES_PER_PATCH`] lines from the
+    /// block's start shares the local model of its first line (≈ 16 m along track).
     pub fn block(&self, poses: &dyn PoseSource, stamps_s: &[f64]) -> Result<Vec<GroundPoint>, GeorefError> {
-        let n = self.scanner.pixels;
-        let mut out = vec![GroundPoint::MISS; stamps_s.len() * n];
-        out.par_chunks_mut(n.max(1)).zip(stamps_s.par_iter()).try_for_each(
-            |(chunk, &t)| -> Result<(), GeorefError> {
-                self.line_into_slice(&poses.pose_at(t)?, chunk);
+        let n = self.scanner.pixels.max(1);
+        let mut out = vec![GroundPoint::MISS; stamps_s.len() * self.scanner.pixels];
+        out.par_chunks_mut(n * LINES_PER_PATCH).zip(stamps_s.par_chunks(LINES_PER_PATCH)).try_for_each(
+            |(chunk, stamps)| -> Result<(), GeorefError> {
+                let mut patch = None;
+                for (line, &t) in chunk.chunks_mut(n).zip(stamps) {
+                    self.line_with_patch(&poses.pose_at(t)?, &mut patch, line);
+                }
                 Ok(())
             },
         )?;

@@ -47,24 +47,36 @@ impl SampleType {
 /// A sample value the writer accepts.
 pub trait Sample: Copy {
     const TYPE: SampleType;
-    fn put(self, out: &mut Vec<u8>);
+    /// Appends the little-endian bytes of `samples` to `out`.
+    fn put_all(samples: &[Self], out: &mut Vec<u8>);
 }
+
+/// [`Sample::put_all`] for a type of `N` bytes: one resize, then fixed-size copies the
+/// compiler can vectorize.
+fn put_le<T: Copy, const N: usize>(samples: &[T], out: &mut Vec<u8>, bytes: impl Fn(T) -> [u8; N]) {
+    let start = out.len();
+    out.resize(start + N * samples.len(), 0);
+    for (chunk, &v) in out[start..].chunks_exact_mut(N).zip(samples) {
+        chunk.copy_from_slice(&bytes(v));
+    }
+}
+
 impl Sample for u16 {
     const TYPE: SampleType = SampleType::U16;
-    fn put(self, out: &mut Vec<u8>) {
-        out.extend_from_slice(&self.to_le_bytes());
+    fn put_all(samples: &[Self], out: &mut Vec<u8>) {
+        put_le(samples, out, u16::to_le_bytes);
     }
 }
 impl Sample for i32 {
     const TYPE: SampleType = SampleType::I32;
-    fn put(self, out: &mut Vec<u8>) {
-        out.extend_from_slice(&self.to_le_bytes());
+    fn put_all(samples: &[Self], out: &mut Vec<u8>) {
+        put_le(samples, out, i32::to_le_bytes);
     }
 }
 impl Sample for f64 {
     const TYPE: SampleType = SampleType::F64;
-    fn put(self, out: &mut Vec<u8>) {
-        out.extend_from_slice(&self.to_le_bytes());
+    fn put_all(samples: &[Self], out: &mut Vec<u8>) {
+        put_le(samples, out, f64::to_le_bytes);
     }
 }
 
@@ -341,9 +353,7 @@ impl GeoTiffWriter {
         }
         let mut buf = std::mem::take(&mut self.buf);
         buf.clear();
-        for &v in samples {
-            v.put(&mut buf);
-        }
+        T::put_all(samples, &mut buf);
         let written = self.write_tile_bytes(index, &buf);
         self.buf = buf;
         written
@@ -378,9 +388,7 @@ impl GeoTiffWriter {
             });
         }
         self.buf.clear();
-        for &s in samples {
-            s.put(&mut self.buf);
-        }
+        T::put_all(samples, &mut self.buf);
         let path = self.path.clone();
         let out = self
             .out

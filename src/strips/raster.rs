@@ -381,14 +381,19 @@ impl StripRaster {
             let (g0, g1) = (along[s], along[s + 1]);
             let range = 0.25 * (la.range_m[s] + la.range_m[s + 1] + lb.range_m[s + 1] + lb.range_m[s]);
             let half_footprint = 0.5 * range * self.ifov_rad * COVER_TOLERANCE;
-            let tris = [
-                Triangle::new(xy[0], xy[1], xy[2], [(0.0, 0.0), (0.0, 1.0), (1.0, 1.0)]),
-                Triangle::new(xy[0], xy[2], xy[3], [(0.0, 0.0), (1.0, 1.0), (1.0, 0.0)]),
-            ];
+            let first_half = Triangle::new(xy[0], xy[1], xy[2], [(0.0, 0.0), (0.0, 1.0), (1.0, 1.0)]);
+            let mut second_half: Option<Triangle> = None; // made when a cell is not in the first
             for row in min_r..max_r {
                 for col in min_c..max_c {
                     let (px, py) = (col as f64 + 0.5, row as f64 + 0.5);
-                    let Some((tl, ts)) = tris.iter().find_map(|t| t.image_at(px, py)) else { continue };
+                    let inside = first_half.image_at(px, py).or_else(|| {
+                        second_half
+                            .get_or_insert_with(|| {
+                                Triangle::new(xy[0], xy[2], xy[3], [(0.0, 0.0), (1.0, 1.0), (1.0, 0.0)])
+                            })
+                            .image_at(px, py)
+                    });
+                    let Some((tl, ts)) = inside else { continue };
                     let gap_along = g0 * (1.0 - ts) + g1 * ts;
                     let covered = tl.min(1.0 - tl) * gap_along <= half_footprint;
                     let (line, sample) = (a as f64 + tl, s as f64 + ts);

@@ -271,10 +271,13 @@ pub fn georeference_tape(
     }
     let mut mosaic = Mosaic { dn: mosaic_dn, score: mosaic_score, grid };
     let mut cur: Option<Current> = None;
-    let block_to_files = |c: &mut Current| -> Result<(), StripsError> {
+    let block_to_files = |c: &mut Current, mosaic: &mut Mosaic| -> Result<(), StripsError> {
         let stamps: Vec<f64> = c.block.iter().map(|(i, _)| stamps_s[*i]).collect();
         let dn = c.block.drain(..).map(|(_, dn)| dn).collect();
-        let ground = c.pipeline.push(&georef, poses, &corrections[c.k], &stamps, dn, &mut c.raster)?;
+        let files = &mut c.files;
+        let ground = c.pipeline.push(&georef, poses, &corrections[c.k], &stamps, dn, &mut c.raster, &mut |r| {
+            files.put(r, Some(&mut *mosaic))
+        })?;
         let mut igm = Vec::with_capacity(ground.len() * 3);
         for p in ground {
             igm.extend_from_slice(&[p.east_m, p.north_m, p.height_m]);
@@ -287,7 +290,7 @@ pub fn georeference_tape(
     // tiles the raster finished.
     let mut flush = |c: &mut Current, last: bool| -> Result<(), StripsError> {
         if !c.block.is_empty() {
-            block_to_files(c)?;
+            block_to_files(c, &mut mosaic)?;
         }
         if last {
             c.pipeline.flush(&mut c.raster);
@@ -512,7 +515,9 @@ struct RowPipeline {
 
 impl RowPipeline {
     /// Casts the rays of a new block (moved by the row's alignment correction) while the
-    /// previous block is rasterized; returns the new block's ground points (its IGM rows).
+    /// previous block is rasterized and `drain` takes the tiles it finished; returns the new
+    /// block's ground points (its IGM rows).
+    #[allow(clippy::too_many_arguments)]
     fn push(
         &mut self,
         georef: &LineGeoreferencer,
@@ -521,9 +526,10 @@ impl RowPipeline {
         stamps_s: &[f64],
         dn: Vec<Vec<u16>>,
         raster: &mut StripRaster,
+        drain: &mut (dyn FnMut(&mut StripRaster) -> Result<(), StripsError> + Send),
     ) -> Result<&[GroundPoint], StripsError> {
         let previous = self.pending.take();
-        let (ground, ()) = rayon::join(
+        let (ground, drained) = rayon::join(
             || -> Result<Vec<GroundPoint>, StripsError> {
                 let mut ground = georef.block(poses, stamps_s)?;
                 for p in ground.iter_mut().filter(|p| p.is_hit()) {
@@ -535,8 +541,10 @@ impl RowPipeline {
                 if let Some((g, d)) = previous {
                     raster.push_block(&g, d);
                 }
+                drain(raster)
             },
         );
+        drained?;
         Ok(&self.pending.insert((ground?, dn)).0)
     }
 
@@ -575,9 +583,10 @@ pub fn rasterize_row(
     let mut pipeline = RowPipeline::default();
     for stamps in stamps_s.chunks(block) {
         let lines = dn.by_ref().take(stamps.len()).collect();
-        pipeline.push(georef, poses, correction, stamps, lines, &mut raster)?;
-        peak_bytes = peak_bytes.max(raster.memory_bytes());
-        files.put(&mut raster, None)?;
+        pipeline.push(georef, poses, correction, stamps, lines, &mut raster, &mut |r| {
+            peak_bytes = peak_bytes.max(r.memory_bytes());
+            files.put(r, None)
+        })?;
     }
     pipeline.flush(&mut raster);
     let holes = raster.finish();
