@@ -21,7 +21,7 @@ use std::path::PathBuf;
 pub use grid::Grid;
 pub use raster::{Resampling, StripRaster};
 pub use rows::{find_rows, RowSpan};
-pub use run::{georeference_tape, GeorefOptions, GeorefSummary};
+pub use run::{find_sightings, georeference_tape, GeorefOptions, GeorefSummary};
 
 /// What can go wrong while making strips.
 #[derive(Debug, thiserror::Error)]

@@ -20,7 +20,7 @@ use super::rows::{find_rows, RowSpan};
 use super::tiled::Tiled;
 use super::StripsError;
 use crate::export::atomic::write_atomic;
-use crate::georef::retro::{retro_csv, BlobTracker, Sighting, SightingContext, SurveyPoint};
+use crate::georef::retro::{retro_csv, Blob, BlobTracker, Sighting, SightingContext, SurveyPoint};
 use crate::georef::{GroundPoint, LineGeoreferencer, PoseSource, ScannerGeometry, Terrain, Utm};
 use crate::tape::{Body, ReadOptions, Stream, Tape};
 
@@ -113,21 +113,19 @@ fn tape_lines(path: &Path) -> Result<Tape, StripsError> {
     Ok(Tape::open(path, &opts)?)
 }
 
-/// Georeferences every row of a tape into `out` (strips/, mosaic.tif, mosaic.vrt, retro.csv).
-pub fn georeference_tape(
+/// Pass 1 over a tape's lines: the stamps, the saturated blobs (the retroreflectors, needed
+/// for the alignment before anything is rasterized; a pause of the recorder closes every open
+/// blob), the rows, and the UTM zone (the mission's, else that of the mean IMU position over
+/// the rows).
+#[allow(clippy::type_complexity)]
+fn pass_one(
     tape_path: &Path,
+    tape: &Tape,
+    scanner: &ScannerGeometry,
     poses: &dyn PoseSource,
-    terrain: &dyn Terrain,
-    survey: &[SurveyPoint],
-    out: &Path,
     opts: &GeorefOptions,
-) -> Result<GeorefSummary, StripsError> {
-    let started = Instant::now();
-    let tape = tape_lines(tape_path)?;
-    let scanner = ScannerGeometry::new(tape.scanner_config()?);
+) -> Result<(Vec<f64>, Vec<Blob>, Vec<RowSpan>, Utm), StripsError> {
     let mission_epsg = tape.mission_config().ok().and_then(|m| m.utm_epsg);
-    // Pass 1: stamps, and the saturated blobs (the retroreflectors, needed for the alignment
-    // before anything is rasterized); a pause of the recorder closes every open blob.
     let n = scanner.pixels;
     let mut stamps_s: Vec<f64> = Vec::new();
     let mut tracker = BlobTracker::new(scanner.saturation_dn);
@@ -153,7 +151,6 @@ pub fn georeference_tape(
             stamps_s.len()
         )));
     }
-    // The patch centre: mean IMU position over the rows.
     let (mut lat, mut lon, mut k) = (0.0, 0.0, 0.0);
     for r in &rows {
         for i in (r.first_line..r.end_line).step_by(50) {
@@ -167,6 +164,81 @@ pub fn georeference_tape(
         Some(e) => Utm::from_epsg(e)?,
         None => Utm::of_point(lat / k, lon / k)?,
     };
+    Ok((stamps_s, blobs, rows, utm))
+}
+
+/// Per line, the index of its row (`usize::MAX` outside every row).
+fn row_of_line(rows: &[RowSpan], lines: usize) -> Vec<usize> {
+    let mut row_of_line = vec![usize::MAX; lines];
+    for (k, r) in rows.iter().enumerate() {
+        row_of_line[r.first_line..r.end_line].fill(k);
+    }
+    row_of_line
+}
+
+/// The sightings of the blobs that start inside a row, in row and line order.
+fn measure_blobs(
+    georef: &LineGeoreferencer,
+    poses: &dyn PoseSource,
+    stamps_s: &[f64],
+    blobs: &[Blob],
+    rows: &[RowSpan],
+    survey: &[SurveyPoint],
+    opts: &GeorefOptions,
+) -> Result<Vec<Sighting>, StripsError> {
+    let row_of_line = row_of_line(rows, stamps_s.len());
+    let ctx = SightingContext {
+        georef,
+        poses,
+        stamps_s,
+        survey,
+        gate_m: opts.gate_m,
+        has_sigmas: opts.has_sigmas,
+        retro_brightness: opts.retro_brightness,
+        centroid_resolution_ifov: opts.centroid_resolution_ifov,
+    };
+    let mut sightings: Vec<Sighting> = Vec::new();
+    for b in blobs {
+        let Some(&k) = row_of_line.get(b.first_line()).filter(|k| **k != usize::MAX) else { continue };
+        if let Some(s) = ctx.measure(b, rows[k].number)? {
+            sightings.push(s);
+        }
+    }
+    sightings.sort_by(|a, b| a.row.cmp(&b.row).then(a.line.total_cmp(&b.line)));
+    Ok(sightings)
+}
+
+/// The retroreflector sightings of a tape seen with `poses`, without writing anything (the
+/// detection of [`georeference_tape`]: same rows, blobs, gate and σ), and the tape's scanner.
+pub fn find_sightings(
+    tape_path: &Path,
+    poses: &dyn PoseSource,
+    terrain: &dyn Terrain,
+    survey: &[SurveyPoint],
+    opts: &GeorefOptions,
+) -> Result<(Vec<Sighting>, ScannerGeometry), StripsError> {
+    let tape = tape_lines(tape_path)?;
+    let scanner = ScannerGeometry::new(tape.scanner_config()?);
+    let (stamps_s, blobs, rows, utm) = pass_one(tape_path, &tape, &scanner, poses, opts)?;
+    let georef = LineGeoreferencer { scanner: &scanner, terrain, utm };
+    let sightings = measure_blobs(&georef, poses, &stamps_s, &blobs, &rows, survey, opts)?;
+    Ok((sightings, scanner))
+}
+
+/// Georeferences every row of a tape into `out` (strips/, mosaic.tif, mosaic.vrt, retro.csv).
+pub fn georeference_tape(
+    tape_path: &Path,
+    poses: &dyn PoseSource,
+    terrain: &dyn Terrain,
+    survey: &[SurveyPoint],
+    out: &Path,
+    opts: &GeorefOptions,
+) -> Result<GeorefSummary, StripsError> {
+    let started = Instant::now();
+    let tape = tape_lines(tape_path)?;
+    let scanner = ScannerGeometry::new(tape.scanner_config()?);
+    let n = scanner.pixels;
+    let (stamps_s, blobs, rows, utm) = pass_one(tape_path, &tape, &scanner, poses, opts)?;
     let georef = LineGeoreferencer { scanner: &scanner, terrain, utm };
     let mut boxes = Vec::new();
     let mut edges = Vec::new();
@@ -192,29 +264,9 @@ pub fn georeference_tape(
         edges.push(e);
     }
     // Sightings, then the alignment; each row's box follows its correction.
-    let mut row_of_line = vec![usize::MAX; stamps_s.len()];
-    for (k, r) in rows.iter().enumerate() {
-        row_of_line[r.first_line..r.end_line].fill(k);
-    }
-    let ctx = SightingContext {
-        georef: &georef,
-        poses,
-        stamps_s: &stamps_s,
-        survey,
-        gate_m: opts.gate_m,
-        has_sigmas: opts.has_sigmas,
-        retro_brightness: opts.retro_brightness,
-        centroid_resolution_ifov: opts.centroid_resolution_ifov,
-    };
-    let mut sightings: Vec<Sighting> = Vec::new();
-    for b in &blobs {
-        let Some(&k) = row_of_line.get(b.first_line()).filter(|k| **k != usize::MAX) else { continue };
-        if let Some(s) = ctx.measure(b, rows[k].number)? {
-            sightings.push(s);
-        }
-    }
-    sightings.sort_by(|a, b| a.row.cmp(&b.row).then(a.line.total_cmp(&b.line)));
+    let sightings = measure_blobs(&georef, poses, &stamps_s, &blobs, &rows, survey, opts)?;
     drop(blobs);
+    let row_of_line = row_of_line(&rows, stamps_s.len());
     let centres: Vec<(usize, f64, f64)> =
         rows.iter().zip(&boxes).map(|(r, b)| (r.number, 0.5 * (b[0] + b[2]), 0.5 * (b[1] + b[3]))).collect();
     let alignment = (opts.align && !survey.is_empty()).then(|| {
