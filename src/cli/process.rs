@@ -1,4 +1,5 @@
-//! `dovetail process TAPE --out DIR [--truth truth.parquet] [--csv]`: the trajectory stage —
+//! `dovetail process TAPE --out DIR [--truth truth.parquet] [--csv] [--aid gnss,retro --survey retro.csv]`:
+//! the trajectory stage —
 //! forward error-state filter and RTS smoother over a tape — and a summary of what it wrote.
 //! Must not: compute anything itself (`dovetail::smooth` does) or print errors (`main` does).
 
@@ -33,6 +34,25 @@ pub struct ProcessArgs {
     /// Print the report as JSON.
     #[arg(long)]
     pub json: bool,
+    /// Aiding, comma-separated: gnss (the tape's fixes), retro (retroreflector sightings as
+    /// position fixes; needs --survey), none (the unaided INS). `--aid gnss,retro` combines.
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "gnss", value_name = "AID")]
+    pub aid: Vec<Aid>,
+    /// Retroreflector survey CSV (tape contract) for `--aid retro`.
+    #[arg(long, value_name = "FILE")]
+    pub survey: Option<PathBuf>,
+    /// DEM GeoTIFF of ellipsoidal heights for finding the sightings (default: the tape's flat
+    /// terrain height).
+    #[arg(long, value_name = "FILE")]
+    pub dem: Option<PathBuf>,
+}
+
+/// One kind of aiding for `--aid`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Aid {
+    Gnss,
+    Retro,
+    None,
 }
 
 pub fn run(a: &ProcessArgs) -> anyhow::Result<i32> {
@@ -40,12 +60,25 @@ pub fn run(a: &ProcessArgs) -> anyhow::Result<i32> {
     if let Some(p) = &a.lasernav {
         config.lasernav = crate::ins::params::LasernavParams::load(p)?;
     }
+    if a.aid.contains(&Aid::None) && a.aid.len() > 1 {
+        anyhow::bail!("--aid none cannot be combined with other aiding (give e.g. --aid gnss,retro or --aid none)");
+    }
+    config.use_gnss = a.aid.contains(&Aid::Gnss);
+    config.use_retro = a.aid.contains(&Aid::Retro);
+    if config.use_retro && a.survey.is_none() {
+        anyhow::bail!(
+            "--aid retro needs the retroreflector survey: give --survey retro.csv (the survey CSV of the tape \
+             contract, as `dovetail georef --survey` takes)"
+        );
+    }
     let options = ProcessOptions {
         tape: a.tape.clone(),
         out: a.out.clone(),
         truth: a.truth.clone(),
         csv: a.csv,
         config,
+        survey: a.survey.clone(),
+        dem: a.dem.clone(),
         reproducible: false,
     };
     let outcome = process(&options).with_context(|| format!("processing {}", a.tape.display()))?;
@@ -64,6 +97,12 @@ pub fn run(a: &ProcessArgs) -> anyhow::Result<i32> {
             r["counts"]["fixes_rejected"],
             r["gaps"].as_array().map_or(0, |g| g.len())
         );
+        if let Some(ra) = r.get("retro_aiding").filter(|v| !v.is_null()) {
+            println!(
+                "  retroreflector sightings {}, applied {}, rejected {}",
+                ra["sightings"], ra["applied"], ra["rejected"]
+            );
+        }
         if let Some(t) = r.get("truth") {
             let c = &t["comparison"];
             println!("  vs truth: RMS e/n/u m {}, r/p/h deg {}", fmt3(&c["rms"], 0), fmt3(&c["rms"], 3));

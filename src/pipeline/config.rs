@@ -205,6 +205,14 @@ impl Pipeline {
                 format!("is {}; give a probability in (0, 1)", config.aiding.gate_probability),
             ));
         }
+        if config.aiding.retro && config.inputs.survey.is_none() {
+            return Err(invalid(
+                "aiding.retro",
+                "is true but there is no survey; give `[inputs] survey = \"retro.csv\"` (the retroreflector \
+                 survey CSV of the tape contract)"
+                    .into(),
+            ));
+        }
         if !(config.run.memory_budget_gb.is_finite() && config.run.memory_budget_gb > 0.0) {
             return Err(invalid("run.memory_budget_gb", "must be a positive number of GB".into()));
         }

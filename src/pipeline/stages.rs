@@ -59,6 +59,7 @@ fn process_config(p: &Pipeline, tape: &Path) -> Result<ProcessConfig, PipelineEr
             LasernavParams::load(&p.resolve(params)).map_err(|e| stage_err(tape, "smooth")(e.to_string()))?;
     }
     config.use_gnss = p.config.aiding.gnss;
+    config.use_retro = p.config.aiding.retro;
     config.gate_probability = 1.0 - p.config.aiding.gate_probability;
     Ok(config)
 }
@@ -74,6 +75,8 @@ fn smooth(p: &Pipeline, tape: &Path, work: &Path) -> Result<StageOutcome, Pipeli
         truth: truth.filter(|t| t.is_file()),
         csv: p.config.outputs.trajectory_csv,
         config: process_config(p, tape)?,
+        survey: p.config.inputs.survey.as_ref().map(|s| p.resolve(s)),
+        dem: p.config.inputs.dem.as_ref().map(|d| p.resolve(d)),
         reproducible: true,
     };
     let outcome = process(&options).map_err(|e| err(e.to_string()))?;

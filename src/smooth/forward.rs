@@ -17,6 +17,7 @@ use crate::kf::filter::{predict_with, update_with, Estimate};
 use crate::kf::model::Discrete;
 use crate::time::UtcNs;
 
+use super::aid::{self, RetroFix};
 use super::ingest::{GnssFix, InsEpoch};
 use super::model::{NodePoint, System, N};
 use super::{chi2_quantile, ProcessConfig, SmoothError};
@@ -36,23 +37,24 @@ pub struct Node {
     pub before: u32,
 }
 
-/// Merges every `stride`-th epoch (and the last) and the fixes into the node sequence; fixes
-/// outside the INS span are dropped (returned as the count).
-pub fn build_nodes(epochs: &[InsEpoch], fixes: &[GnssFix], stride: usize) -> (Vec<Node>, usize) {
+/// Merges every `stride`-th epoch (and the last) and the fix stamps (in order; a node's `fix`
+/// is the index into `fixes`) into the node sequence; fixes outside the INS span are dropped
+/// (returned as the count).
+pub fn build_nodes(epochs: &[InsEpoch], fixes: &[UtcNs], stride: usize) -> (Vec<Node>, usize) {
     let stride = stride.max(1);
     let mut nodes = Vec::with_capacity(epochs.len() / stride + fixes.len() + 1);
     let (first, last) = (epochs[0].t, epochs[epochs.len() - 1].t);
     let mut fi = 0;
     let mut outside = 0;
     for (k, e) in epochs.iter().enumerate() {
-        while fi < fixes.len() && fixes[fi].t <= e.t {
-            let f = &fixes[fi];
-            if f.t < first {
+        while fi < fixes.len() && fixes[fi] <= e.t {
+            let t = fixes[fi];
+            if t < first {
                 outside += 1;
-            } else if f.t == e.t {
+            } else if t == e.t {
                 nodes.push(Node { t: e.t, epoch: k as u32, fix: fi as u32, before: k as u32 });
             } else {
-                nodes.push(Node { t: f.t, epoch: NONE, fix: fi as u32, before: k as u32 - 1 });
+                nodes.push(Node { t, epoch: NONE, fix: fi as u32, before: k as u32 - 1 });
             }
             fi += 1;
         }
@@ -61,7 +63,7 @@ pub fn build_nodes(epochs: &[InsEpoch], fixes: &[GnssFix], stride: usize) -> (Ve
         }
         nodes.push(Node { t: e.t, epoch: k as u32, fix: NONE, before: k as u32 });
     }
-    outside += fixes.iter().skip(fi).filter(|f| f.t > last).count();
+    outside += fixes.iter().skip(fi).filter(|t| **t > last).count();
     (nodes, outside)
 }
 
@@ -101,12 +103,14 @@ pub struct Checkpoint {
     pub est: Estimate<f64>,
 }
 
-/// One GNSS fix as the filter saw it.
+/// One GNSS fix (or retroreflector sighting) as the filter saw it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Innovation {
+    /// Index into the GNSS fixes (or the retroreflector fixes).
     pub fix: u32,
     pub time_s: f64,
-    /// Innovation z − Hx⁻, north, east, up, m, and its predicted 1σ √S_ii.
+    /// Innovation z − Hx⁻, north, east, up, m, and its predicted 1σ √S_ii (a sighting has no
+    /// up row: 0 there).
     pub innovation_m: [f64; 3],
     pub sigma_m: [f64; 3],
     pub nis: f64,
@@ -119,6 +123,12 @@ pub struct ForwardRun {
     pub nodes: Vec<Node>,
     pub checkpoints: Vec<Checkpoint>,
     pub innovations: Vec<Innovation>,
+    /// The retroreflector sightings (`smooth::aid`), north and east rows.
+    pub retro_innovations: Vec<Innovation>,
+    /// χ²₂ gate of a sighting.
+    pub retro_gate: f64,
+    /// Sightings whose ray does not point down at the node (not applied).
+    pub retro_unusable: usize,
     /// Per epoch: a fix was applied since the previous epoch (inclusive of this stamp).
     pub gnss_used: Vec<bool>,
     pub gate: f64,
@@ -173,15 +183,28 @@ pub fn stride(config: &ProcessConfig, epochs: &[InsEpoch]) -> usize {
     ((config.propagation_interval_s / dt).round() as usize).max(1)
 }
 
-/// Runs the forward filter.
+/// Runs the forward filter over the GNSS fixes and the retroreflector fixes.
 pub fn run(
     config: &ProcessConfig,
     system: &System,
     epochs: &[InsEpoch],
     fixes: &[GnssFix],
+    retro: &[RetroFix],
 ) -> Result<ForwardRun, SmoothError> {
-    let (nodes, fixes_outside) = build_nodes(epochs, fixes, stride(config, epochs));
+    // One stamp list: the GNSS fixes, then the sightings, in stamp order (stable: a GNSS fix
+    // before a sighting at the same stamp).
+    let mut order: Vec<(UtcNs, u32)> = fixes.iter().enumerate().map(|(k, f)| (f.t, k as u32)).collect();
+    order.extend(retro.iter().enumerate().map(|(k, f)| (f.t, (fixes.len() + k) as u32)));
+    order.sort_by_key(|o| o.0);
+    let stamps: Vec<UtcNs> = order.iter().map(|o| o.0).collect();
+    let (mut nodes, fixes_outside) = build_nodes(epochs, &stamps, stride(config, epochs));
+    for n in nodes.iter_mut().filter(|n| n.fix != NONE) {
+        n.fix = order[n.fix as usize].1;
+    }
     let gate = chi2_quantile(3, config.gate_probability);
+    let retro_gate = chi2_quantile(2, config.gate_probability);
+    let mut retro_innovations = Vec::with_capacity(retro.len());
+    let mut retro_unusable = 0;
     let mut est = Estimate { x: DVector::zeros(N), p: system.p0(config, &NodePoint::at_epoch(&epochs[0])) };
     let mut checkpoints = Vec::with_capacity(fixes.len() + nodes.len() / config.max_checkpoint_nodes.max(1) + 2);
     let mut innovations = Vec::with_capacity(fixes.len());
@@ -195,7 +218,33 @@ pub fn run(
         }
         let node = nodes[i];
         let mut updated = false;
-        if node.fix != NONE {
+        if node.fix != NONE && node.fix as usize >= fixes.len() {
+            let k = node.fix as usize - fixes.len();
+            let point = node_point(epochs, &node);
+            match aid::measurement(&point, &retro[k]) {
+                None => retro_unusable += 1,
+                Some(m) => {
+                    let err = |source| SmoothError::Filter { time_s: node.t.as_secs_f64(), node: i, source };
+                    let (post, nis) = update_with(i, &est, &m.h, &m.r, &m.z).map_err(err)?;
+                    let nis = nis.map(|(v, _)| v).unwrap_or(0.0);
+                    let hx = crate::kf::linalg::mul_vec(&m.h, &est.x);
+                    let s = crate::kf::linalg::mul(&m.h, &crate::kf::linalg::mul_adj(&est.p, &m.h)) + &m.r;
+                    let accepted = nis.is_finite() && nis <= retro_gate;
+                    retro_innovations.push(Innovation {
+                        fix: k as u32,
+                        time_s: node.t.as_secs_f64(),
+                        innovation_m: [m.z[0] - hx[0], m.z[1] - hx[1], 0.0],
+                        sigma_m: [s[(0, 0)].max(0.0).sqrt(), s[(1, 1)].max(0.0).sqrt(), 0.0],
+                        nis,
+                        accepted,
+                    });
+                    if accepted {
+                        est = post;
+                        updated = true;
+                    }
+                }
+            }
+        } else if node.fix != NONE {
             let fix = &fixes[node.fix as usize];
             let point = node_point(epochs, &node);
             let m = system.measurement(&point, fix);
@@ -224,5 +273,15 @@ pub fn run(
             last_cp = i;
         }
     }
-    Ok(ForwardRun { nodes, checkpoints, innovations, gnss_used, gate, fixes_outside })
+    Ok(ForwardRun {
+        nodes,
+        checkpoints,
+        innovations,
+        retro_innovations,
+        retro_gate,
+        retro_unusable,
+        gnss_used,
+        gate,
+        fixes_outside,
+    })
 }

@@ -9,11 +9,14 @@
 //! [`backward`] is the fixed-interval RTS smoother, recomputing the predictions between
 //! checkpoints so memory stays per epoch a few dozen numbers; [`solution`] subtracts the
 //! smoothed error from the INS (position, velocity, and attitude through the ψ angles) and
-//! answers pose queries at any stamp; [`output`] writes the trajectory table and SBET/smrmsg;
+//! answers pose queries at any stamp; [`aid`] turns a retroreflector sighting into a fix
+//! (`--aid retro`: `run` detects the sightings through `strips::find_sightings` with the
+//! previous pass's trajectory and smooths again); [`output`] writes the trajectory table and SBET/smrmsg;
 //! [`report`] and [`truth`] write the QA report and compare against a truth table.
 //! Must not: parse command lines (that is `cli/process.rs`) or feed corrections back into the
 //! INS (the error state is open loop: the recorded trajectory is the linearization point).
 
+pub mod aid;
 pub mod backward;
 pub mod forward;
 pub mod ingest;
@@ -26,8 +29,9 @@ pub mod truth;
 
 use std::path::PathBuf;
 
+pub use aid::RetroFix;
 pub use ingest::{GnssFix, Ingested, InsEpoch};
-pub use run::{process, smooth_epochs, Outcome, ProcessOptions, Smoothed};
+pub use run::{process, smooth_epochs, smooth_epochs_aided, Outcome, ProcessOptions, Smoothed};
 pub use solution::{Pose, Solution};
 
 /// Errors of tape post-processing.
@@ -45,6 +49,8 @@ pub enum SmoothError {
     Write { path: PathBuf, detail: String },
     #[error("cannot read {path}: {detail}")]
     Read { path: PathBuf, detail: String },
+    #[error("retroreflector aiding: {0}")]
+    Retro(String),
 }
 
 /// How the trajectory is processed. Defaults: the LASERNAV II alignment figures and
@@ -74,6 +80,11 @@ pub struct ProcessConfig {
     pub max_checkpoint_nodes: usize,
     /// Apply the tape's GNSS fixes (off: the unaided INS, or other aiding only).
     pub use_gnss: bool,
+    /// Apply retroreflector sightings as fixes (`smooth::aid`; needs a survey).
+    pub use_retro: bool,
+    /// Detect-and-smooth passes of the retroreflector aiding: each detects the sightings with
+    /// the previous pass's trajectory, then smooths again with them.
+    pub retro_passes: usize,
     /// Interval of the error-state propagation, s (rounded to whole INS epochs; 0: every
     /// epoch). The epochs between are interpolated.
     pub propagation_interval_s: f64,
@@ -100,6 +111,8 @@ impl Default for ProcessConfig {
             max_checkpoint_nodes: 200,
             propagation_interval_s: 0.2,
             use_gnss: true,
+            use_retro: false,
+            retro_passes: 2,
         }
     }
 }

@@ -11,6 +11,7 @@ use std::time::Instant;
 
 use serde_json::{json, Value};
 
+use super::aid::RetroFix;
 use super::backward::{self, BackwardStats, EpochEstimate};
 use super::forward::{self, ForwardRun};
 use super::ingest::{GnssFix, GnssSetup, Ingested, InsEpoch};
@@ -28,6 +29,10 @@ pub struct ProcessOptions {
     pub truth: Option<PathBuf>,
     pub csv: bool,
     pub config: ProcessConfig,
+    /// The retroreflector survey (retro.csv of the tape contract) for `config.use_retro`.
+    pub survey: Option<PathBuf>,
+    /// A DEM GeoTIFF for finding the sightings (else the tape's flat terrain height).
+    pub dem: Option<PathBuf>,
     /// Byte-reproducible outputs (pipelines): the report names inputs by file name, not path,
     /// and leaves out the timings.
     pub reproducible: bool,
@@ -49,8 +54,19 @@ pub fn smooth_epochs(
     epochs: &[InsEpoch],
     fixes: &[GnssFix],
 ) -> Result<Smoothed, SmoothError> {
+    smooth_epochs_aided(config, gnss, epochs, fixes, &[])
+}
+
+/// [`smooth_epochs`] with retroreflector sightings as fixes too (`smooth::aid`).
+pub fn smooth_epochs_aided(
+    config: &ProcessConfig,
+    gnss: &GnssSetup,
+    epochs: &[InsEpoch],
+    fixes: &[GnssFix],
+    retro: &[RetroFix],
+) -> Result<Smoothed, SmoothError> {
     let system = System::new(config, gnss);
-    let fwd = forward::run(config, &system, epochs, fixes)?;
+    let fwd = forward::run(config, &system, epochs, fixes, retro)?;
     let (estimates, stats) = backward::run(&system, epochs, &fwd)?;
     let poses = epochs.iter().zip(&estimates).zip(&fwd.gnss_used).map(|((e, s), &u)| correct(e, s, u)).collect();
     Ok(Smoothed { forward: fwd, estimates, stats, solution: Solution { poses } })
@@ -79,6 +95,19 @@ pub fn process(options: &ProcessOptions) -> Result<Outcome, SmoothError> {
     let start = Instant::now();
     let config = &options.config;
     let mut warnings = Vec::new();
+    let survey = match (&options.survey, config.use_retro) {
+        (Some(p), true) => {
+            Some(crate::georef::retro::read_survey(p).map_err(|e| SmoothError::Retro(format!("the survey: {e}")))?)
+        }
+        (None, true) => {
+            return Err(SmoothError::Retro(
+                "needs the retroreflector survey: give `--survey retro.csv` (the survey CSV of the tape \
+                 contract, as `dovetail georef --survey` takes; pipelines: `[inputs] survey`)"
+                    .into(),
+            ))
+        }
+        _ => None,
+    };
     let mut ing = Ingested::read(&options.tape)?;
     if !config.use_gnss && !ing.fixes.is_empty() {
         warnings.push(format!("GNSS aiding is off: {} fixes on the tape are not used", ing.fixes.len()));
@@ -102,7 +131,16 @@ pub fn process(options: &ProcessOptions) -> Result<Outcome, SmoothError> {
     if ing.fixes.is_empty() && config.use_gnss {
         warnings.push("the tape holds no GNSS fix: the trajectory is the unaided INS, sigmas grow with time".into());
     }
-    let sm = smooth_epochs(config, &gnss, &ing.epochs, &ing.fixes)?;
+    let mut sm = smooth_epochs(config, &gnss, &ing.epochs, &ing.fixes)?;
+    let mut retro_json = Value::Null;
+    let mut retro_lost = false;
+    if let Some(survey) = &survey {
+        let (next, v, warn) = retro_passes(options, &gnss, &ing, survey, sm)?;
+        sm = next;
+        retro_lost = warn.is_some();
+        warnings.extend(warn);
+        retro_json = v;
+    }
     let t_smooth = start.elapsed().as_secs_f64() - t_read;
     let poses = &sm.solution.poses;
     std::fs::create_dir_all(&options.out)
@@ -151,6 +189,7 @@ pub fn process(options: &ProcessOptions) -> Result<Outcome, SmoothError> {
             "fixes_outside_ins_span": sm.forward.fixes_outside,
             "fixes_applied": sm.forward.innovations.iter().filter(|i| i.accepted).count(),
             "fixes_rejected": rejected.len(),
+            "retro_fixes_applied": sm.forward.retro_innovations.iter().filter(|i| i.accepted).count(),
             "nodes": sm.forward.nodes.len(),
             "checkpoints": sm.forward.checkpoints.len(),
         },
@@ -166,6 +205,7 @@ pub fn process(options: &ProcessOptions) -> Result<Outcome, SmoothError> {
             "note": "separation: |x_filtered - x_smoothed| against sqrt(P_filtered - P_smoothed), position and psi states",
         },
         "innovations": innovation_stats(&sm.forward.innovations),
+        "retro_aiding": retro_json,
         "tape_problems": ing.problems,
         "tape_data_loss": ing.data_loss,
     });
@@ -186,7 +226,8 @@ pub fn process(options: &ProcessOptions) -> Result<Outcome, SmoothError> {
         figures.extend(truth_plots(&cmp, &sm, t0, &ne));
     }
     report["warnings"] = json!(warnings);
-    let data_loss = (ing.fixes.is_empty() && config.use_gnss)
+    let data_loss = retro_lost
+        || (ing.fixes.is_empty() && config.use_gnss)
         || !rejected.is_empty()
         || gap_list.iter().any(|_| !ing.fixes.is_empty())
         || ing.data_loss;
@@ -208,7 +249,150 @@ fn inputs(options: &ProcessOptions) -> Result<Value, SmoothError> {
         };
         Ok(json!({"path": path, "bytes": bytes, "sha256": sha256_file(p)?}))
     };
-    Ok(json!({"tape": one(&options.tape)?, "truth": options.truth.as_deref().map(one).transpose()?}))
+    let mut v = json!({"tape": one(&options.tape)?, "truth": options.truth.as_deref().map(one).transpose()?});
+    if options.config.use_retro {
+        v["survey"] = options.survey.as_deref().map(one).transpose()?.unwrap_or(Value::Null);
+        v["dem"] = options.dem.as_deref().map(one).transpose()?.unwrap_or(Value::Null);
+    }
+    Ok(v)
+}
+
+/// The smoothed solution as a pose source for georeferencing (vertical and tilt sigmas too).
+pub fn trajectory_table(s: &Solution) -> crate::georef::TrajectoryTable {
+    use nalgebra::{Quaternion, UnitQuaternion};
+    let p = &s.poses;
+    crate::georef::TrajectoryTable {
+        time_s: p.iter().map(|x| x.t.as_secs_f64()).collect(),
+        position: p
+            .iter()
+            .map(|x| crate::geo::Geodetic::new(x.lat_rad.to_degrees(), x.lon_rad.to_degrees(), x.height_m))
+            .collect(),
+        enu_from_body: p
+            .iter()
+            .map(|x| {
+                let [i, j, k, w] = x.q_enu_from_flu;
+                UnitQuaternion::from_quaternion(Quaternion::new(w, i, j, k))
+            })
+            .collect(),
+        sigma_up_m: p.iter().map(|x| x.sigma_enu_m[2]).collect(),
+        sigma_tilt_rad: p.iter().map(|x| x.sigma_rph_rad[0].hypot(x.sigma_rph_rad[1])).collect(),
+    }
+}
+
+/// Association gate of a detection pass, m: 10 m (the georef default) plus 3× the largest
+/// horizontal 1σ of the trajectory, but below 0.45× the closest spacing of two surveyed points
+/// (so a sighting cannot be given to the wrong one) and never below 10 m.
+fn retro_gate_m(s: &Solution, survey: &[crate::georef::retro::SurveyPoint]) -> f64 {
+    let sigma = s.poses.iter().map(|p| p.sigma_enu_m[0].hypot(p.sigma_enu_m[1])).fold(0.0, f64::max);
+    let ecef: Vec<_> = survey.iter().map(|p| p.position.to_ecef()).collect();
+    let mut spacing = f64::INFINITY;
+    for (i, a) in ecef.iter().enumerate() {
+        for b in &ecef[i + 1..] {
+            spacing = spacing.min(((a.x_m - b.x_m).powi(2) + (a.y_m - b.y_m).powi(2) + (a.z_m - b.z_m).powi(2)).sqrt());
+        }
+    }
+    (10.0 + 3.0 * sigma).min(0.45 * spacing).max(10.0)
+}
+
+/// The sightings as fixes: the survey point by id, the ray of the fractional sample.
+pub fn retro_fixes(
+    sightings: &[crate::georef::retro::Sighting],
+    survey: &[crate::georef::retro::SurveyPoint],
+    scanner: &crate::georef::ScannerGeometry,
+) -> Vec<RetroFix> {
+    sightings
+        .iter()
+        .filter_map(|s| {
+            let sp = survey.iter().find(|p| p.id == s.id)?;
+            let ray = scanner.ray_in_body(s.sample);
+            Some(RetroFix {
+                t: crate::time::UtcNs::from_secs_f64(s.time_s),
+                id: s.id,
+                survey_lat_rad: sp.position.lat_deg.to_radians(),
+                survey_lon_rad: sp.position.lon_deg.to_radians(),
+                survey_height_m: sp.position.height_m,
+                survey_sigma_horizontal_m: sp.sigma_horizontal_m,
+                survey_sigma_vertical_m: sp.sigma_vertical_m,
+                ray_flu: [ray.x, ray.y, ray.z],
+                scanner_lever_arm_flu_m: [
+                    scanner.lever_arm_in_body_m.x,
+                    scanner.lever_arm_in_body_m.y,
+                    scanner.lever_arm_in_body_m.z,
+                ],
+                sigma_ground_en_m: [s.sigma_e_m, s.sigma_n_m],
+            })
+        })
+        .collect()
+}
+
+/// The retroreflector aiding: `config.retro_passes` times, detect the sightings with the
+/// current trajectory (`strips::find_sightings`), then smooth again with them as fixes. Returns
+/// the last smoothing, the report section, and a warning when no sighting could be applied.
+fn retro_passes(
+    options: &ProcessOptions,
+    gnss: &GnssSetup,
+    ing: &Ingested,
+    survey: &[crate::georef::retro::SurveyPoint],
+    first: Smoothed,
+) -> Result<(Smoothed, Value, Option<String>), SmoothError> {
+    let config = &options.config;
+    let err = |e: String| SmoothError::Retro(e);
+    let tape = crate::tape::Tape::open(&options.tape, &crate::tape::ReadOptions::default())?;
+    let terrain =
+        crate::georef::terrain::tape_terrain(&tape, options.dem.as_deref()).map_err(|e| err(e.to_string()))?;
+    drop(tape);
+    let mut sm = first;
+    let mut passes = Vec::new();
+    let mut used: Vec<RetroFix> = Vec::new();
+    for pass in 1..=config.retro_passes.max(1) {
+        let table = trajectory_table(&sm.solution);
+        let gate_m = retro_gate_m(&sm.solution, survey);
+        let opts = crate::strips::GeorefOptions { gate_m, has_sigmas: true, ..Default::default() };
+        let (sightings, scanner) =
+            crate::strips::find_sightings(&options.tape, &table, terrain.as_ref(), survey, &opts)
+                .map_err(|e| err(format!("finding the sightings: {e}")))?;
+        let fixes = retro_fixes(&sightings, survey, &scanner);
+        passes.push(json!({"pass": pass, "association_gate_m": gate_m, "sightings": fixes.len()}));
+        if fixes.is_empty() {
+            break;
+        }
+        sm = smooth_epochs_aided(config, gnss, &ing.epochs, &ing.fixes, &fixes)?;
+        used = fixes;
+    }
+    let fixes = used;
+    let inn = &sm.forward.retro_innovations;
+    let applied = inn.iter().filter(|i| i.accepted).count();
+    let warning = if fixes.is_empty() {
+        Some(format!(
+            "retroreflector aiding: no sighting of the {} surveyed retroreflectors on the tape; the trajectory \
+             has no retroreflector fix",
+            survey.len()
+        ))
+    } else if applied == 0 {
+        Some(format!("retroreflector aiding: all {} sightings were rejected by the χ² gate", fixes.len()))
+    } else {
+        None
+    };
+    let list: Vec<Value> = inn
+        .iter()
+        .map(|i| {
+            json!({"id": fixes[i.fix as usize].id, "time_s": i.time_s, "innovation_north_east_m": [i.innovation_m[0], i.innovation_m[1]],
+            "sigma_north_east_m": [i.sigma_m[0], i.sigma_m[1]], "nis": i.nis, "accepted": i.accepted})
+        })
+        .collect();
+    let nis_mean = (!inn.is_empty()).then(|| inn.iter().map(|i| i.nis).sum::<f64>() / inn.len() as f64);
+    let v = json!({
+        "passes": passes,
+        "gate_nis": sm.forward.retro_gate,
+        "sightings": fixes.len(),
+        "applied": applied,
+        "rejected": inn.iter().filter(|i| !i.accepted).count(),
+        "unusable": sm.forward.retro_unusable,
+        "nis_mean": nis_mean,
+        "note": "each sighting: the ground point of its ray with the INS pose minus the surveyed point, north and east (docs/smoother.md)",
+        "fixes": list,
+    });
+    Ok((sm, v, warning))
 }
 
 /// The solution as a comparison table.
