@@ -507,3 +507,181 @@ fn the_simulators_30_minute_survey_meets_the_accuracy_targets_with_honest_sigmas
     let gaps = r["gaps"].as_array().unwrap();
     assert!(gaps.iter().any(|g| (g["duration_s"].as_f64().unwrap() - 61.0).abs() < 1.5), "{gaps:?}");
 }
+
+/// The simulator's sample plan (two 2 km rows at 500 ft, 3-minute turn, 9 surveyed
+/// retroreflectors on the row borders) flown WITHOUT GNSS (seed 3, `[gnss] mode = "none"`):
+/// the tape, truth and survey, simulated once for the retroreflector-aiding tests.
+fn no_gnss_two_rows() -> &'static (tempfile::TempDir, std::path::PathBuf) {
+    static FIXTURE: std::sync::OnceLock<(tempfile::TempDir, std::path::PathBuf)> = std::sync::OnceLock::new();
+    FIXTURE.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::copy(support::repo_file("pipelines/plan-sample-2rows.toml"), dir.path().join("plan.toml")).unwrap();
+        let scenario = dir.path().join("scenario.toml");
+        std::fs::write(
+            &scenario,
+            "plan = \"plan.toml\"\nname = \"Two rows, no GNSS\"\n[flight]\ntransit_in_s = 20.0\ntransit_out_s = 10.0\n\
+             [gnss]\nmode = \"none\"\n",
+        )
+        .unwrap();
+        let sim = dir.path().join("sim");
+        let o = support::run(&["simulate", scenario.to_str().unwrap(), "--seed", "3", "--out", sim.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        (dir, sim)
+    })
+}
+
+/// `dovetail process` of the no-GNSS tape with `aid` (and `--survey SURVEY` when given), against
+/// truth: exit code and report.
+fn process_aided(sim: &Path, out: &Path, aid: &str, survey: Option<&Path>) -> (Option<i32>, serde_json::Value) {
+    let mut args = vec![
+        "process".to_string(),
+        sim.join("tape.mcap").display().to_string(),
+        "--out".into(),
+        out.display().to_string(),
+        "--truth".into(),
+        sim.join("truth.parquet").display().to_string(),
+        "--aid".into(),
+        aid.into(),
+        "--json".into(),
+    ];
+    if let Some(s) = survey {
+        args.extend(["--survey".to_string(), s.display().to_string()]);
+    }
+    let o = support::dovetail().args(&args).output().unwrap();
+    (o.status.code(), support::json_stdout(&o))
+}
+
+/// Horizontal error (m) and its normalized square (e_E/σ_E)² + (e_N/σ_N)² of a trajectory
+/// against truth at stamp `t`.
+fn horizontal_error_at(
+    traj: &dovetail::georef::TrajectoryTable,
+    sig: &[Vec<f64>; 3],
+    truth: &dovetail::georef::TrajectoryTable,
+    t: f64,
+) -> (f64, f64) {
+    use dovetail::georef::PoseSource;
+    let (a, b) = (traj.pose_at(t).unwrap().position, truth.pose_at(t).unwrap().position);
+    let (m_lat, m_lon) = wgs84_metres_per_rad(b.lat_deg.to_radians(), b.height_m);
+    let (de, dn) = ((a.lon_deg - b.lon_deg).to_radians() * m_lon, (a.lat_deg - b.lat_deg).to_radians() * m_lat);
+    let k = traj.time_s.partition_point(|&x| x <= t).saturating_sub(1);
+    (de.hypot(dn), (de / sig[0][k]).powi(2) + (dn / sig[1][k]).powi(2))
+}
+
+#[test]
+fn retroreflector_aiding_without_gnss_pins_the_trajectory_with_honest_sigmas() {
+    use dovetail::georef::TrajectoryTable;
+    let (_dir, sim) = no_gnss_two_rows();
+    let work = tempfile::tempdir().unwrap();
+    let (ins_dir, retro_dir) = (work.path().join("ins"), work.path().join("retro"));
+    let (code_ins, r_ins) = process_aided(sim, &ins_dir, "none", None);
+    assert_eq!(code_ins, Some(0), "{r_ins}");
+    let (code, r) = process_aided(sim, &retro_dir, "retro", Some(&sim.join("retro.csv")));
+    assert_eq!(code, Some(0), "{}", r["warnings"]);
+    let a = &r["retro_aiding"];
+    let applied = a["applied"].as_u64().unwrap();
+    let times: Vec<f64> = a["fixes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|f| f["accepted"].as_bool().unwrap())
+        .map(|f| f["time_s"].as_f64().unwrap())
+        .collect();
+    let truth = TrajectoryTable::read(&sim.join("truth.parquet")).unwrap();
+    let (t_ins, t_retro) = (
+        TrajectoryTable::read(&ins_dir.join("trajectory.parquet")).unwrap(),
+        TrajectoryTable::read(&retro_dir.join("trajectory.parquet")).unwrap(),
+    );
+    let (s_ins, s_retro) =
+        (read_sigmas(&ins_dir.join("trajectory.parquet")), read_sigmas(&retro_dir.join("trajectory.parquet")));
+    let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
+    let at = |traj, sig, ts: &[f64]| -> (Vec<f64>, Vec<f64>) {
+        ts.iter().map(|&t| horizontal_error_at(traj, sig, &truth, t)).unzip()
+    };
+    // Over the rows: every 70th scanner line (one a second) of the tape.
+    let tape = dovetail::tape::Tape::open(&sim.join("tape.mcap"), &Default::default()).unwrap();
+    let lines: Vec<f64> = tape
+        .messages()
+        .unwrap()
+        .filter(|m| matches!(m.body, Body::ScannerLine(_)))
+        .map(|m| m.stamp.as_secs_f64())
+        .step_by(70)
+        .collect();
+    let (e_ins_fix, _) = at(&t_ins, &s_ins, &times);
+    let (e_fix, q_fix) = at(&t_retro, &s_retro, &times);
+    let (e_ins_rows, _) = at(&t_ins, &s_ins, &lines);
+    let (e_rows, q_rows) = at(&t_retro, &s_retro, &lines);
+    let nees_fix = q_fix.iter().sum::<f64>() / q_fix.len() as f64;
+    let nees_rows = q_rows.iter().sum::<f64>() / q_rows.len() as f64;
+    let (rms_ins, _, _) = truth_figures(&r_ins);
+    let (rms_retro, _, nees_band) = truth_figures(&r);
+    eprintln!(
+        "no GNSS, --aid retro: {applied} sightings applied (passes {}), NIS mean {:.2}; horizontal error at the \
+         sightings {:.3} m RMS (INS only {:.2} m), over the rows {:.3} m (INS only {:.2} m); normalized horizontal \
+         error² (2 dof) at the sightings {nees_fix:.2}, over the rows {nees_rows:.2}; whole tape RMS e/n/u \
+         {:.3}/{:.3}/{:.3} m (INS only {:.2}/{:.2}/{:.2} m), NEES in band {nees_band:.3}",
+        a["passes"],
+        a["nis_mean"].as_f64().unwrap(),
+        rms(&e_fix),
+        rms(&e_ins_fix),
+        rms(&e_rows),
+        rms(&e_ins_rows),
+        rms_retro[0],
+        rms_retro[1],
+        rms_retro[2],
+        rms_ins[0],
+        rms_ins[1],
+        rms_ins[2],
+    );
+    // Measured (seed 3, 2026-12-14): 5 sightings applied in both passes (association gate 121 m
+    // from the INS-only σ, then 14 m), NIS mean 1.29; horizontal error at the sightings 0.086 m
+    // RMS (INS only 27.5 m), over the rows 0.072 m (INS only 24.1 m); normalized error² 0.40 at
+    // the sightings and 0.38 over the rows (2 dof: the sigmas are conservative, about 2× the
+    // error, never optimistic); whole tape e/n/u 0.18/0.19/0.83 m (INS only 17.0/5.3/4.9 m).
+    assert!(applied >= 4, "{a}");
+    assert!(rms(&e_fix) < 0.1 * rms(&e_ins_fix) && rms(&e_fix) < 0.5, "{e_fix:?} vs {e_ins_fix:?}");
+    assert!(rms(&e_rows) < 0.1 * rms(&e_ins_rows) && rms(&e_rows) < 1.0, "{e_rows:?}");
+    assert!((0.2..=6.0).contains(&nees_fix), "normalized error² at the sightings {nees_fix} ({q_fix:?})");
+    assert!((0.2..=6.0).contains(&nees_rows), "normalized error² over the rows {nees_rows}");
+    let nis = a["nis_mean"].as_f64().unwrap();
+    assert!((0.3..=5.0).contains(&nis), "sighting NIS mean {nis} (2 dof)");
+}
+
+#[test]
+fn retroreflector_aiding_with_no_sighting_warns_and_still_processes() {
+    let (_dir, sim) = no_gnss_two_rows();
+    let work = tempfile::tempdir().unwrap();
+    // The same survey moved 0.05° (≈ 5.5 km) north: nothing on the tape is near it.
+    let csv = std::fs::read_to_string(sim.join("retro.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header = lines.next().unwrap();
+    let lat = header.split(',').position(|h| h.trim() == "lat_deg").unwrap();
+    let mut moved = format!("{header}\n");
+    for l in lines {
+        let mut v: Vec<String> = l.split(',').map(String::from).collect();
+        v[lat] = format!("{:.9}", v[lat].parse::<f64>().unwrap() + 0.05);
+        moved.push_str(&(v.join(",") + "\n"));
+    }
+    let far = work.path().join("far.csv");
+    std::fs::write(&far, moved).unwrap();
+    let (code, r) = process_aided(sim, &work.path().join("out"), "retro", Some(&far));
+    assert_eq!(code, Some(3), "no retroreflector fix is data loss, not a failure: {r}");
+    assert!(
+        r["warnings"].as_array().unwrap().iter().any(|w| w.as_str().unwrap().contains("no sighting")),
+        "{}",
+        r["warnings"]
+    );
+    assert_eq!(r["retro_aiding"]["applied"].as_u64(), Some(0));
+    assert!(work.path().join("out/trajectory.parquet").is_file());
+    // Without a survey: a clear error naming what to give.
+    let o = support::run(&[
+        "process",
+        sim.join("tape.mcap").to_str().unwrap(),
+        "--out",
+        work.path().join("none").to_str().unwrap(),
+        "--aid",
+        "gnss,retro",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--survey retro.csv"), "{err}");
+}
