@@ -152,14 +152,20 @@ mod tests {
         // H against finite differences of the ground point: a height error of 1 m moves the
         // ground point by cot φ = tan θ towards the ray's azimuth (south: north row −).
         let dh = measurement(&point(lat, lon, h + 1.0, c), &fix).unwrap();
-        assert!(((dh.z[0] - m.z[0]) - m.h[(0, HEIGHT)]).abs() < 1e-9);
+        // (1e-4: the metres per radian change with the height, 1.6e-7 relative over ~50 m.)
+        assert!(((dh.z[0] - m.z[0]) - m.h[(0, HEIGHT)]).abs() < 1e-4, "{} vs {}", dh.z[0] - m.z[0], m.h[(0, HEIGHT)]);
         assert!((m.h[(0, HEIGHT)] + theta.tan()).abs() < 1e-9, "{}", m.h[(0, HEIGHT)]);
         // A roll error ψ_E (INS attitude = Rot(−ψ)·true) of 1e-5 rad.
         let psi = 1e-5;
         let c_ins = nalgebra::Rotation3::new(Vector3::new(-psi, 0.0, 0.0)).into_inner() * c;
         let dr = measurement(&point(lat, lon, h, c_ins), &fix).unwrap();
         let want = m.h[(0, PSI_E)] * psi;
-        assert!(((dr.z[0] - m.z[0]) - want).abs() < 1e-6 * want.abs().max(1e-3), "{} vs {want}", dr.z[0] - m.z[0]);
+        // (Second order: R ψ² ≈ 2e-8 m.)
+        assert!(
+            want.abs() > 1e-3 && ((dr.z[0] - m.z[0]) - want).abs() < 1e-3 * want.abs(),
+            "{} vs {want}",
+            dr.z[0] - m.z[0]
+        );
         // Survey σ: the vertical part moves the ground point by cot φ along the azimuth.
         let want_nn = 0.05f64.powi(2) + (0.1 * theta.tan()).powi(2) + 0.04f64.powi(2);
         assert!((m.r[(0, 0)] - want_nn).abs() < 1e-12);
