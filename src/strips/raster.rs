@@ -299,8 +299,13 @@ impl StripRaster {
             let held = &self.held;
             let candidates: Vec<Vec<Candidate>> =
                 (self.next_pair..=last).into_par_iter().map(|a| self.pair_candidates(held, a)).collect();
+            let (dn, glt_line, glt_sample, score) =
+                (&mut self.dn, &mut self.glt_line, &mut self.glt_sample, &mut self.score);
+            // The tile of the last candidate: consecutive candidates mostly share one.
+            let mut cells: Option<(usize, &mut [u16], &mut [i32], &mut [i32], &mut [f32])> = None;
             for c in candidates.into_iter().flatten() {
-                if self.out.get(c.cell.tile()).copied().unwrap_or(false) {
+                let t = c.cell.tile();
+                if self.out.get(t).copied().unwrap_or(false) {
                     self.late_cells += 1;
                     continue;
                 }
@@ -308,11 +313,13 @@ impl StripRaster {
                     *self.gap.at_mut(c.cell) = true;
                     continue;
                 }
-                if self.glt_line.at(c.cell) < 0 || c.score < self.score.at(c.cell) {
-                    *self.dn.at_mut(c.cell) = c.value;
-                    *self.glt_line.at_mut(c.cell) = c.line;
-                    *self.glt_sample.at_mut(c.cell) = c.sample;
-                    *self.score.at_mut(c.cell) = c.score;
+                if cells.as_ref().is_none_or(|k| k.0 != t) {
+                    cells = Some((t, dn.tile_mut(t), glt_line.tile_mut(t), glt_sample.tile_mut(t), score.tile_mut(t)));
+                }
+                let Some((_, dn, line, sample, score)) = cells.as_mut() else { continue };
+                let o = c.cell.offset();
+                if line[o] < 0 || c.score < score[o] {
+                    (dn[o], line[o], sample[o], score[o]) = (c.value, c.line, c.sample, c.score);
                 }
             }
             self.next_pair = last + 1;

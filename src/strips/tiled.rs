@@ -19,6 +19,10 @@ impl Slot {
     pub fn tile(&self) -> usize {
         self.tile
     }
+    /// The cell's place in its tile (row-major, TILE × TILE).
+    pub fn offset(&self) -> usize {
+        self.offset
+    }
 }
 
 /// A `cols` × `rows` raster of `T` (row-major cell index `row * cols + col`).
@@ -52,6 +56,12 @@ impl<T: Copy + PartialEq> Tiled<T> {
     pub fn at_mut(&mut self, s: Slot) -> &mut T {
         let fill = self.fill;
         &mut self.tiles[s.tile].get_or_insert_with(|| vec![fill; TILE * TILE].into_boxed_slice())[s.offset]
+    }
+
+    /// Tile `t`'s cells, the tile allocated (filled) if it was not.
+    pub fn tile_mut(&mut self, t: usize) -> &mut [T] {
+        let fill = self.fill;
+        self.tiles[t].get_or_insert_with(|| vec![fill; TILE * TILE].into_boxed_slice())
     }
 
     /// The value of cell `idx`.
