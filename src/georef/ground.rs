@@ -183,6 +183,55 @@ impl LineGeoreferencer<'_> {
         Some([b[0] - m, b[1] - m, b[2] + m, b[3] + m])
     }
 
+    /// [`Self::line_box`] of every line (stamps in UTC seconds), in parallel; each run of
+    /// [`LINES_PER_PATCH`] lines shares one local model per terrain height (its edge hits agree
+    /// with the exact path to 0.1 mm, far inside the box's margin); a line the model cannot
+    /// answer takes the exact path.
+    pub fn line_boxes(&self, poses: &dyn PoseSource, stamps_s: &[f64]) -> Result<Vec<Option<[f64; 4]>>, GeorefError> {
+        let (lo_m, hi_m) = self.terrain.bounds_m();
+        let heights: &[f64] = if lo_m == hi_m { &[lo_m] } else { &[lo_m, hi_m] };
+        let (Some(first), Some(last)) = (self.scanner.rays_in_body.first(), self.scanner.rays_in_body.last()) else {
+            return Ok(vec![None; stamps_s.len()]);
+        };
+        let chunks: Vec<Vec<Option<[f64; 4]>>> = stamps_s
+            .par_chunks(LINES_PER_PATCH)
+            .map(|stamps| -> Result<Vec<Option<[f64; 4]>>, GeorefError> {
+                let mut patches: Vec<Option<FlatPatch>> = vec![None; heights.len()];
+                let mut boxes = Vec::with_capacity(stamps.len());
+                for &t in stamps {
+                    let pose = poses.pose_at(t)?;
+                    let (ecef_from_body, origin) = self.frame(&pose);
+                    let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+                    let mut answered = true;
+                    for (patch, &height_m) in patches.iter_mut().zip(heights) {
+                        let patch = patch.get_or_insert_with(|| {
+                            let g = crate::geo::Ecef { x_m: origin.x, y_m: origin.y, z_m: origin.z }.to_geodetic();
+                            FlatPatch::new(&self.utm, &g, height_m)
+                        });
+                        let local = patch.local_of(&origin);
+                        for r in [first, last] {
+                            let Some(hit) = patch.intersect_from(&local, &(patch.enu_from_ecef * ecef_from_body * r))
+                            else {
+                                answered = false;
+                                continue;
+                            };
+                            let (e, n) = patch.utm_of(hit.east_m, hit.north_m);
+                            b = [b[0].min(e), b[1].min(n), b[2].max(e), b[3].max(n)];
+                        }
+                    }
+                    let m = LINE_BOX_MARGIN_M;
+                    boxes.push(if answered {
+                        Some([b[0] - m, b[1] - m, b[2] + m, b[3] + m])
+                    } else {
+                        self.line_box(&pose)
+                    });
+                }
+                Ok(boxes)
+            })
+            .collect::<Result<_, _>>()?;
+        Ok(chunks.into_iter().flatten().collect())
+    }
+
     /// The ground points of a block of lines (stamps in UTC seconds), in parallel; row-major,
     /// `pixels` per line. Over flat terrain each run of [`LINES_PER_PATCH`] lines from the
     /// block's start shares the local model of its first line (≈ 16 m along track).
@@ -282,6 +331,11 @@ mod tests {
             }
             assert!(worst < 1e-4, "worst {worst:.2e} m");
             let b = g.line_box(&pose).unwrap();
+            let shared = g.line_boxes(&t, &[0.5, 0.6]).unwrap();
+            for s in shared {
+                let s = s.unwrap();
+                assert!((0..4).all(|k| (s[k] - b[k]).abs() < 1e-3), "{s:?} vs {b:?}");
+            }
             assert!(line.iter().all(|p| p.east_m > b[0] && p.north_m > b[1] && p.east_m < b[2] && p.north_m < b[3]));
             // Tight: the edges are within the margin of the box.
             let (first, last) = (line[0], line[line.len() - 1]);

@@ -249,16 +249,16 @@ pub fn georeference_tape(
         let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
         let mut e = RowEdges { row: r.number, ..RowEdges::default() };
         // Each line's box and its edge and centre points, in parallel.
-        let per_line: Vec<(Option<[f64; 4]>, [GroundPoint; 3])> = (r.first_line..r.end_line)
+        let row_boxes = georef.line_boxes(poses, &stamps_s[r.first_line..r.end_line])?;
+        line_boxes[r.first_line..r.end_line].copy_from_slice(&row_boxes);
+        let per_line: Vec<[GroundPoint; 3]> = (r.first_line..r.end_line)
             .into_par_iter()
             .map(|i| {
                 let pose = poses.pose_at(stamps_s[i])?;
-                let points = [0.5, n as f64 / 2.0, n as f64 - 0.5].map(|s| georef.ground(&georef.ray(&pose, s)));
-                Ok((georef.line_box(&pose), points))
+                Ok([0.5, n as f64 / 2.0, n as f64 - 0.5].map(|s| georef.ground(&georef.ray(&pose, s))))
             })
             .collect::<Result<_, StripsError>>()?;
-        for (i, (line_box, points)) in (r.first_line..r.end_line).zip(per_line) {
-            line_boxes[i] = line_box;
+        for (i, points) in (r.first_line..r.end_line).zip(per_line) {
             let keep_edge = (i - r.first_line) % EDGE_EVERY_LINES == 0 || i + 1 == r.end_line;
             for (k, p) in points.into_iter().enumerate() {
                 if p.is_hit() {
@@ -625,8 +625,7 @@ pub fn rasterize_row(
     path: &Path,
 ) -> Result<(u64, usize), StripsError> {
     let mut raster = StripRaster::new(window, georef.scanner.pixels, georef.scanner.ifov_rad, opts.resampling);
-    let boxes: Vec<Option<[f64; 4]>> =
-        stamps_s.par_iter().map(|&t| Ok(georef.line_box(&poses.pose_at(t)?))).collect::<Result<_, StripsError>>()?;
+    let boxes = georef.line_boxes(poses, stamps_s)?;
     raster.schedule(&corrected_boxes(&boxes, correction));
     let mut files = StripFiles::create(path, None, window)?;
     let block = opts.block_lines.max(1);
