@@ -118,8 +118,6 @@ struct TileLayout {
 enum Layout {
     Strips,
     Tiles(u32),
-    /// Stripped, with the CRS's GeoKeys and no grid.
-    Crs(u32),
 }
 
 const ROWS_PER_STRIP: u32 = 16;
@@ -157,7 +155,7 @@ impl GeoTiffWriter {
         geo: Option<&GeoRef>,
         nodata: Option<&str>,
     ) -> Result<Self, StripsError> {
-        Self::start(path, width, height, bands, ty, geo, nodata, Layout::Strips)
+        Self::start(path, width, height, bands, ty, geo, None, nodata, Layout::Strips)
     }
 
     /// Starts a stripped `path` that names its projected CRS (GeoKeys with the EPSG code) but
@@ -171,7 +169,7 @@ impl GeoTiffWriter {
         ty: SampleType,
         epsg: u32,
     ) -> Result<Self, StripsError> {
-        Self::start(path, width, height, bands, ty, None, None, Layout::Crs(epsg))
+        Self::start(path, width, height, bands, ty, None, Some(epsg), None, Layout::Strips)
     }
 
     /// Starts a tiled `path` of `tile` × `tile` pixel tiles (a multiple of 16), written in any
@@ -188,9 +186,11 @@ impl GeoTiffWriter {
         nodata: Option<&str>,
         tile: u32,
     ) -> Result<Self, StripsError> {
-        Self::start(path, width, height, bands, ty, geo, nodata, Layout::Tiles(tile))
+        Self::start(path, width, height, bands, ty, geo, None, nodata, Layout::Tiles(tile))
     }
 
+    /// The file's header and directory: georeferenced on `geo`'s grid, or (no grid) naming
+    /// only the CRS `crs_epsg` in its GeoKeys, or neither.
     #[allow(clippy::too_many_arguments)]
     fn start(
         path: &Path,
@@ -199,13 +199,14 @@ impl GeoTiffWriter {
         bands: u16,
         ty: SampleType,
         geo: Option<&GeoRef>,
+        crs_epsg: Option<u32>,
         nodata: Option<&str>,
         layout: Layout,
     ) -> Result<Self, StripsError> {
         let io = |e: std::io::Error| StripsError::Io { path: path.to_path_buf(), source: e };
         let row_bytes = u64::from(width) * u64::from(bands) * u64::from(ty.bytes());
         let (padded_w, padded_h) = match layout {
-            Layout::Strips | Layout::Crs(_) => (width, height),
+            Layout::Strips => (width, height),
             Layout::Tiles(t) => (width.div_ceil(t.max(1)) * t, height.div_ceil(t.max(1)) * t),
         };
         let total = u64::from(padded_w) * u64::from(padded_h) * u64::from(bands) * u64::from(ty.bytes());
@@ -225,7 +226,7 @@ impl GeoTiffWriter {
         ifd.short(262, &[1]);
         ifd.short(277, &[bands]);
         let (offsets_tag, pieces) = match layout {
-            Layout::Strips | Layout::Crs(_) => {
+            Layout::Strips => {
                 ifd.long(273, &vec![0; strips as usize]); // patched below
                 ifd.long(278, &[ROWS_PER_STRIP]);
                 let counts: Vec<u32> = (0..strips)
@@ -252,10 +253,7 @@ impl GeoTiffWriter {
             ifd.double(33550, &[g.pixel_m, g.pixel_m, 0.0]);
             ifd.double(33922, &[0.0, 0.0, 0.0, g.left_m, g.top_m, 0.0]);
         }
-        if let Some(epsg) = geo.map(|g| g.epsg).or(match layout {
-            Layout::Crs(e) => Some(e),
-            _ => None,
-        }) {
+        if let Some(epsg) = geo.map(|g| g.epsg).or(crs_epsg) {
             let epsg = u16::try_from(epsg).map_err(|_| StripsError::Raster {
                 path: path.to_path_buf(),
                 detail: format!("EPSG {epsg} does not fit a GeoKey"),
@@ -286,7 +284,7 @@ impl GeoTiffWriter {
         let data_start = (ifd_end + extra.len() as u32).div_ceil(8) * 8;
         // Patch the strip offsets now that the data start is known (tiles: at the end).
         let pos = ifd.entries.iter().position(|e| e.0 == offsets_tag).unwrap_or(0);
-        if matches!(layout, Layout::Strips | Layout::Crs(_)) {
+        if layout == Layout::Strips {
             let strip_offsets: Vec<u8> =
                 (0..strips).flat_map(|s| (data_start + s * ROWS_PER_STRIP * row_bytes as u32).to_le_bytes()).collect();
             if let Some(off) = offsets[pos] {
@@ -297,7 +295,7 @@ impl GeoTiffWriter {
             }
         }
         let tiles = match layout {
-            Layout::Strips | Layout::Crs(_) => None,
+            Layout::Strips => None,
             Layout::Tiles(t) => Some(TileLayout {
                 size: t,
                 offsets: vec![0; pieces as usize],
