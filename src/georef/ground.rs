@@ -54,6 +54,25 @@ impl Ray {
     }
 }
 
+/// The heights whose flat surfaces bound the terrain: its lowest and highest (one if flat).
+fn terrain_heights(terrain: &dyn Terrain) -> Vec<f64> {
+    let (lo_m, hi_m) = terrain.bounds_m();
+    if lo_m == hi_m {
+        vec![lo_m]
+    } else {
+        vec![lo_m, hi_m]
+    }
+}
+
+/// The box of a line's edge hits (east, north), widened by [`LINE_BOX_MARGIN_M`].
+fn widened_box(hits: &[(f64, f64)]) -> [f64; 4] {
+    let m = LINE_BOX_MARGIN_M;
+    let b = hits.iter().fold([f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY], |b, p| {
+        [b[0].min(p.0), b[1].min(p.1), b[2].max(p.0), b[3].max(p.1)]
+    });
+    [b[0] - m, b[1] - m, b[2] + m, b[3] + m]
+}
+
 /// Lines of a block that share one flat-terrain model ([`LineGeoreferencer::block`]).
 pub const LINES_PER_PATCH: usize = 16;
 
@@ -165,22 +184,18 @@ impl LineGeoreferencer<'_> {
     /// [`LINE_BOX_MARGIN_M`], holds the line. `None` when an edge ray misses (the caller then
     /// cannot bound the line).
     pub fn line_box(&self, pose: &Pose) -> Option<[f64; 4]> {
-        let (lo_m, hi_m) = self.terrain.bounds_m();
         let (ecef_from_body, origin) = self.frame(pose);
         let origin = RayOrigin::new(origin);
         let edges = [self.scanner.rays_in_body.first()?, self.scanner.rays_in_body.last()?];
-        let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
-        let heights: &[f64] = if lo_m == hi_m { &[lo_m] } else { &[lo_m, hi_m] };
-        for &height_m in heights {
+        let mut hits = Vec::with_capacity(4);
+        for height_m in terrain_heights(self.terrain) {
             let flat = FlatTerrain { height_m };
             for r in edges {
                 let hit = intersect_from(&flat, &origin, &(ecef_from_body * r))?;
-                let (e, nn) = self.utm.forward(hit.point.lat_deg, hit.point.lon_deg);
-                b = [b[0].min(e), b[1].min(nn), b[2].max(e), b[3].max(nn)];
+                hits.push(self.utm.forward(hit.point.lat_deg, hit.point.lon_deg));
             }
         }
-        let m = LINE_BOX_MARGIN_M;
-        Some([b[0] - m, b[1] - m, b[2] + m, b[3] + m])
+        Some(widened_box(&hits))
     }
 
     /// [`Self::line_box`] of every line (stamps in UTC seconds), in parallel; each run of
@@ -188,8 +203,7 @@ impl LineGeoreferencer<'_> {
     /// with the exact path to 0.1 mm, far inside the box's margin); a line the model cannot
     /// answer takes the exact path.
     pub fn line_boxes(&self, poses: &dyn PoseSource, stamps_s: &[f64]) -> Result<Vec<Option<[f64; 4]>>, GeorefError> {
-        let (lo_m, hi_m) = self.terrain.bounds_m();
-        let heights: &[f64] = if lo_m == hi_m { &[lo_m] } else { &[lo_m, hi_m] };
+        let heights = terrain_heights(self.terrain);
         let (Some(first), Some(last)) = (self.scanner.rays_in_body.first(), self.scanner.rays_in_body.last()) else {
             return Ok(vec![None; stamps_s.len()]);
         };
@@ -201,9 +215,9 @@ impl LineGeoreferencer<'_> {
                 for &t in stamps {
                     let pose = poses.pose_at(t)?;
                     let (ecef_from_body, origin) = self.frame(&pose);
-                    let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+                    let mut hits = Vec::with_capacity(4);
                     let mut answered = true;
-                    for (patch, &height_m) in patches.iter_mut().zip(heights) {
+                    for (patch, &height_m) in patches.iter_mut().zip(&heights) {
                         let patch = patch.get_or_insert_with(|| {
                             let g = crate::geo::Ecef { x_m: origin.x, y_m: origin.y, z_m: origin.z }.to_geodetic();
                             FlatPatch::new(&self.utm, &g, height_m)
@@ -215,16 +229,10 @@ impl LineGeoreferencer<'_> {
                                 answered = false;
                                 continue;
                             };
-                            let (e, n) = patch.utm_of(hit.east_m, hit.north_m);
-                            b = [b[0].min(e), b[1].min(n), b[2].max(e), b[3].max(n)];
+                            hits.push(patch.utm_of(hit.east_m, hit.north_m));
                         }
                     }
-                    let m = LINE_BOX_MARGIN_M;
-                    boxes.push(if answered {
-                        Some([b[0] - m, b[1] - m, b[2] + m, b[3] + m])
-                    } else {
-                        self.line_box(&pose)
-                    });
+                    boxes.push(if answered { Some(widened_box(&hits)) } else { self.line_box(&pose) });
                 }
                 Ok(boxes)
             })

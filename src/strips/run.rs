@@ -9,9 +9,9 @@
 //! Must not: hold more than a block of raw lines, or write a file in place.
 
 use std::path::{Path, PathBuf};
+use std::time::Instant;
 
 use rayon::prelude::*;
-use std::time::Instant;
 
 use super::align::{align, Alignment, RowCorrection};
 use super::coverage::{analyse, PairCoverage, RowEdges};
@@ -178,17 +178,19 @@ fn row_of_line(rows: &[RowSpan], lines: usize) -> Vec<usize> {
     row_of_line
 }
 
-/// The sightings of the blobs that start inside a row, in row and line order.
+/// The sightings of the blobs that start inside a row (`row_of_line` from [`row_of_line`]), in
+/// row and line order.
+#[allow(clippy::too_many_arguments)]
 fn measure_blobs(
     georef: &LineGeoreferencer,
     poses: &dyn PoseSource,
     stamps_s: &[f64],
     blobs: &[Blob],
     rows: &[RowSpan],
+    row_of_line: &[usize],
     survey: &[SurveyPoint],
     opts: &GeorefOptions,
 ) -> Result<Vec<Sighting>, StripsError> {
-    let row_of_line = row_of_line(rows, stamps_s.len());
     let ctx = SightingContext {
         georef,
         poses,
@@ -223,7 +225,8 @@ pub fn find_sightings(
     let scanner = ScannerGeometry::new(tape.scanner_config()?);
     let (stamps_s, blobs, rows, utm) = pass_one(tape_path, &tape, &scanner, poses, opts)?;
     let georef = LineGeoreferencer { scanner: &scanner, terrain, utm };
-    let sightings = measure_blobs(&georef, poses, &stamps_s, &blobs, &rows, survey, opts)?;
+    let row_of_line = row_of_line(&rows, stamps_s.len());
+    let sightings = measure_blobs(&georef, poses, &stamps_s, &blobs, &rows, &row_of_line, survey, opts)?;
     Ok((sightings, scanner))
 }
 
@@ -275,9 +278,9 @@ pub fn georeference_tape(
         edges.push(e);
     }
     // Sightings, then the alignment; each row's box follows its correction.
-    let sightings = measure_blobs(&georef, poses, &stamps_s, &blobs, &rows, survey, opts)?;
-    drop(blobs);
     let row_of_line = row_of_line(&rows, stamps_s.len());
+    let sightings = measure_blobs(&georef, poses, &stamps_s, &blobs, &rows, &row_of_line, survey, opts)?;
+    drop(blobs);
     let centres: Vec<(usize, f64, f64)> =
         rows.iter().zip(&boxes).map(|(r, b)| (r.number, 0.5 * (b[0] + b[2]), 0.5 * (b[1] + b[3]))).collect();
     let alignment = (opts.align && !survey.is_empty()).then(|| {
@@ -296,10 +299,7 @@ pub fn georeference_tape(
     let (coverage, coverage_geojson) = analyse(&edges, &utm, opts.planned_overlap_m);
     drop(edges);
     for (b, c) in boxes.iter_mut().zip(&corrections) {
-        let corners = [(b[0], b[1]), (b[0], b[3]), (b[2], b[1]), (b[2], b[3])].map(|(e, n)| c.apply(e, n));
-        *b = corners.iter().fold([f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY], |a, p| {
-            [a[0].min(p.0), a[1].min(p.1), a[2].max(p.0), a[3].max(p.1)]
-        });
+        *b = corrected_box(b, c);
     }
     let all = boxes.iter().fold([f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY], |a, b| {
         [a[0].min(b[0]), a[1].min(b[1]), a[2].max(b[2]), a[3].max(b[3])]
@@ -465,19 +465,18 @@ struct Mosaic {
     grid: Grid,
 }
 
-/// The line boxes of a row moved by its alignment correction (the box of the moved corners).
+/// A box (east/north min and max) moved by a row's alignment correction: the box of its moved
+/// corners.
+fn corrected_box(b: &[f64; 4], c: &RowCorrection) -> [f64; 4] {
+    let corners = [(b[0], b[1]), (b[0], b[3]), (b[2], b[1]), (b[2], b[3])].map(|(e, n)| c.apply(e, n));
+    corners.iter().fold([f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY], |a, p| {
+        [a[0].min(p.0), a[1].min(p.1), a[2].max(p.0), a[3].max(p.1)]
+    })
+}
+
+/// The line boxes of a row moved by its alignment correction.
 fn corrected_boxes(boxes: &[Option<[f64; 4]>], c: &RowCorrection) -> Vec<Option<[f64; 4]>> {
-    boxes
-        .iter()
-        .map(|b| {
-            b.map(|b| {
-                let corners = [(b[0], b[1]), (b[0], b[3]), (b[2], b[1]), (b[2], b[3])].map(|(e, n)| c.apply(e, n));
-                corners.iter().fold([f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY], |a, p| {
-                    [a[0].min(p.0), a[1].min(p.1), a[2].max(p.0), a[3].max(p.1)]
-                })
-            })
-        })
-        .collect()
+    boxes.iter().map(|b| b.map(|b| corrected_box(&b, c))).collect()
 }
 
 /// A row's strip GeoTIFF (and GLT) written tile by tile as the raster finishes the tiles.
