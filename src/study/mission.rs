@@ -197,9 +197,9 @@ impl Builder {
 mod tests {
     use super::*;
 
-    #[test]
-    fn briefing_mission_is_four_hours_with_repeating_turns() {
-        let c = MissionConfig {
+    /// The mission of pipelines/lasernav-study.toml.
+    fn briefing_config() -> MissionConfig {
+        MissionConfig {
             latitude_deg: 35.0,
             height_ft: 500.0,
             speed_mps: 70.0,
@@ -210,7 +210,12 @@ mod tests {
             row_spacing_m: 280.0,
             turn_s: 180.0,
             transit_piece_s: 60.0,
-        };
+        }
+    }
+
+    #[test]
+    fn briefing_mission_is_four_hours_with_repeating_turns() {
+        let c = briefing_config();
         let m = Mission::build(&c);
         assert_eq!(m.steps(), 14_400);
         assert_eq!(m.rows, 33); // 33 × 143 s + 32 × 180 s fill the 3 h on station
@@ -222,18 +227,7 @@ mod tests {
     fn rows_lie_on_the_patch_row_spacing_apart() {
         // 33 rows of 10 km, 280 m apart, centred on the patch: the turns' ground tracks must
         // end on the next row (not 8 km north, the constant-rate semicircle's diameter).
-        let c = MissionConfig {
-            latitude_deg: 35.0,
-            height_ft: 500.0,
-            speed_mps: 70.0,
-            duration_h: 4.0,
-            transit_out_min: 30.0,
-            transit_back_min: 30.0,
-            row_length_km: 10.0,
-            row_spacing_m: 280.0,
-            turn_s: 180.0,
-            transit_piece_s: 60.0,
-        };
+        let c = briefing_config();
         let m = Mission::build(&c);
         let (out_s, row_s, turn_s) = (1800, 143, 180);
         for r in 0..m.rows {
