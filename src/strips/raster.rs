@@ -10,15 +10,16 @@
 //! (range × ifov, with 15 % tolerance for rounding) of the nearest line. Where consecutive lines
 //! are spread apart by a manoeuvre, the cells between them are left nodata and counted as holes.
 //! Lines arrive in blocks; the quads of a block are rasterized in parallel into candidate cell
-//! values, which are then applied in line order with the nadir-most rule, so the result is the
-//! same for any thread count and block size. Only the block and the three lines before it are
-//! held, and the output cells live in tiles allocated where the footprint falls
-//! ([`super::tiled`]). Given each line's footprint box beforehand ([`StripRaster::schedule`]),
-//! the raster knows the last pair of lines that can reach each tile, and hands a tile out
-//! ([`StripRaster::take_finished`]) as soon as that pair is done: the tiles in memory are then
-//! those under the recent lines, bounded by the block and the swath, not by the strip's
-//! length. Must not: fill a hole, resample a sample twice, or hand out a tile a later line
-//! can still reach.
+//! values, which are applied in line order with the nadir-most rule while the next block's
+//! candidates are made (the serial apply overlaps the parallel work; the cells lag one block
+//! behind the lines), so the result is the same for any thread count and block size. Only the
+//! block and the three lines before it are held, with one block of candidates, and the output
+//! cells live in tiles allocated where the footprint falls ([`super::tiled`]). Given each
+//! line's footprint box beforehand ([`StripRaster::schedule`]), the raster knows the last pair
+//! of lines that can reach each tile, and hands a tile out ([`StripCells::next_finished`]) as
+//! soon as that pair is applied: the tiles in memory are then those under the recent lines,
+//! bounded by the block and the swath, not by the strip's length. Must not: fill a hole,
+//! resample a sample twice, or hand out a tile a later line can still reach.
 
 use rayon::prelude::*;
 
@@ -51,8 +52,34 @@ struct LineData {
 pub struct StripRaster {
     pub grid: Grid,
     pub pixels: usize,
+    /// The lines held and their quads.
+    quads: Quads,
+    /// The candidates made on the last push, applied on the next (alongside the next block's).
+    pending: Option<Candidates>,
+    /// The output cells.
+    pub cells: StripCells,
+}
+
+/// The lines of a strip held for the quads still to rasterize, and how to rasterize them.
+struct Quads {
+    grid: Grid,
+    pixels: usize,
     ifov_rad: f64,
     resampling: Resampling,
+    /// The tile layout of the output cells (no cells: nothing is ever written to it).
+    layout: Tiled<()>,
+    /// The held lines, consecutive, the oldest first.
+    held: Vec<LineData>,
+    /// Lines pushed so far.
+    lines: i64,
+    /// The next pair (first line of its two) to make candidates of.
+    next_pair: i64,
+}
+
+/// The output cells of a strip and which of their tiles are finished: what applying candidates
+/// and handing out tiles change (the held lines are read meanwhile, for the next candidates).
+pub struct StripCells {
+    grid: Grid,
     /// Resampled DN, 0 = nodata.
     pub dn: Tiled<u16>,
     /// Nearest raw sample per cell (row-local line, sample), −1 where none.
@@ -62,12 +89,10 @@ pub struct StripRaster {
     pub score: Tiled<f32>,
     /// Cells some quad spans geometrically but no raw sample covers.
     gap: Tiled<bool>,
-    /// The held lines, consecutive, the oldest first.
-    held: Vec<LineData>,
-    /// Lines pushed so far.
+    /// Pairs applied so far (the next pair to apply).
+    applied_pairs: i64,
+    /// Lines pushed before the candidates applied last were made.
     lines: i64,
-    /// The next pair (first line of its two) to rasterize.
-    next_pair: i64,
     /// Tiles in the order they finish: (last pair that can reach the tile, tile index).
     finish_order: Vec<(i64, usize)>,
     /// How many of `finish_order` were handed out.
@@ -82,6 +107,21 @@ pub struct StripRaster {
     /// Candidates that fell in a tile already handed out (a broken footprint bound; must be 0).
     pub late_cells: u64,
     done: bool,
+}
+
+/// The candidates of a run of pairs, in pair order, and how far they reach.
+struct Candidates {
+    cells: Vec<Vec<Candidate>>,
+    /// The pair after the last one they are of.
+    pairs_end: i64,
+    /// Lines pushed when they were made.
+    lines: i64,
+}
+
+impl Candidates {
+    fn bytes(&self) -> usize {
+        self.cells.iter().map(|c| c.capacity() * std::mem::size_of::<Candidate>()).sum()
+    }
 }
 
 /// A finished tile of the strip; `cells` is `None` where no sample fell (all nodata).
@@ -100,15 +140,16 @@ pub struct TileCells {
 }
 
 /// What a quad gives one cell: where, the image coordinate, and the resampled value; or that
-/// the cell lies in a gap no raw sample covers.
+/// the cell lies in a gap no raw sample covers. 20 bytes: a strip's worth passes through
+/// memory once per block.
 struct Candidate {
     cell: Slot,
+    /// The resampled DN, ≥ 1; 0 where the cell lies in a gap (no raw sample covers it).
+    value: u16,
     /// The nearest raw sample (row-local line, sample) and its nadir score.
     line: i32,
-    sample: i32,
+    sample: u16,
     score: f32,
-    value: u16,
-    covered: bool,
 }
 
 /// Rounds a coordinate that is at least −0.5 to the nearest integer (halves up): `f64::round`
@@ -124,10 +165,13 @@ fn centre_span(lo: f64, hi: f64, len: usize) -> (usize, usize) {
     if hi < 0.0 {
         return (0, 0);
     }
+    // Signed conversions (cheaper than unsigned ones); truncation is floor for non-negative
+    // values.
     let lo = lo.max(0.0);
-    let start = lo as usize; // truncation is floor for non-negative values
-    let start = if (start as f64) < lo { start + 1 } else { start };
-    ((start).min(len), (hi as usize + 1).min(len))
+    let start = lo as i64;
+    let start = start + i64::from((start as f64) < lo);
+    let len = len as i64;
+    (start.min(len) as usize, (hi as i64 + 1).min(len) as usize)
 }
 
 /// The cell span [floor(lo), ceil(hi)) of an interval of continuous cell coordinates, clipped
@@ -160,27 +204,39 @@ impl StripRaster {
     /// An empty strip on `grid` for a scanner of `pixels` samples.
     pub fn new(grid: Grid, pixels: usize, ifov_rad: f64, resampling: Resampling) -> Self {
         let (c, r) = (grid.cols, grid.rows);
+        assert!(pixels <= usize::from(u16::MAX), "a scanner of {pixels} samples per line (at most 65535)");
         StripRaster {
             grid,
             pixels,
-            ifov_rad,
-            resampling,
-            dn: Tiled::new(c, r, 0),
-            glt_line: Tiled::new(c, r, -1),
-            glt_sample: Tiled::new(c, r, -1),
-            score: Tiled::new(c, r, f32::INFINITY),
-            gap: Tiled::new(c, r, false),
-            held: Vec::new(),
-            lines: 0,
-            next_pair: 0,
-            finish_order: Vec::new(),
-            handed_out: 0,
-            out: Vec::new(),
-            scheduled_lines: 0,
-            late_cells: 0,
-            holes_out: 0,
-            defined_out: 0,
-            done: false,
+            quads: Quads {
+                grid,
+                pixels,
+                ifov_rad,
+                resampling,
+                layout: Tiled::new(c, r, ()),
+                held: Vec::new(),
+                lines: 0,
+                next_pair: 0,
+            },
+            pending: None,
+            cells: StripCells {
+                grid,
+                dn: Tiled::new(c, r, 0),
+                glt_line: Tiled::new(c, r, -1),
+                glt_sample: Tiled::new(c, r, -1),
+                score: Tiled::new(c, r, f32::INFINITY),
+                gap: Tiled::new(c, r, false),
+                applied_pairs: 0,
+                lines: 0,
+                finish_order: Vec::new(),
+                handed_out: 0,
+                out: Vec::new(),
+                scheduled_lines: 0,
+                holes_out: 0,
+                defined_out: 0,
+                late_cells: 0,
+                done: false,
+            },
         }
     }
 
@@ -189,8 +245,9 @@ impl StripRaster {
     /// no hit): pair a (lines a, a + 1) reaches at most the box around both footprints, widened
     /// by a cell. Without a schedule every tile finishes with the strip.
     pub fn schedule(&mut self, line_boxes: &[Option<[f64; 4]>]) {
-        let mut last = vec![-1i64; self.dn.tile_count()];
-        let tiles_across = self.dn.tiles_across();
+        let c = &mut self.cells;
+        let mut last = vec![-1i64; c.dn.tile_count()];
+        let tiles_across = c.dn.tiles_across();
         let grid = self.grid;
         let tile_span = |lo: f64, hi: f64, len: usize| -> (usize, usize) {
             let (a, b) = cell_span(lo - 1.0, hi + 1.0, len);
@@ -214,10 +271,10 @@ impl StripRaster {
                 }
             }
         }
-        self.finish_order = last.into_iter().enumerate().map(|(t, a)| (a, t)).collect();
-        self.finish_order.sort_unstable();
-        self.out = vec![false; self.dn.tile_count()];
-        self.scheduled_lines = line_boxes.len() as i64;
+        c.finish_order = last.into_iter().enumerate().map(|(t, a)| (a, t)).collect();
+        c.finish_order.sort_unstable();
+        c.out = vec![false; c.dn.tile_count()];
+        c.scheduled_lines = line_boxes.len() as i64;
     }
 
     /// Adds the next raw line (its ground points and DN, `pixels` each).
@@ -225,12 +282,27 @@ impl StripRaster {
         self.push_block(ground, vec![dn]);
     }
 
-    /// Adds the next lines: their ground points (row-major, `pixels` per line) and DN. Every
-    /// pair whose four neighbouring lines (for the cubic kernel) are now held is rasterized.
+    /// Adds the next lines: their ground points (row-major, `pixels` per line) and DN.
     pub fn push_block(&mut self, ground: &[GroundPoint], dn: Vec<Vec<u16>>) {
-        let n = self.pixels.max(1);
-        let grid = self.grid;
-        let first = self.lines;
+        self.push_block_draining::<std::convert::Infallible>(ground, dn, &mut |_| Ok(()))
+            .unwrap_or_else(|e| match e {});
+    }
+
+    /// Adds the next lines: their ground points (row-major, `pixels` per line) and DN. The quads
+    /// of every pair whose four neighbouring lines (for the cubic kernel) are now held are
+    /// rasterized into candidates (in parallel), while the candidates of the push before are
+    /// applied and `drain` takes the tiles that finishes (on the cores left): the cells lag a
+    /// push behind the lines.
+    pub fn push_block_draining<E: Send>(
+        &mut self,
+        ground: &[GroundPoint],
+        dn: Vec<Vec<u16>>,
+        drain: &mut (dyn FnMut(&mut StripCells) -> Result<(), E> + Send),
+    ) -> Result<(), E> {
+        let q = &mut self.quads;
+        let n = q.pixels.max(1);
+        let grid = q.grid;
+        let first = q.lines;
         let new: Vec<LineData> = ground
             .par_chunks(n)
             .zip(dn)
@@ -243,23 +315,200 @@ impl StripRaster {
                 LineData { line: first + k as i64, xy, range_m: g.iter().map(|p| p.range_m).collect(), dn }
             })
             .collect();
-        self.lines += new.len() as i64;
-        self.held.extend(new);
-        self.rasterize_pairs(self.lines - 3);
+        q.lines += new.len() as i64;
+        q.held.extend(new);
+        let pending = self.pending.take();
+        let (quads, cells) = (&self.quads, &mut self.cells);
+        let (made, drained) = rayon::join(
+            || quads.make_candidates(quads.lines - 3),
+            || {
+                if let Some(c) = pending {
+                    cells.apply(c);
+                }
+                drain(cells)
+            },
+        );
+        self.quads.let_go(made.as_ref());
+        self.pending = made;
+        drained
     }
 
-    /// Rasterizes the last pair; returns the number of hole cells of the whole strip.
+    /// Rasterizes the last pair and applies what is pending; returns the number of hole cells
+    /// of the whole strip.
     pub fn finish(&mut self) -> u64 {
-        self.rasterize_pairs(self.lines - 2);
-        self.held.clear();
-        self.done = true;
-        let mut holes = self.holes_out;
-        self.gap.for_each_set(|i, _| holes += u64::from(self.glt_line.get(i) < 0));
+        if let Some(c) = self.pending.take() {
+            self.cells.apply(c);
+        }
+        if let Some(c) = self.quads.make_candidates(self.quads.lines - 2) {
+            self.cells.apply(c);
+        }
+        self.quads.held.clear();
+        self.cells.done = true;
+        let c = &self.cells;
+        let mut holes = c.holes_out;
+        c.gap.for_each_set(|i, _| holes += u64::from(c.glt_line.get(i) < 0));
         holes
     }
 
-    /// Hands out the next tile no later line can reach (after [`Self::finish`]: every other
-    /// tile), in the order they finish, and lets go of its memory; `None` when no tile is
+    /// Hands out the next finished tile ([`StripCells::next_finished`]).
+    pub fn next_finished(&mut self) -> Option<FinishedTile> {
+        self.cells.next_finished()
+    }
+
+    /// Memory held by the output tiles, the candidates waiting and the held lines, bytes.
+    pub fn memory_bytes(&self) -> usize {
+        let per_sample = std::mem::size_of::<(f64, f64)>() + std::mem::size_of::<f64>() + std::mem::size_of::<u16>();
+        self.cells.memory_bytes()
+            + self.pending.as_ref().map_or(0, Candidates::bytes)
+            + self.quads.held.len() * self.pixels * per_sample
+    }
+
+    /// Defined (non-nodata) cells.
+    pub fn defined(&self) -> u64 {
+        let mut n = self.cells.defined_out;
+        self.cells.glt_line.for_each_set(|_, _| n += 1);
+        n
+    }
+}
+
+impl Quads {
+    /// The candidates of the pairs from `next_pair` to `last` (in parallel), `None` if there is
+    /// none to make yet.
+    fn make_candidates(&self, last: i64) -> Option<Candidates> {
+        if last < self.next_pair || last + 1 >= self.lines {
+            return None;
+        }
+        let held = &self.held;
+        // One candidate list per run of pairs a thread takes (in pair order).
+        let cells = (self.next_pair as usize..last as usize + 1)
+            .into_par_iter()
+            .with_min_len(8)
+            .fold(Vec::new, |mut out, a| {
+                self.pair_candidates(held, a as i64, &mut out);
+                out
+            })
+            .collect();
+        Some(Candidates { cells, pairs_end: last + 1, lines: self.lines })
+    }
+
+    /// Moves past the pairs `made` and lets go of the lines no later pair needs.
+    fn let_go(&mut self, made: Option<&Candidates>) {
+        if let Some(c) = made {
+            self.next_pair = c.pairs_end;
+        }
+        // The next pair a needs lines a − 1 to a + 2.
+        let keep_from = self.next_pair - 1;
+        let drop = self.held.iter().take_while(|d| d.line < keep_from).count();
+        self.held.drain(..drop);
+    }
+
+    /// Appends the candidates of the quads between lines `a` and `a + 1` to `out`, in quad and
+    /// cell order.
+    fn pair_candidates(&self, held: &[LineData], a: i64, out: &mut Vec<Candidate>) {
+        let centre = self.pixels as f64 / 2.0;
+        let first = held[0].line;
+        let (la, lb) = (&held[(a - first) as usize], &held[(a + 1 - first) as usize]);
+        // Lines outside the held ones clamp to the first line of the strip and the last pushed.
+        let window = (a - 1).max(0)..=(a + 2).min(self.lines - 1);
+        let lines = &held[(window.start() - first) as usize..=(window.end() - first) as usize];
+        let n = self.pixels;
+        let (cols, rows) = (self.grid.cols, self.grid.rows);
+        let pixel_m = self.grid.pixel_m;
+        // Half an along-track footprint per metre of range (the quad's mean range, a quarter of
+        // the sum of its corners').
+        let half_footprint_per_range_sum = 0.25 * 0.5 * self.ifov_rad * COVER_TOLERANCE;
+        // Ground distance between the two lines at a sample, m.
+        let along =
+            |p: (f64, f64), q: (f64, f64)| ((p.0 - q.0) * (p.0 - q.0) + (p.1 - q.1) * (p.1 - q.1)).sqrt() * pixel_m;
+        let (xa, xb, ra, rb) = (&la.xy[..n], &lb.xy[..n], &la.range_m[..n], &lb.range_m[..n]);
+        let mut g1 = along(xa[0], xb[0]);
+        for s in 0..n.saturating_sub(1) {
+            let g0 = g1;
+            g1 = along(xa[s + 1], xb[s + 1]);
+            // Corners in (line, sample) order 0: (a, s), 1: (a, s+1), 2: (a+1, s+1), 3: (a+1, s).
+            let [p0, p1, p2, p3] = [xa[s], xa[s + 1], xb[s + 1], xb[s]];
+            // A ray that missed is NaN; the sum of the corners is finite only if all are.
+            if !(p0.0 + p1.0 + p2.0 + p3.0 + p0.1 + p1.1 + p2.1 + p3.1).is_finite() {
+                continue;
+            }
+            let (min_c, max_c) =
+                centre_span(p0.0.min(p1.0).min(p2.0.min(p3.0)), p0.0.max(p1.0).max(p2.0.max(p3.0)), cols);
+            let (min_r, max_r) =
+                centre_span(p0.1.min(p1.1).min(p2.1.min(p3.1)), p0.1.max(p1.1).max(p2.1.max(p3.1)), rows);
+            if min_c >= max_c || min_r >= max_r {
+                continue;
+            }
+            let half_footprint = (ra[s] + ra[s + 1] + rb[s + 1] + rb[s]) * half_footprint_per_range_sum;
+            let quad = Quad::new(p0, p1, p2, p3);
+            for row in min_r..max_r {
+                for col in min_c..max_c {
+                    let Some((tl, ts)) = quad.image_at(col as f64 + 0.5, row as f64 + 0.5) else { continue };
+                    let gap_along = g0 * (1.0 - ts) + g1 * ts;
+                    let covered = tl.min(1.0 - tl) * gap_along <= half_footprint;
+                    let (line, sample) = (a as f64 + tl, s as f64 + ts);
+                    let (line_i, sample_i) = (round_nonneg(line), round_nonneg(sample));
+                    let value = match (covered, self.resampling) {
+                        (false, _) => 0,
+                        // The nearest raw sample is the GLT's ([`resample`] gives the same): one of
+                        // the quad's corners (the barycentric coordinates are within [0, 1]).
+                        (true, Resampling::Nearest) => {
+                            let l = if line_i <= a { la } else { lb };
+                            l.dn[(sample_i as usize).clamp(s, s + 1)].max(1)
+                        }
+                        (true, kernel) => resample(lines, n, kernel, line, sample),
+                    };
+                    out.push(Candidate {
+                        cell: self.layout.slot(row, col),
+                        value,
+                        line: line_i as i32,
+                        sample: sample_i as u16, // < pixels ≤ u16::MAX (checked in `new`)
+                        score: (sample + 0.5 - centre).abs() as f32,
+                    });
+                }
+            }
+        }
+    }
+}
+
+impl StripCells {
+    /// Applies candidates in order, the nadir-most rule deciding where several reach a cell.
+    fn apply(&mut self, candidates: Candidates) {
+        let (dn, glt_line, glt_sample, score) =
+            (&mut self.dn, &mut self.glt_line, &mut self.glt_sample, &mut self.score);
+        // The tile of the last candidate (consecutive candidates mostly share one), `None`
+        // when it was handed out already.
+        let mut cells: (usize, Option<(&mut [u16], &mut [i32], &mut [i32], &mut [f32])>) = (usize::MAX, None);
+        for c in candidates.cells.iter().flatten() {
+            let t = c.cell.tile();
+            if c.value == 0 {
+                match self.out.get(t).copied().unwrap_or(false) {
+                    true => self.late_cells += 1,
+                    false => *self.gap.at_mut(c.cell) = true,
+                }
+                continue;
+            }
+            if cells.0 != t {
+                let out = self.out.get(t).copied().unwrap_or(false);
+                cells = (
+                    t,
+                    (!out).then(|| (dn.tile_mut(t), glt_line.tile_mut(t), glt_sample.tile_mut(t), score.tile_mut(t))),
+                );
+            }
+            let Some((dn, line, sample, score)) = cells.1.as_mut() else {
+                self.late_cells += 1;
+                continue;
+            };
+            let o = c.cell.offset();
+            if line[o] < 0 || c.score < score[o] {
+                (dn[o], line[o], sample[o], score[o]) = (c.value, c.line, i32::from(c.sample), c.score);
+            }
+        }
+        self.applied_pairs = candidates.pairs_end;
+        self.lines = candidates.lines;
+    }
+
+    /// Hands out the next tile no later line can reach (after [`StripRaster::finish`]: every
+    /// other tile), in the order they finish, and lets go of its memory; `None` when no tile is
     /// finished yet (or none is left).
     pub fn next_finished(&mut self) -> Option<FinishedTile> {
         if self.done && self.finish_order.is_empty() {
@@ -267,7 +516,7 @@ impl StripRaster {
             self.finish_order = (0..self.dn.tile_count()).map(|t| (-1, t)).collect();
         }
         let &(last, t) = self.finish_order.get(self.handed_out)?;
-        if !self.done && (last >= self.next_pair || self.lines > self.scheduled_lines) {
+        if !self.done && (last >= self.applied_pairs || self.lines > self.scheduled_lines) {
             return None;
         }
         self.handed_out += 1;
@@ -292,185 +541,54 @@ impl StripRaster {
         Some(FinishedTile { index: t, cells })
     }
 
-    /// Rasterizes the pairs from `next_pair` to `last` in parallel, applies their candidates in
-    /// order, and lets go of the lines no later pair needs.
-    fn rasterize_pairs(&mut self, last: i64) {
-        if last >= self.next_pair && last + 1 < self.lines {
-            let held = &self.held;
-            let candidates: Vec<Vec<Candidate>> =
-                (self.next_pair..=last).into_par_iter().map(|a| self.pair_candidates(held, a)).collect();
-            let (dn, glt_line, glt_sample, score) =
-                (&mut self.dn, &mut self.glt_line, &mut self.glt_sample, &mut self.score);
-            // The tile of the last candidate: consecutive candidates mostly share one.
-            let mut cells: Option<(usize, &mut [u16], &mut [i32], &mut [i32], &mut [f32])> = None;
-            for c in candidates.into_iter().flatten() {
-                let t = c.cell.tile();
-                if self.out.get(t).copied().unwrap_or(false) {
-                    self.late_cells += 1;
-                    continue;
-                }
-                if !c.covered {
-                    *self.gap.at_mut(c.cell) = true;
-                    continue;
-                }
-                if cells.as_ref().is_none_or(|k| k.0 != t) {
-                    cells = Some((t, dn.tile_mut(t), glt_line.tile_mut(t), glt_sample.tile_mut(t), score.tile_mut(t)));
-                }
-                let Some((_, dn, line, sample, score)) = cells.as_mut() else { continue };
-                let o = c.cell.offset();
-                if line[o] < 0 || c.score < score[o] {
-                    (dn[o], line[o], sample[o], score[o]) = (c.value, c.line, c.sample, c.score);
-                }
-            }
-            self.next_pair = last + 1;
-        }
-        // The next pair a needs lines a − 1 to a + 2.
-        let keep_from = self.next_pair - 1;
-        let drop = self.held.iter().take_while(|d| d.line < keep_from).count();
-        self.held.drain(..drop);
-    }
-
-    /// Memory held by the output tiles and the held lines, bytes.
-    pub fn memory_bytes(&self) -> usize {
-        let tiles = self.dn.allocated_bytes()
+    /// Memory held by the output tiles, bytes.
+    fn memory_bytes(&self) -> usize {
+        self.dn.allocated_bytes()
             + self.glt_line.allocated_bytes()
             + self.glt_sample.allocated_bytes()
             + self.score.allocated_bytes()
-            + self.gap.allocated_bytes();
-        let per_sample = std::mem::size_of::<(f64, f64)>() + std::mem::size_of::<f64>() + std::mem::size_of::<u16>();
-        tiles + self.held.len() * self.pixels * per_sample
-    }
-
-    /// Defined (non-nodata) cells.
-    pub fn defined(&self) -> u64 {
-        let mut n = self.defined_out;
-        self.glt_line.for_each_set(|_, _| n += 1);
-        n
-    }
-
-    /// The candidates of the quads between lines `a` and `a + 1`, in quad and cell order.
-    fn pair_candidates(&self, held: &[LineData], a: i64) -> Vec<Candidate> {
-        let mut out = Vec::with_capacity(4 * self.pixels);
-        let centre = self.pixels as f64 / 2.0;
-        let first = held[0].line;
-        let (la, lb) = (&held[(a - first) as usize], &held[(a + 1 - first) as usize]);
-        // Lines outside the held ones clamp to the first line of the strip and the last pushed.
-        let window = (a - 1).max(0)..=(a + 2).min(self.lines - 1);
-        let lines = &held[(window.start() - first) as usize..=(window.end() - first) as usize];
-        let n = self.pixels;
-        let (cols, rows) = (self.grid.cols, self.grid.rows);
-        // Ground distance between the two lines at each sample, m.
-        let along: Vec<f64> = la
-            .xy
-            .iter()
-            .zip(&lb.xy)
-            .map(|(p, q)| ((p.0 - q.0) * (p.0 - q.0) + (p.1 - q.1) * (p.1 - q.1)).sqrt() * self.grid.pixel_m)
-            .collect();
-        for s in 0..n.saturating_sub(1) {
-            // Corners in (line, sample) order 0: (a, s), 1: (a, s+1), 2: (a+1, s+1), 3: (a+1, s).
-            let xy = [la.xy[s], la.xy[s + 1], lb.xy[s + 1], lb.xy[s]];
-            if xy.iter().any(|p| !p.0.is_finite()) {
-                continue;
-            }
-            let (min_c, max_c) = centre_span(
-                xy.iter().map(|p| p.0).fold(f64::INFINITY, f64::min),
-                xy.iter().map(|p| p.0).fold(f64::NEG_INFINITY, f64::max),
-                cols,
-            );
-            let (min_r, max_r) = centre_span(
-                xy.iter().map(|p| p.1).fold(f64::INFINITY, f64::min),
-                xy.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max),
-                rows,
-            );
-            if min_c >= max_c || min_r >= max_r {
-                continue;
-            }
-            let (g0, g1) = (along[s], along[s + 1]);
-            let range = 0.25 * (la.range_m[s] + la.range_m[s + 1] + lb.range_m[s + 1] + lb.range_m[s]);
-            let half_footprint = 0.5 * range * self.ifov_rad * COVER_TOLERANCE;
-            let first_half = Triangle::new(xy[0], xy[1], xy[2], [(0.0, 0.0), (0.0, 1.0), (1.0, 1.0)]);
-            let mut second_half: Option<Triangle> = None; // made when a cell is not in the first
-            for row in min_r..max_r {
-                for col in min_c..max_c {
-                    let (px, py) = (col as f64 + 0.5, row as f64 + 0.5);
-                    let inside = first_half.image_at(px, py).or_else(|| {
-                        second_half
-                            .get_or_insert_with(|| {
-                                Triangle::new(xy[0], xy[2], xy[3], [(0.0, 0.0), (1.0, 1.0), (1.0, 0.0)])
-                            })
-                            .image_at(px, py)
-                    });
-                    let Some((tl, ts)) = inside else { continue };
-                    let gap_along = g0 * (1.0 - ts) + g1 * ts;
-                    let covered = tl.min(1.0 - tl) * gap_along <= half_footprint;
-                    let (line, sample) = (a as f64 + tl, s as f64 + ts);
-                    let (line_i, sample_i) = (round_nonneg(line), round_nonneg(sample));
-                    let value = match (covered, self.resampling) {
-                        (false, _) => 0,
-                        // The nearest raw sample is the GLT's ([`resample`] gives the same).
-                        (true, Resampling::Nearest) => {
-                            let l = &held[(line_i.clamp(*window.start(), *window.end()) - first) as usize];
-                            l.dn[sample_i.clamp(0, n as i64 - 1) as usize].max(1)
-                        }
-                        (true, kernel) => resample(lines, n, kernel, line, sample),
-                    };
-                    out.push(Candidate {
-                        cell: self.dn.slot(row, col),
-                        line: line_i as i32,
-                        sample: sample_i as i32,
-                        score: (sample + 0.5 - centre).abs() as f32,
-                        value,
-                        covered,
-                    });
-                }
-            }
-        }
-        out
+            + self.gap.allocated_bytes()
     }
 }
 
-/// One triangle of a quad: barycentric coordinates of a point from precomputed edge terms,
-/// and the image coordinates (line, sample offsets) of its corners.
-struct Triangle {
+/// A quad of four neighbouring ground points, corners in (line, sample) order 0: (a, s),
+/// 1: (a, s+1), 2: (a+1, s+1), 3: (a+1, s), split along its diagonal 0–2 into the triangles
+/// (0, 1, 2) and (0, 2, 3): the barycentric coordinates of a point from precomputed edge terms
+/// (w1 = (x − x0)·a1 + (y − y0)·b1, w2 = (x − x0)·a2 + (y − y0)·b2, divided by the determinant),
+/// and from them the image coordinate.
+struct Quad {
     p0: (f64, f64),
-    /// w1 = (x − x0)·a1 + (y − y0)·b1, w2 = (x − x0)·a2 + (y − y0)·b2 (divided by the determinant).
-    a1: f64,
-    b1: f64,
-    a2: f64,
-    b2: f64,
-    img: [(f64, f64); 3],
-    degenerate: bool,
+    /// The edge terms of each triangle; `None` where it is degenerate.
+    halves: [Option<[f64; 4]>; 2],
 }
 
-impl Triangle {
-    fn new(p0: (f64, f64), p1: (f64, f64), p2: (f64, f64), img: [(f64, f64); 3]) -> Self {
-        let det = (p1.0 - p0.0) * (p2.1 - p0.1) - (p2.0 - p0.0) * (p1.1 - p0.1);
-        let inv = 1.0 / det;
-        Triangle {
-            p0,
-            a1: (p2.1 - p0.1) * inv,
-            b1: -(p2.0 - p0.0) * inv,
-            a2: -(p1.1 - p0.1) * inv,
-            b2: (p1.0 - p0.0) * inv,
-            img,
-            degenerate: det.abs() < 1e-12,
-        }
+impl Quad {
+    fn new(p0: (f64, f64), p1: (f64, f64), p2: (f64, f64), p3: (f64, f64)) -> Self {
+        let terms = |p1: (f64, f64), p2: (f64, f64)| {
+            let det = (p1.0 - p0.0) * (p2.1 - p0.1) - (p2.0 - p0.0) * (p1.1 - p0.1);
+            let inv = 1.0 / det;
+            (det.abs() >= 1e-12)
+                .then(|| [(p2.1 - p0.1) * inv, -(p2.0 - p0.0) * inv, -(p1.1 - p0.1) * inv, (p1.0 - p0.0) * inv])
+        };
+        Quad { p0, halves: [terms(p1, p2), terms(p2, p3)] }
     }
 
-    /// The interpolated image coordinate (line, sample offset) at (x, y) if it lies inside.
+    /// The interpolated image coordinate (line, sample offsets, within [0, 1] up to the inside
+    /// test's tolerance) at (x, y), from the first triangle that holds the point.
     fn image_at(&self, x: f64, y: f64) -> Option<(f64, f64)> {
-        if self.degenerate {
-            return None;
-        }
         let (dx, dy) = (x - self.p0.0, y - self.p0.1);
-        let w1 = dx * self.a1 + dy * self.b1;
-        let w2 = dx * self.a2 + dy * self.b2;
-        let w0 = 1.0 - w1 - w2;
-        if w0 < -1e-9 || w1 < -1e-9 || w2 < -1e-9 {
-            return None;
+        let weights = |t: &Option<[f64; 4]>| -> Option<(f64, f64)> {
+            let [a1, b1, a2, b2] = (*t)?;
+            let (w1, w2) = (dx * a1 + dy * b1, dx * a2 + dy * b2);
+            let w0 = 1.0 - w1 - w2;
+            (w0 >= -1e-9 && w1 >= -1e-9 && w2 >= -1e-9).then_some((w1, w2))
+        };
+        // Corner image coordinates: (0, 0), (0, 1), (1, 1) in the first half, (0, 0), (1, 1),
+        // (1, 0) in the second.
+        if let Some((w1, w2)) = weights(&self.halves[0]) {
+            return Some((w2, w1 + w2));
         }
-        let [i0, i1, i2] = self.img;
-        Some((w0 * i0.0 + w1 * i1.0 + w2 * i2.0, w0 * i0.1 + w1 * i1.1 + w2 * i2.1))
+        weights(&self.halves[1]).map(|(w1, w2)| (w1 + w2, w1))
     }
 }
 
@@ -539,13 +657,13 @@ mod tests {
             r.push_line(&line(-(l as f64) - 2.5, 8), dn);
         }
         let holes = r.finish();
-        assert_eq!(r.dn.get(3 * 8 + 2), 303);
-        assert_eq!((r.glt_line.get(3 * 8 + 2), r.glt_sample.get(3 * 8 + 2)), (3, 2));
+        assert_eq!(r.cells.dn.get(3 * 8 + 2), 303);
+        assert_eq!((r.cells.glt_line.get(3 * 8 + 2), r.cells.glt_sample.get(3 * 8 + 2)), (3, 2));
         // Rows 6 and 7 (centres 6.5, 7.5) are 1 m from the nearest line, beyond half a
         // footprint (0.575 m): uncovered. Row 8 is line 6.
         assert_eq!(holes, 2 * 8);
-        assert_eq!(r.glt_line.get(7 * 8 + 3), -1);
-        assert_eq!(r.dn.get(8 * 8 + 3), 604);
+        assert_eq!(r.cells.glt_line.get(7 * 8 + 3), -1);
+        assert_eq!(r.cells.dn.get(8 * 8 + 3), 604);
     }
 
     /// Tiles handed out as the lines pass them equal the tiles of the same strip kept whole to
@@ -601,7 +719,7 @@ mod tests {
             while let Some(t) = r.next_finished() {
                 tiles.push(cells_of(t));
             }
-            assert_eq!(r.late_cells, 0);
+            assert_eq!(r.cells.late_cells, 0);
             tiles.sort_by_key(|t| t.0);
             (tiles, peak, holes)
         };

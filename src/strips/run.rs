@@ -17,7 +17,7 @@ use super::align::{align, Alignment, RowCorrection};
 use super::coverage::{analyse, PairCoverage, RowEdges};
 use super::geotiff::{GeoTiffWriter, Sample, SampleType};
 use super::grid::Grid;
-use super::raster::{Resampling, StripRaster};
+use super::raster::{Resampling, StripCells, StripRaster};
 use super::rows::{find_rows, RowSpan};
 use super::tiled::{Tiled, TILE};
 use super::StripsError;
@@ -348,7 +348,7 @@ pub fn georeference_tape(
             c.pipeline.flush(&mut c.raster);
             c.holes = c.raster.finish();
         }
-        c.files.put(&mut c.raster, Some(&mut mosaic))
+        c.files.put(&mut c.raster.cells, Some(&mut mosaic))
     };
     let mut finish_row =
         |c: Current, flush: &mut dyn FnMut(&mut Current, bool) -> Result<(), StripsError>| -> Result<(), StripsError> {
@@ -507,7 +507,7 @@ impl StripFiles {
 
     /// Writes the tiles the raster has finished, one at a time, and merges their cells into the
     /// mosaic where they are more nadir.
-    fn put(&mut self, raster: &mut StripRaster, mut mosaic: Option<&mut Mosaic>) -> Result<(), StripsError> {
+    fn put(&mut self, raster: &mut StripCells, mut mosaic: Option<&mut Mosaic>) -> Result<(), StripsError> {
         let w = self.window;
         let tiles_across = w.cols.div_ceil(TILE);
         while let Some(t) = raster.next_finished() {
@@ -544,11 +544,11 @@ impl StripFiles {
 
     /// Checks that the raster's footprint bound held, and closes the files.
     fn finish(self, raster: &StripRaster) -> Result<(), StripsError> {
-        if raster.late_cells > 0 {
+        if raster.cells.late_cells > 0 {
             return Err(StripsError::Input(format!(
                 "{} cells fell in strip tiles already written (a line outside its footprint bound); \
                  this is a dovetail bug: please report it with the tape",
-                raster.late_cells
+                raster.cells.late_cells
             )));
         }
         self.strip.finish()?;
@@ -577,7 +577,7 @@ impl RowPipeline {
         stamps_s: &[f64],
         dn: Vec<Vec<u16>>,
         raster: &mut StripRaster,
-        drain: &mut (dyn FnMut(&mut StripRaster) -> Result<(), StripsError> + Send),
+        drain: &mut (dyn FnMut(&mut StripCells) -> Result<(), StripsError> + Send),
     ) -> Result<&[GroundPoint], StripsError> {
         let previous = self.pending.take();
         let (ground, drained) = rayon::join(
@@ -588,11 +588,9 @@ impl RowPipeline {
                 }
                 Ok(ground)
             },
-            || {
-                if let Some((g, d)) = previous {
-                    raster.push_block(&g, d);
-                }
-                drain(raster)
+            || match previous {
+                Some((g, d)) => raster.push_block_draining(&g, d, drain),
+                None => drain(&mut raster.cells),
             },
         );
         drained?;
@@ -633,15 +631,13 @@ pub fn rasterize_row(
     let mut pipeline = RowPipeline::default();
     for stamps in stamps_s.chunks(block) {
         let lines = dn.by_ref().take(stamps.len()).collect();
-        pipeline.push(georef, poses, correction, stamps, lines, &mut raster, &mut |r| {
-            peak_bytes = peak_bytes.max(r.memory_bytes());
-            files.put(r, None)
-        })?;
+        pipeline.push(georef, poses, correction, stamps, lines, &mut raster, &mut |r| files.put(r, None))?;
+        peak_bytes = peak_bytes.max(raster.memory_bytes());
     }
     pipeline.flush(&mut raster);
     let holes = raster.finish();
     peak_bytes = peak_bytes.max(raster.memory_bytes());
-    files.put(&mut raster, None)?;
+    files.put(&mut raster.cells, None)?;
     files.finish(&raster)?;
     Ok((holes, peak_bytes))
 }

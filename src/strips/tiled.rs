@@ -10,18 +10,18 @@ pub const TILE: usize = 64;
 /// The place of a cell in the tiles of a raster of a given size.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Slot {
-    tile: usize,
-    offset: usize,
+    tile: u32,
+    offset: u16,
 }
 
 impl Slot {
     /// The tile the cell is in.
     pub fn tile(&self) -> usize {
-        self.tile
+        self.tile as usize
     }
     /// The cell's place in its tile (row-major, TILE × TILE).
     pub fn offset(&self) -> usize {
-        self.offset
+        usize::from(self.offset)
     }
 }
 
@@ -38,24 +38,29 @@ pub struct Tiled<T> {
 impl<T: Copy + PartialEq> Tiled<T> {
     pub fn new(cols: usize, rows: usize, fill: T) -> Self {
         let (tiles_x, tiles_y) = (cols.div_ceil(TILE), rows.div_ceil(TILE));
+        assert!(tiles_x * tiles_y <= u32::MAX as usize, "a raster of {cols} × {rows} cells has too many tiles");
         Tiled { cols, rows, tiles_x, fill, tiles: vec![None; tiles_x * tiles_y] }
     }
 
     /// Where cell (row, col) lives. Rasters of the same size share slots, so one lookup serves
     /// several bands of a cell.
     pub fn slot(&self, row: usize, col: usize) -> Slot {
-        Slot { tile: (row / TILE) * self.tiles_x + col / TILE, offset: (row % TILE) * TILE + col % TILE }
+        // Fits: fewer than u32::MAX tiles (checked in `new`), TILE² < 2^16 cells in a tile.
+        Slot {
+            tile: ((row / TILE) * self.tiles_x + col / TILE) as u32,
+            offset: ((row % TILE) * TILE + col % TILE) as u16,
+        }
     }
 
     /// The value in a slot.
     pub fn at(&self, s: Slot) -> T {
-        self.tiles[s.tile].as_ref().map_or(self.fill, |tile| tile[s.offset])
+        self.tiles[s.tile()].as_ref().map_or(self.fill, |tile| tile[s.offset()])
     }
 
     /// The cell in a slot, its tile allocated (filled) if it was not.
     pub fn at_mut(&mut self, s: Slot) -> &mut T {
         let fill = self.fill;
-        &mut self.tiles[s.tile].get_or_insert_with(|| vec![fill; TILE * TILE].into_boxed_slice())[s.offset]
+        &mut self.tiles[s.tile()].get_or_insert_with(|| vec![fill; TILE * TILE].into_boxed_slice())[s.offset()]
     }
 
     /// Tile `t`'s cells, the tile allocated (filled) if it was not.
