@@ -308,7 +308,7 @@ impl StripRaster {
             .zip(dn)
             .enumerate()
             .map(|(k, (g, dn))| {
-                let xy = g
+                let xy: Vec<(f64, f64)> = g
                     .iter()
                     .map(|p| if p.is_hit() { grid.col_row(p.east_m, p.north_m) } else { (f64::NAN, f64::NAN) })
                     .collect();
@@ -421,6 +421,7 @@ impl Quads {
         let along =
             |p: (f64, f64), q: (f64, f64)| ((p.0 - q.0) * (p.0 - q.0) + (p.1 - q.1) * (p.1 - q.1)).sqrt() * pixel_m;
         let (xa, xb, ra, rb) = (&la.xy[..n], &lb.xy[..n], &la.range_m[..n], &lb.range_m[..n]);
+        let a_f = a as f64;
         let mut g1 = along(xa[0], xb[0]);
         for s in 0..n.saturating_sub(1) {
             let g0 = g1;
@@ -440,21 +441,22 @@ impl Quads {
             }
             let half_footprint = (ra[s] + ra[s + 1] + rb[s + 1] + rb[s]) * half_footprint_per_range_sum;
             let quad = Quad::new(p0, p1, p2, p3);
+            let s_f = s as f64;
             for row in min_r..max_r {
+                let py = row as f64 + 0.5;
                 for col in min_c..max_c {
-                    let Some((tl, ts)) = quad.image_at(col as f64 + 0.5, row as f64 + 0.5) else { continue };
+                    let Some((tl, ts)) = quad.image_at(col as f64 + 0.5, py) else { continue };
                     let gap_along = g0 * (1.0 - ts) + g1 * ts;
                     let covered = tl.min(1.0 - tl) * gap_along <= half_footprint;
-                    let (line, sample) = (a as f64 + tl, s as f64 + ts);
-                    let (line_i, sample_i) = (round_nonneg(line), round_nonneg(sample));
+                    let (line, sample) = (a_f + tl, s_f + ts);
+                    // The nearest line and sample, rounding halves up: the quad's corners (the
+                    // barycentric coordinates are within [0, 1] up to the inside tolerance).
+                    let (next_line, next_sample) = (line + 0.5 >= a_f + 1.0, sample + 0.5 >= s_f + 1.0);
+                    let (line_i, sample_i) = (a + i64::from(next_line), s + usize::from(next_sample));
                     let value = match (covered, self.resampling) {
                         (false, _) => 0,
-                        // The nearest raw sample is the GLT's ([`resample`] gives the same): one of
-                        // the quad's corners (the barycentric coordinates are within [0, 1]).
-                        (true, Resampling::Nearest) => {
-                            let l = if line_i <= a { la } else { lb };
-                            l.dn[(sample_i as usize).clamp(s, s + 1)].max(1)
-                        }
+                        // The nearest raw sample is the GLT's ([`resample`] gives the same).
+                        (true, Resampling::Nearest) => if next_line { lb } else { la }.dn[sample_i].max(1),
                         (true, kernel) => resample(lines, n, kernel, line, sample),
                     };
                     out.push(Candidate {
@@ -558,8 +560,9 @@ impl StripCells {
 /// and from them the image coordinate.
 struct Quad {
     p0: (f64, f64),
-    /// The edge terms of each triangle; `None` where it is degenerate.
-    halves: [Option<[f64; 4]>; 2],
+    /// The edge terms of each triangle, and whether it is not degenerate.
+    halves: [[f64; 4]; 2],
+    ok: [bool; 2],
 }
 
 impl Quad {
@@ -567,28 +570,27 @@ impl Quad {
         let terms = |p1: (f64, f64), p2: (f64, f64)| {
             let det = (p1.0 - p0.0) * (p2.1 - p0.1) - (p2.0 - p0.0) * (p1.1 - p0.1);
             let inv = 1.0 / det;
-            (det.abs() >= 1e-12)
-                .then(|| [(p2.1 - p0.1) * inv, -(p2.0 - p0.0) * inv, -(p1.1 - p0.1) * inv, (p1.0 - p0.0) * inv])
+            ([(p2.1 - p0.1) * inv, -(p2.0 - p0.0) * inv, -(p1.1 - p0.1) * inv, (p1.0 - p0.0) * inv], det.abs() >= 1e-12)
         };
-        Quad { p0, halves: [terms(p1, p2), terms(p2, p3)] }
+        let ((h0, ok0), (h1, ok1)) = (terms(p1, p2), terms(p2, p3));
+        Quad { p0, halves: [h0, h1], ok: [ok0, ok1] }
     }
 
     /// The interpolated image coordinate (line, sample offsets, within [0, 1] up to the inside
     /// test's tolerance) at (x, y), from the first triangle that holds the point.
     fn image_at(&self, x: f64, y: f64) -> Option<(f64, f64)> {
         let (dx, dy) = (x - self.p0.0, y - self.p0.1);
-        let weights = |t: &Option<[f64; 4]>| -> Option<(f64, f64)> {
-            let [a1, b1, a2, b2] = (*t)?;
-            let (w1, w2) = (dx * a1 + dy * b1, dx * a2 + dy * b2);
-            let w0 = 1.0 - w1 - w2;
-            (w0 >= -1e-9 && w1 >= -1e-9 && w2 >= -1e-9).then_some((w1, w2))
-        };
+        // Both halves evaluated, then chosen (no branch to mispredict between them).
+        let [a1, b1, a2, b2] = self.halves[0];
+        let [c1, d1, c2, d2] = self.halves[1];
+        let (w1, w2) = (dx * a1 + dy * b1, dx * a2 + dy * b2);
+        let (u1, u2) = (dx * c1 + dy * d1, dx * c2 + dy * d2);
+        let first = self.ok[0] & (1.0 - w1 - w2 >= -1e-9) & (w1 >= -1e-9) & (w2 >= -1e-9);
+        let second = self.ok[1] & (1.0 - u1 - u2 >= -1e-9) & (u1 >= -1e-9) & (u2 >= -1e-9);
         // Corner image coordinates: (0, 0), (0, 1), (1, 1) in the first half, (0, 0), (1, 1),
         // (1, 0) in the second.
-        if let Some((w1, w2)) = weights(&self.halves[0]) {
-            return Some((w2, w1 + w2));
-        }
-        weights(&self.halves[1]).map(|(w1, w2)| (w1 + w2, w1))
+        let (tl, ts) = if first { (w2, w1 + w2) } else { (u1 + u2, u1) };
+        (first | second).then_some((tl, ts))
     }
 }
 
