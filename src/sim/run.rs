@@ -336,8 +336,11 @@ pub fn simulate(s: &Scenario, seed: u64, out_dir: &Path) -> Result<SimReport, Si
             next_epoch += 1;
         }
         // Scan lines of the block, rendered in parallel.
+        // Each line is exposed at its offset and stamped `stamp_delay_s` later (blocks by stamp,
+        // so the tape stays in time order).
+        let delay_ns = (s.scanner.stamp_delay_s * 1e9).round() as i64;
         let first = next_line;
-        while next_line < lines.len() && lines[next_line].offset_ns < block_end {
+        while next_line < lines.len() && lines[next_line].offset_ns + delay_ns < block_end {
             next_line += 1;
         }
         let rendered: Vec<(i64, Body)> = lines[first..next_line]
@@ -345,8 +348,8 @@ pub fn simulate(s: &Scenario, seed: u64, out_dir: &Path) -> Result<SimReport, Si
             .map(|job| {
                 let st = motion.state(job.offset_ns as f64 * 1e-9);
                 let pixels = scanner.render(&scene, &st.position_tan_m, &st.tan_from_body(), seed, job.index);
-                let header = Header::at(UtcNs(s.start.0 + job.offset_ns), "scanner");
-                (job.offset_ns, Body::ScannerLine(ScanLine { header, pixels }.into()))
+                let header = Header::at(UtcNs(s.start.0 + job.offset_ns + delay_ns), "scanner");
+                (job.offset_ns + delay_ns, Body::ScannerLine(ScanLine { header, pixels }.into()))
             })
             .collect();
         messages.extend(rendered.into_iter().map(|(t, b)| (t, 4, b)));

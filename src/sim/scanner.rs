@@ -65,7 +65,12 @@ impl Scanner {
             })
             .collect();
         Scanner {
-            body_from_scanner: body_from_scanner(c.boresight_roll_rad, c.boresight_pitch_rad, c.boresight_yaw_rad),
+            // The true mounting: the recorded boresight plus its error.
+            body_from_scanner: body_from_scanner(
+                c.boresight_roll_rad + c.boresight_error_rad[0],
+                c.boresight_pitch_rad + c.boresight_error_rad[1],
+                c.boresight_yaw_rad + c.boresight_error_rad[2],
+            ),
             lever_arm_m: Vector3::from(c.lever_arm_m),
             rays_in_scanner,
             noise_dn: c.noise_dn,

@@ -261,6 +261,10 @@ fn resolve(
     ] {
         c.within(key, v, -0.2, 0.2)?;
     }
+    for v in s.boresight_error_rad {
+        c.within("scanner.boresight_error_rad", v, -0.05, 0.05)?;
+    }
+    c.within("scanner.stamp_delay_s", s.stamp_delay_s, -0.5, 0.5)?;
     c.finite3("scanner.lever_arm_m", s.lever_arm_m)?;
     c.within("scanner.saturation_dn", s.saturation_dn as f64, 256.0, 65535.0)?;
     c.non_negative("scanner.noise_dn", s.noise_dn)?;

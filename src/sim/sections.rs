@@ -283,6 +283,13 @@ pub struct ScannerSection {
     pub boresight_roll_rad: f64,
     pub boresight_pitch_rad: f64,
     pub boresight_yaw_rad: f64,
+    /// How far the scanner's true mounting is off the boresight the tape records (roll, pitch,
+    /// yaw added to the recorded angles), rad: a calibration error for the global calibration
+    /// to find.
+    pub boresight_error_rad: [f64; 3],
+    /// How late each line is stamped after its exposure, s: a recorder latency for the global
+    /// calibration to find.
+    pub stamp_delay_s: f64,
     /// Scanner origin from the IMU reference point, body FLU, m.
     pub lever_arm_m: [f64; 3],
     pub saturation_dn: u16,
@@ -306,6 +313,8 @@ impl Default for ScannerSection {
             boresight_roll_rad: 0.0,
             boresight_pitch_rad: 0.0,
             boresight_yaw_rad: 0.0,
+            boresight_error_rad: [0.0; 3],
+            stamp_delay_s: 0.0,
             lever_arm_m: [0.4, 0.0, -0.3],
             saturation_dn: 60_000,
             noise_dn: 25.0,
