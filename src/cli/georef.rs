@@ -8,6 +8,7 @@ use std::path::PathBuf;
 use crate::georef::retro::read_survey;
 use crate::georef::terrain::tape_terrain;
 use crate::georef::TrajectoryTable;
+use crate::strips::run::AlignModel;
 use crate::strips::{georeference_tape, GeorefOptions, Resampling};
 use crate::tape::{ReadOptions, Stream, Tape};
 
@@ -41,6 +42,11 @@ pub struct GeorefArgs {
     /// Do not align the rows (strips on the trajectory's georeferencing as it is).
     #[arg(long)]
     pub no_align: bool,
+    /// The alignment's correction model: per-row offsets and rotations (`rows`), one boresight
+    /// and line-stamp-delay calibration for the whole tape (`global`), or the global one where
+    /// it is significant and the evidence favours it (`auto`, by an information criterion).
+    #[arg(long, value_enum, default_value_t = AlignModel::Auto)]
+    pub model: AlignModel,
     /// Planned overlap of adjacent rows, m, reported beside the measured overlap widths.
     #[arg(long)]
     pub planned_overlap_m: Option<f64>,
@@ -67,6 +73,7 @@ pub fn run(a: &GeorefArgs) -> anyhow::Result<i32> {
         has_sigmas,
         epsg: a.epsg,
         align: !a.no_align,
+        model: a.model,
         planned_overlap_m: a.planned_overlap_m,
         ..GeorefOptions::default()
     };

@@ -176,6 +176,30 @@ fn merge_report(p: &Pipeline, tape: &Path, work: &Path, georef: Option<&Value>) 
         a["tie_rms_after_px"],
         a["anchors"]
     ));
+    let c = &g["calibration"];
+    if let Some(k) = c.get("calibration") {
+        let mrad = |key: &str| k[key].as_f64().map_or("–".to_string(), |v| format!("{:.3}", 1e3 * v));
+        let taken = if c["chosen"] == true {
+            let m = &c["remeasured"];
+            format!(
+                "taken instead of the per-row corrections; measured again with it: tie points {:.3} px RMS, anchors {:.3} m RMS ({} beyond the outlier limit)",
+                m["tie_rms_px"].as_f64().unwrap_or(f64::NAN),
+                m["anchor_rms_m"].as_f64().unwrap_or(f64::NAN),
+                m["rejected"]
+            )
+        } else {
+            "not taken (not significant, or the per-row corrections fit better)".to_string()
+        };
+        table.push_str(&format!(
+            "<p>Global calibration: boresight roll {} / pitch {} / yaw {} mrad, line stamp delay {} ms (information criterion {:.1} global, {:.1} per row): {taken}.</p>\n",
+            mrad("roll_rad"),
+            mrad("pitch_rad"),
+            mrad("yaw_rad"),
+            mrad("stamp_delay_s"),
+            c["bic_global"].as_f64().unwrap_or(f64::NAN),
+            c["bic_rows"].as_f64().unwrap_or(f64::NAN)
+        ));
+    }
     for c in g["coverage"].as_array().into_iter().flatten() {
         let f = |k: &str| c[k].as_f64().map_or("–".to_string(), |v| format!("{v:.1}"));
         table.push_str(&format!(

@@ -88,6 +88,16 @@ struct Obs {
     sigma_m: f64,
 }
 
+/// The σ of an anchor's horizontal residual per axis, m: the sighting's and the survey's.
+pub fn anchor_sigma_m(s: &Sighting, sigma_survey_m: f64) -> f64 {
+    (s.sigma_e_m.hypot(s.sigma_n_m) / 2f64.sqrt()).hypot(sigma_survey_m).max(0.01)
+}
+
+/// The σ of a tie's horizontal residual per axis, m: both sightings'.
+pub fn tie_sigma_m(s: &Sighting, t: &Sighting) -> f64 {
+    (s.sigma_e_m.hypot(s.sigma_n_m).hypot(t.sigma_e_m.hypot(t.sigma_n_m)) / 2f64.sqrt()).max(0.01)
+}
+
 /// Aligns rows `rows` (their numbers and ground centres) from the sightings.
 pub fn align(rows: &[(usize, f64, f64)], sightings: &[Sighting], sigma_survey_m: f64, pixel_m: f64) -> Alignment {
     let index = |row: usize| rows.iter().position(|r| r.0 == row);
@@ -95,7 +105,7 @@ pub fn align(rows: &[(usize, f64, f64)], sightings: &[Sighting], sigma_survey_m:
     let mut tie_ids = Vec::new();
     for s in sightings {
         let Some(k) = index(s.row) else { continue };
-        let sigma = (s.sigma_e_m.hypot(s.sigma_n_m) / 2f64.sqrt()).hypot(sigma_survey_m).max(0.01);
+        let sigma = anchor_sigma_m(s, sigma_survey_m);
         obs.push(Obs {
             a: (k, s.east_m, s.north_m),
             b: None,
@@ -110,7 +120,7 @@ pub fn align(rows: &[(usize, f64, f64)], sightings: &[Sighting], sigma_survey_m:
                 continue;
             }
             let (Some(ka), Some(kb)) = (index(s.row), index(t.row)) else { continue };
-            let sigma = (s.sigma_e_m.hypot(s.sigma_n_m).hypot(t.sigma_e_m.hypot(t.sigma_n_m)) / 2f64.sqrt()).max(0.01);
+            let sigma = tie_sigma_m(s, t);
             obs.push(Obs {
                 a: (ka, s.east_m, s.north_m),
                 b: Some((kb, t.east_m, t.north_m)),

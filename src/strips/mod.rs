@@ -8,6 +8,7 @@
 //! or hold a whole row of raw lines in memory.
 
 pub mod align;
+pub mod calibrate;
 pub mod coverage;
 pub mod geotiff;
 pub mod grid;

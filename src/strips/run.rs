@@ -14,6 +14,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use super::align::{align, Alignment, RowCorrection};
+use super::calibrate::{choose, CalibrationFit, Remeasured};
 use super::coverage::{analyse, PairCoverage, RowEdges};
 use super::geotiff::{GeoTiffWriter, Sample, SampleType};
 use super::grid::Grid;
@@ -25,6 +26,9 @@ use crate::export::atomic::write_atomic;
 use crate::georef::retro::{retro_csv, Blob, BlobTracker, Sighting, SightingContext, SurveyPoint};
 use crate::georef::{GroundPoint, LineGeoreferencer, PoseSource, ScannerGeometry, Terrain, Utm};
 use crate::tape::{Body, ReadOptions, Stream, Tape};
+
+/// Times at most a global calibration is refined on the blobs measured again with it.
+const CALIBRATION_REFINEMENTS: usize = 3;
 
 /// Lines between the edge points kept for the coverage analysis.
 const EDGE_EVERY_LINES: usize = 20;
@@ -53,6 +57,24 @@ pub struct GeorefOptions {
     /// error of the fitted centres with the TRUE trajectory on a simulated four-row tape
     /// (seed 3, 23 sightings: 0.026 ifov; docs/georef.md).
     pub centroid_resolution_ifov: f64,
+    /// Which correction model aligns the rows: per-row offsets and rotations, one global
+    /// boresight and stamp-delay calibration, or whichever the evidence favours
+    /// ([`super::calibrate::choose`]).
+    pub model: AlignModel,
+}
+
+/// The correction model of the alignment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AlignModel {
+    /// The global calibration where it is significant and fits no worse (information
+    /// criterion) than the per-row corrections, else the per-row corrections.
+    #[default]
+    Auto,
+    /// Per-row offsets and rotations.
+    Rows,
+    /// One boresight and stamp-delay calibration for the tape.
+    Global,
 }
 
 impl Default for GeorefOptions {
@@ -69,6 +91,7 @@ impl Default for GeorefOptions {
             align: true,
             planned_overlap_m: None,
             centroid_resolution_ifov: 1.0 / 40.0,
+            model: AlignModel::Auto,
         }
     }
 }
@@ -105,6 +128,9 @@ pub struct GeorefSummary {
     pub retro_normalized_range_rms: Option<f64>,
     /// Strip alignment (when enabled and there was a row): corrections, tie points, figures.
     pub alignment: Option<Alignment>,
+    /// The global boresight and stamp-delay calibration fitted beside the per-row alignment
+    /// (unless the model is `rows`), and whether it was applied instead.
+    pub calibration: Option<CalibrationFit>,
     /// Per adjacent row pair: overlap width and gap area (coverage.geojson has the polygons).
     pub coverage: Vec<PairCoverage>,
     pub seconds: f64,
@@ -230,25 +256,20 @@ pub fn find_sightings(
     Ok((sightings, scanner))
 }
 
-/// Georeferences every row of a tape into `out` (strips/, mosaic.tif, mosaic.vrt, retro.csv).
-pub fn georeference_tape(
-    tape_path: &Path,
+/// Row footprints of pass 1: each row's box, its edge points (every [`EDGE_EVERY_LINES`] lines)
+/// and the box of every line.
+#[allow(clippy::type_complexity)]
+fn row_geometry(
+    georef: &LineGeoreferencer,
     poses: &dyn PoseSource,
-    terrain: &dyn Terrain,
-    survey: &[SurveyPoint],
-    out: &Path,
-    opts: &GeorefOptions,
-) -> Result<GeorefSummary, StripsError> {
-    let started = Instant::now();
-    let tape = tape_lines(tape_path)?;
-    let scanner = ScannerGeometry::new(tape.scanner_config()?);
-    let n = scanner.pixels;
-    let (stamps_s, blobs, rows, utm) = pass_one(tape_path, &tape, &scanner, poses, opts)?;
-    let georef = LineGeoreferencer { scanner: &scanner, terrain, utm };
+    stamps_s: &[f64],
+    rows: &[RowSpan],
+) -> Result<(Vec<[f64; 4]>, Vec<RowEdges>, Vec<Option<[f64; 4]>>), StripsError> {
+    let n = georef.scanner.pixels;
     let mut boxes = Vec::new();
     let mut edges = Vec::new();
     let mut line_boxes: Vec<Option<[f64; 4]>> = vec![None; stamps_s.len()];
-    for r in &rows {
+    for r in rows {
         let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
         let mut e = RowEdges { row: r.number, ..RowEdges::default() };
         // Each line's box and its edge and centre points, in parallel.
@@ -277,19 +298,98 @@ pub fn georeference_tape(
         boxes.push(b);
         edges.push(e);
     }
+    Ok((boxes, edges, line_boxes))
+}
+
+/// Georeferences every row of a tape into `out` (strips/, mosaic.tif, mosaic.vrt, retro.csv).
+pub fn georeference_tape(
+    tape_path: &Path,
+    poses: &dyn PoseSource,
+    terrain: &dyn Terrain,
+    survey: &[SurveyPoint],
+    out: &Path,
+    opts: &GeorefOptions,
+) -> Result<GeorefSummary, StripsError> {
+    let started = Instant::now();
+    let tape = tape_lines(tape_path)?;
+    let recorded = tape.scanner_config()?.clone();
+    let scanner = ScannerGeometry::new(&recorded);
+    let n = scanner.pixels;
+    let (stamps_s, blobs, rows, utm) = pass_one(tape_path, &tape, &scanner, poses, opts)?;
+    let georef = LineGeoreferencer { scanner: &scanner, terrain, utm };
+    let (mut boxes, mut edges, mut line_boxes) = row_geometry(&georef, poses, &stamps_s, &rows)?;
     // Sightings, then the alignment; each row's box follows its correction.
     let row_of_line = row_of_line(&rows, stamps_s.len());
     let sightings = measure_blobs(&georef, poses, &stamps_s, &blobs, &rows, &row_of_line, survey, opts)?;
-    drop(blobs);
     let centres: Vec<(usize, f64, f64)> =
         rows.iter().zip(&boxes).map(|(r, b)| (r.number, 0.5 * (b[0] + b[2]), 0.5 * (b[1] + b[3]))).collect();
-    let alignment = (opts.align && !survey.is_empty()).then(|| {
-        let sigma_survey_m = survey.iter().map(|s| s.sigma_horizontal_m).sum::<f64>() / survey.len() as f64;
-        align(&centres, &sightings, sigma_survey_m, opts.pixel_m)
-    });
-    let corrections: Vec<RowCorrection> = match &alignment {
+    let sigma_survey_m = survey.iter().map(|s| s.sigma_horizontal_m).sum::<f64>() / survey.len().max(1) as f64;
+    let alignment =
+        (opts.align && !survey.is_empty()).then(|| align(&centres, &sightings, sigma_survey_m, opts.pixel_m));
+    let mut corrections: Vec<RowCorrection> = match &alignment {
         Some(a) => a.corrections.clone(),
         None => centres.iter().map(|c| RowCorrection::identity(c.0, c.1, c.2)).collect(),
+    };
+    // The global calibration beside the per-row alignment; where it is taken, the lines are
+    // georeferenced again with it (pass 1's footprints follow) and the rows keep no correction.
+    let mut calibration = match &alignment {
+        Some(a) if opts.model != AlignModel::Rows => {
+            let seen = |c: &&RowCorrection| sightings.iter().any(|s| s.row == c.row);
+            let unknowns = a.corrections.iter().filter(seen).map(|c| 2 + usize::from(c.rotation_estimated)).sum();
+            choose(&georef, &recorded, poses, &sightings, sigma_survey_m, &a.corrections, unknowns, opts.pixel_m)?.map(
+                |mut fit| {
+                    fit.chosen |= opts.model == AlignModel::Global;
+                    fit
+                },
+            )
+        }
+        _ => None,
+    };
+    let calibrated_scanner;
+    let calibrated_stamps_s: Vec<f64>;
+    let (georef, stamps_s) = match calibration.as_mut().filter(|c| c.chosen) {
+        Some(fit) => {
+            // Refined: the blobs measured again with the calibration and the fit repeated on
+            // them (the model is linearized about the calibration so far).
+            let mut total = fit.calibration;
+            let again = loop {
+                let scanner = total.scanner(&recorded);
+                let stamps: Vec<f64> = stamps_s.iter().map(|t| t - total.stamp_delay_s).collect();
+                let g = LineGeoreferencer { scanner: &scanner, terrain, utm };
+                let again = measure_blobs(&g, poses, &stamps, &blobs, &rows, &row_of_line, survey, opts)?;
+                if fit.refinements == CALIBRATION_REFINEMENTS {
+                    break again;
+                }
+                let config = total.config(&recorded);
+                let Some(step) = choose(&g, &config, poses, &again, sigma_survey_m, &[], 0, opts.pixel_m)? else {
+                    break again;
+                };
+                total = total.plus(&step.calibration);
+                fit.refinements += 1;
+                (fit.sigma, fit.tie_rms_after_px, fit.tie_max_after_px) =
+                    (step.sigma, step.tie_rms_after_px, step.tie_max_after_px);
+                (fit.anchor_rms_after_m, fit.rejected) = (step.anchor_rms_after_m, step.rejected);
+                if step.calibration.is_negligible() {
+                    let scanner = total.scanner(&recorded);
+                    let stamps: Vec<f64> = stamps_s.iter().map(|t| t - total.stamp_delay_s).collect();
+                    let g = LineGeoreferencer { scanner: &scanner, terrain, utm };
+                    break measure_blobs(&g, poses, &stamps, &blobs, &rows, &row_of_line, survey, opts)?;
+                }
+            };
+            fit.calibration = total;
+            fit.remeasured = Some(Remeasured::of(&again, opts.pixel_m));
+            calibrated_scanner = total.scanner(&recorded);
+            calibrated_stamps_s = stamps_s.iter().map(|t| t - total.stamp_delay_s).collect();
+            let georef = LineGeoreferencer { scanner: &calibrated_scanner, terrain, utm };
+            (boxes, edges, line_boxes) = row_geometry(&georef, poses, &calibrated_stamps_s, &rows)?;
+            corrections = rows
+                .iter()
+                .zip(&boxes)
+                .map(|(r, b)| RowCorrection::identity(r.number, 0.5 * (b[0] + b[2]), 0.5 * (b[1] + b[3])))
+                .collect();
+            (georef, calibrated_stamps_s.as_slice())
+        }
+        None => (georef, stamps_s.as_slice()),
     };
     for (e, c) in edges.iter_mut().zip(&corrections) {
         for p in e.left.iter_mut().chain(e.right.iter_mut()) {
@@ -453,6 +553,7 @@ pub fn georeference_tape(
         retro_rms_horizontal_m: rms,
         retro_normalized_range_rms: nrms,
         alignment,
+        calibration,
         coverage,
         seconds: started.elapsed().as_secs_f64(),
     })

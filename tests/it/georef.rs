@@ -488,3 +488,102 @@ fn a_foldover_manoeuvre_leaves_counted_nodata_holes_a_smooth_flight_none() {
     // They lie where the manoeuvre was flown (1.5 s ≈ 105 m along track), not along the strip.
     assert!(c_max - c_min < 250, "{c_min}..{c_max}");
 }
+
+/// The four-row plan of [`four_rows`] flown with a scanner mounted (2, −1, 3) mrad (roll,
+/// pitch, yaw) off the boresight the tape records and stamping its lines 10 ms late (seed 5),
+/// georeferenced with the true trajectory: the per-row offsets and rotations cannot take the
+/// yaw's shear across the swath out, one global calibration can, and the evidence chooses it.
+/// The IGM written with the calibration puts the retroreflectors on their survey, and a clean
+/// tape (the [`four_rows`] fixture) keeps its per-row corrections.
+#[test]
+fn boresight_and_stamp_errors_are_calibrated_globally_when_the_evidence_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let plan = std::fs::read_to_string(support::repo_file("pipelines/plan-sample-2rows.toml"))
+        .unwrap()
+        .replace("along_m = 2000.0", "along_m = 3000.0")
+        .replace("across_m = 560.0", "across_m = 1120.0")
+        .replace("turn_time_s = 180.0", "turn_time_s = 120.0");
+    std::fs::write(dir.path().join("plan.toml"), plan).unwrap();
+    let scenario = dir.path().join("scenario.toml");
+    std::fs::write(
+        &scenario,
+        "plan = \"plan.toml\"\n[flight]\ntransit_in_s = 20.0\ntransit_out_s = 10.0\n\
+         [scanner]\nboresight_error_rad = [0.002, -0.001, 0.003]\nstamp_delay_s = 0.01\n",
+    )
+    .unwrap();
+    let sim = dir.path().join("sim");
+    let o = support::run(&["simulate", scenario.to_str().unwrap(), "--seed", "5", "--out", sim.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = dir.path().join("georef");
+    let o = support::run(&[
+        "georef",
+        sim.join("tape.mcap").to_str().unwrap(),
+        "--trajectory",
+        sim.join("truth.parquet").to_str().unwrap(),
+        "--survey",
+        sim.join("retro.csv").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "stderr: {}", String::from_utf8_lossy(&o.stderr));
+    let s = support::json_stdout(&o);
+    let (a, c) = (&s["alignment"], &s["calibration"]);
+    let k = &c["calibration"];
+    let f = |v: &serde_json::Value| v.as_f64().unwrap();
+    // Pitch and delay both move points along track (h·δpitch + v·delay, 152.4 m, 70 m/s).
+    let along_m = 152.4 * f(&k["pitch_rad"]) + 70.0 * f(&k["stamp_delay_s"]);
+    eprintln!(
+        "calibration: roll {:.3} mrad, pitch {:.3} mrad, yaw {:.3} mrad, delay {:.1} ms (along track {along_m:.3} m); \
+         ties per row {:.3} → {:.3} px, global {:.3} px; BIC global {:.1}, rows {:.1}",
+        1e3 * f(&k["roll_rad"]),
+        1e3 * f(&k["pitch_rad"]),
+        1e3 * f(&k["yaw_rad"]),
+        1e3 * f(&k["stamp_delay_s"]),
+        f(&a["tie_rms_before_px"]),
+        f(&a["tie_rms_after_px"]),
+        f(&c["tie_rms_after_px"]),
+        f(&c["bic_global"]),
+        f(&c["bic_rows"]),
+    );
+    // Measured: roll 1.969, pitch −1.273, yaw 2.998 mrad, delay 10.3 ms after 2 refinements
+    // (along 0.529 m against 0.548 m true); ties per row 2.12 → 1.02 px; measured again with
+    // the calibration 0.048 px RMS (max 0.062), anchors 0.054 m, 2 of 21 beyond the outlier
+    // limit; BIC 27 vs 250.
+    assert_eq!(c["chosen"], true, "{c}");
+    assert!((f(&k["roll_rad"]) - 0.002).abs() < 2e-4 && (f(&k["yaw_rad"]) - 0.003).abs() < 2e-4, "{c}");
+    assert!((along_m - (152.4 * -0.001 + 70.0 * 0.01)).abs() < 0.1, "{c}");
+    let again = &c["remeasured"];
+    assert!(f(&again["tie_max_px"]) <= 0.25 && f(&a["tie_rms_after_px"]) > 0.5, "{s}");
+    assert!(f(&again["anchor_rms_m"]) <= 0.10 && again["rejected"].as_u64().unwrap() <= 3, "{again}");
+    // The IGM of each sighting's row, interpolated at its image coordinate, against the survey.
+    let csv = std::fs::read_to_string(out.join("retro.csv")).unwrap();
+    let mut d2 = Vec::new();
+    for line in csv.lines().skip(1) {
+        let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+        let (row, l, smp) = (v[1] as usize, v[3], v[4]);
+        let survey = (v[8] - v[10], v[9] - v[11]);
+        let r = s["rows"].as_array().unwrap().iter().find(|r| r["row"]["number"] == row).unwrap();
+        let first = r["row"]["first_line"].as_u64().unwrap() as f64;
+        let igm = out.join(format!("strips/row_{row:02}.igm.tif"));
+        let mut dec = tiff::decoder::Decoder::new(std::fs::File::open(&igm).unwrap()).unwrap();
+        let (w, _) = dec.dimensions().unwrap();
+        let tiff::decoder::DecodingResult::F64(p) = dec.read_image().unwrap() else { panic!("IGM not f64") };
+        let at = |li: usize, si: usize, b: usize| p[(li * w as usize + si) * 3 + b];
+        let (y, x) = (l - first, smp - 0.5);
+        let (l0, s0) = (y.floor() as usize, x.floor() as usize);
+        let (ty, tx) = (y - l0 as f64, x - s0 as f64);
+        let bilinear = |b: usize| {
+            (at(l0, s0, b) * (1.0 - tx) + at(l0, s0 + 1, b) * tx) * (1.0 - ty)
+                + (at(l0 + 1, s0, b) * (1.0 - tx) + at(l0 + 1, s0 + 1, b) * tx) * ty
+        };
+        d2.push((bilinear(0) - survey.0).powi(2) + (bilinear(1) - survey.1).powi(2));
+    }
+    let rms = (d2.iter().sum::<f64>() / d2.len() as f64).sqrt();
+    let before = f(&s["retro_rms_horizontal_m"]);
+    eprintln!("IGM at the {} sightings against the survey: RMS {rms:.3} m (sightings before: {before:.3} m)", d2.len());
+    // Measured: 0.141 m over all 18, edge discs included (the same check on the clean four-row
+    // tape with its true trajectory: 0.072 m); the uncalibrated sightings 0.93 m.
+    assert!(d2.len() >= 10 && rms <= 0.2 && before > 0.5, "IGM RMS {rms} m over {} sightings", d2.len());
+    let clean = &four_rows().summary["calibration"];
+    assert_eq!(clean["chosen"], false, "{clean}");
+}
