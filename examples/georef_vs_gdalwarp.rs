@@ -5,7 +5,7 @@
 //! `gdalwarp -geoloc -r near` resampling the same row's raw lines onto the same grid from the
 //! IGM dovetail wrote; target: dovetail ≥ 10× faster. Both start from what each needs in hand
 //! (dovetail: the decoded lines and the trajectory; gdalwarp: the raw lines and the IGM on
-//! disk) and end with the strip GeoTIFF written; each runs five times, the best time counts; dovetail's side includes the ray casting of
+//! disk) and end with the strip GeoTIFF written; each runs seven times, the two taking turns, and the best time counts; dovetail's side includes the ray casting of
 //! every sample, which gdalwarp's leaves out (it reads the IGM). The two strips are compared
 //! (at least 99 % of the cells both define must be equal), and dovetail's strip must be
 //! byte-identical to the one of the whole `georeference_tape` run, whose time (tape read
@@ -35,7 +35,7 @@ fn plan(row_m: f64) -> String {
 }
 
 /// Each side runs this many times and its best time counts (the least disturbed by other work).
-const REPEATS: usize = 5;
+const REPEATS: usize = 7;
 
 const SCENARIO: &str = "plan = \"plan.toml\"\n[flight]\nrows = 1\ntransit_in_s = 5.0\ntransit_out_s = 5.0\n\
                         [scanner]\npixels = 256\nline_rate_hz = 70.0\n";
@@ -114,30 +114,24 @@ fn main() -> anyhow::Result<()> {
     let strip = d.join("strip.tif");
     let centre = (window.left_m + 0.5 * window.cols as f64, window.top_m - 0.5 * window.rows as f64);
     let correction = RowCorrection::identity(1, centre.0, centre.1);
-    let mut ours_s = f64::INFINITY;
-    let mut peak_bytes = 0;
-    let cpu0 = cpu_s();
-    for _ in 0..REPEATS {
-        let lines = dn.clone();
-        let started = Instant::now();
-        (_, peak_bytes) = rasterize_row(&georef, &poses, &correction, &stamps, lines, window, &opts, &strip)?;
-        ours_s = ours_s.min(started.elapsed().as_secs_f64());
-    }
-    let ours_cpu_s = (cpu_s().0 - cpu0.0) / REPEATS as f64;
-    let ours = read_u16(&strip)?;
-    anyhow::ensure!(ours == read_u16(&out.join("strips/row_01.tif"))?, "the row's strip differs from the whole run's");
-
-    // gdalwarp: the raw lines and the IGM to the same grid.
     let igm = out.join("strips/row_01.igm.tif");
     let vrt_path = d.join("row.vrt");
     std::fs::write(&vrt_path, geolocation_vrt(&raw, width, lines, &igm, s.epsg))?;
     let (left, top, cols, rows) = (window.left_m, window.top_m, window.cols as f64, window.rows as f64);
     let warped = d.join("warped.tif");
-    let mut gdal_s = f64::INFINITY;
-    let cpu0 = cpu_s();
+    // The two sides take turns, so that both meet the same disturbances of a shared machine.
+    let (mut ours_s, mut gdal_s, mut ours_cpu_s, mut gdal_cpu_s) = (f64::INFINITY, f64::INFINITY, 0.0, 0.0);
+    let mut peak_bytes = 0;
     for _ in 0..REPEATS {
+        // dovetail: rays of every sample, inverse mapping, resampling, strip GeoTIFF.
+        let lines = dn.clone();
+        let (cpu0, started) = (cpu_s(), Instant::now());
+        (_, peak_bytes) = rasterize_row(&georef, &poses, &correction, &stamps, lines, window, &opts, &strip)?;
+        ours_s = ours_s.min(started.elapsed().as_secs_f64());
+        ours_cpu_s += (cpu_s().0 - cpu0.0) / REPEATS as f64;
+        // gdalwarp: the raw lines and the IGM to the same grid.
         let _ = std::fs::remove_file(&warped);
-        let started = Instant::now();
+        let (cpu0, started) = (cpu_s(), Instant::now());
         let o = Command::new("gdalwarp")
             .args(["-q", "-geoloc", "-t_srs", &format!("EPSG:{}", s.epsg), "-r", "near", "-dstnodata", "0", "-te"])
             .args([left, top - rows, left + cols, top].map(|v| v.to_string()))
@@ -146,9 +140,11 @@ fn main() -> anyhow::Result<()> {
             .arg(&warped)
             .output()?;
         gdal_s = gdal_s.min(started.elapsed().as_secs_f64());
+        gdal_cpu_s += (cpu_s().1 - cpu0.1) / REPEATS as f64;
         anyhow::ensure!(o.status.success(), "gdalwarp: {}", String::from_utf8_lossy(&o.stderr));
     }
-    let gdal_cpu_s = (cpu_s().1 - cpu0.1) / REPEATS as f64;
+    let ours = read_u16(&strip)?;
+    anyhow::ensure!(ours == read_u16(&out.join("strips/row_01.tif"))?, "the row's strip differs from the whole run's");
     let theirs = read_u16(&warped)?;
     let both: Vec<(u16, u16)> =
         ours.iter().zip(&theirs).filter(|(a, b)| **a != 0 && **b != 0).map(|(a, b)| (*a, *b)).collect();
