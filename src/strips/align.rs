@@ -98,6 +98,28 @@ pub fn tie_sigma_m(s: &Sighting, t: &Sighting) -> f64 {
     (s.sigma_e_m.hypot(s.sigma_n_m).hypot(t.sigma_e_m.hypot(t.sigma_n_m)) / 2f64.sqrt()).max(0.01)
 }
 
+/// The outlier limit of residual distances, m: 3 robust σ (σ ≈ 1.2 × the median distance),
+/// and at least 0.1 m.
+pub fn outlier_limit_m(distances_m: impl Iterator<Item = f64>) -> f64 {
+    let mut z: Vec<f64> = distances_m.collect();
+    z.sort_by(f64::total_cmp);
+    (3.0 * 1.2 * z.get(z.len() / 2).copied().unwrap_or(0.0)).max(0.1)
+}
+
+/// Rejects the kept observations whose residual distance (m) lies beyond the outlier limit of
+/// the kept ones; returns whether any was.
+pub fn reject_outliers(distances_m: &[f64], keep: &mut [bool]) -> bool {
+    let limit = outlier_limit_m(distances_m.iter().zip(keep.iter()).filter(|(_, k)| **k).map(|(d, _)| *d));
+    let mut changed = false;
+    for (d, k) in distances_m.iter().zip(keep.iter_mut()) {
+        if *k && *d > limit {
+            *k = false;
+            changed = true;
+        }
+    }
+    changed
+}
+
 /// Aligns rows `rows` (their numbers and ground centres) from the sightings.
 pub fn align(rows: &[(usize, f64, f64)], sightings: &[Sighting], sigma_survey_m: f64, pixel_m: f64) -> Alignment {
     let index = |row: usize| rows.iter().position(|r| r.0 == row);
@@ -201,28 +223,14 @@ pub fn align(rows: &[(usize, f64, f64)], sightings: &[Sighting], sigma_survey_m:
         }
         let Some(ch) = ntn.cholesky() else { break };
         x = ch.solve(&ntr);
-        // Robust σ of the normalized residuals of the kept observations.
-        let mut z: Vec<f64> = obs
+        let distances: Vec<f64> = obs
             .iter()
-            .zip(&keep)
-            .filter(|(_, k)| **k)
-            .map(|(o, _)| {
+            .map(|o| {
                 let r = residual(&x, o);
                 r.0.hypot(r.1)
             })
             .collect();
-        z.sort_by(f64::total_cmp);
-        let median = z.get(z.len() / 2).copied().unwrap_or(0.0);
-        let limit = (3.0 * 1.2 * median).max(0.1);
-        let mut changed = false;
-        for (o, k) in obs.iter().zip(keep.iter_mut()) {
-            let r = residual(&x, o);
-            let bad = r.0.hypot(r.1) > limit;
-            if *k && bad {
-                *k = false;
-                changed = true;
-            }
-        }
+        let changed = reject_outliers(&distances, &mut keep);
         if !changed {
             break;
         }

@@ -19,7 +19,7 @@
 
 use nalgebra::{Matrix4, Vector4};
 
-use super::align::{anchor_sigma_m, tie_sigma_m, RowCorrection};
+use super::align::{anchor_sigma_m, outlier_limit_m, reject_outliers, tie_sigma_m, RowCorrection};
 use crate::georef::retro::Sighting;
 use crate::georef::{GeorefError, LineGeoreferencer, PoseSource, ScannerGeometry};
 use crate::tape::ScannerConfig;
@@ -119,9 +119,7 @@ pub struct Remeasured {
 
 /// The distances within the outlier limit, and how many were beyond it.
 fn within_limit(d: &[f64]) -> (Vec<f64>, usize) {
-    let mut sorted = d.to_vec();
-    sorted.sort_by(f64::total_cmp);
-    let limit = (3.0 * 1.2 * sorted.get(sorted.len() / 2).copied().unwrap_or(0.0)).max(0.1);
+    let limit = outlier_limit_m(d.iter().copied());
     let kept: Vec<f64> = d.iter().copied().filter(|x| *x <= limit).collect();
     let rejected = d.len() - kept.len();
     (kept, rejected)
@@ -301,26 +299,14 @@ pub fn choose(
         let Some(ch) = ntn.cholesky() else { return Ok(None) };
         x = ch.solve(&ntr);
         covariance = ch.solve(&Matrix4::identity());
-        let mut z: Vec<f64> = obs
+        let distances: Vec<f64> = obs
             .iter()
-            .zip(&keep)
-            .filter(|(_, k)| **k)
-            .map(|(o, _)| {
+            .map(|o| {
                 let r = residual(o, &x);
                 r.0.hypot(r.1)
             })
             .collect();
-        z.sort_by(f64::total_cmp);
-        let median = z.get(z.len() / 2).copied().unwrap_or(0.0);
-        let limit = (3.0 * 1.2 * median).max(0.1);
-        let mut changed = false;
-        for (o, k) in obs.iter().zip(keep.iter_mut()) {
-            let r = residual(o, &x);
-            if *k && r.0.hypot(r.1) > limit {
-                *k = false;
-                changed = true;
-            }
-        }
+        let changed = reject_outliers(&distances, &mut keep);
         if !changed {
             break;
         }

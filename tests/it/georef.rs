@@ -120,44 +120,54 @@ struct FourRows {
     summary: serde_json::Value,
 }
 
+/// Simulates the sample plan widened to four 3 km rows with 2-minute turns (retroreflectors
+/// every 1 km on the five row borders, 20, the inner ones seen from both neighbouring rows) into
+/// `dir/sim`, the scenario's own lines `extra` added.
+fn simulate_four_rows(dir: &std::path::Path, extra: &str, seed: u64) -> std::path::PathBuf {
+    let plan = std::fs::read_to_string(support::repo_file("pipelines/plan-sample-2rows.toml"))
+        .unwrap()
+        .replace("along_m = 2000.0", "along_m = 3000.0")
+        .replace("across_m = 560.0", "across_m = 1120.0")
+        .replace("turn_time_s = 180.0", "turn_time_s = 120.0");
+    std::fs::write(dir.join("plan.toml"), plan).unwrap();
+    let scenario = dir.join("scenario.toml");
+    let text = format!("plan = \"plan.toml\"\n{extra}[flight]\ntransit_in_s = 20.0\ntransit_out_s = 10.0\n");
+    std::fs::write(&scenario, text).unwrap();
+    let sim = dir.join("sim");
+    let seed = seed.to_string();
+    let o = support::run(&["simulate", scenario.to_str().unwrap(), "--seed", &seed, "--out", sim.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    sim
+}
+
+/// `dovetail georef` of a simulated tape with a trajectory and the survey into `out`, options
+/// `more` added; its summary.
+fn georef_tape(
+    sim: &std::path::Path,
+    trajectory: &std::path::Path,
+    out: &std::path::Path,
+    more: &[&str],
+) -> serde_json::Value {
+    let (tape, survey) = (sim.join("tape.mcap"), sim.join("retro.csv"));
+    let mut args = vec!["georef", tape.to_str().unwrap(), "--trajectory", trajectory.to_str().unwrap()];
+    args.extend(["--survey", survey.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    args.extend(more);
+    let o = support::run(&args);
+    assert_eq!(o.status.code(), Some(0), "stderr: {}", String::from_utf8_lossy(&o.stderr));
+    support::json_stdout(&o)
+}
+
 fn four_rows() -> &'static FourRows {
     static FIXTURE: std::sync::OnceLock<FourRows> = std::sync::OnceLock::new();
     FIXTURE.get_or_init(|| {
         let dir = tempfile::tempdir().unwrap();
-        // The sample plan with four 3 km rows and 2-minute turns: retroreflectors every 1 km on
-        // the five row borders (20), the inner ones seen from both neighbouring rows.
-        let plan = std::fs::read_to_string(support::repo_file("pipelines/plan-sample-2rows.toml"))
-            .unwrap()
-            .replace("along_m = 2000.0", "along_m = 3000.0")
-            .replace("across_m = 560.0", "across_m = 1120.0")
-            .replace("turn_time_s = 180.0", "turn_time_s = 120.0");
-        std::fs::write(dir.path().join("plan.toml"), plan).unwrap();
-        let scenario = dir.path().join("scenario.toml");
-        std::fs::write(
-            &scenario,
-            "plan = \"plan.toml\"\nname = \"Four 3 km rows\"\n[flight]\ntransit_in_s = 20.0\ntransit_out_s = 10.0\n",
-        )
-        .unwrap();
-        let sim = dir.path().join("sim");
-        let o = support::run(&["simulate", scenario.to_str().unwrap(), "--seed", "3", "--out", sim.to_str().unwrap()]);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let sim = simulate_four_rows(dir.path(), "name = \"Four 3 km rows\"\n", 3);
         let smoothed = dir.path().join("smoothed");
         let o =
             support::run(&["process", sim.join("tape.mcap").to_str().unwrap(), "--out", smoothed.to_str().unwrap()]);
         assert!(o.status.code().is_some_and(|c| c == 0 || c == 3), "{}", String::from_utf8_lossy(&o.stderr));
         let out = dir.path().join("georef");
-        let o = support::run(&[
-            "georef",
-            sim.join("tape.mcap").to_str().unwrap(),
-            "--trajectory",
-            smoothed.join("trajectory.parquet").to_str().unwrap(),
-            "--survey",
-            sim.join("retro.csv").to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ]);
-        assert_eq!(o.status.code(), Some(0), "stderr: {}", String::from_utf8_lossy(&o.stderr));
-        let summary = support::json_stdout(&o);
+        let summary = georef_tape(&sim, &smoothed.join("trajectory.parquet"), &out, &[]);
         FourRows { _dir: dir, sim, out, summary }
     })
 }
@@ -498,35 +508,10 @@ fn a_foldover_manoeuvre_leaves_counted_nodata_holes_a_smooth_flight_none() {
 #[test]
 fn boresight_and_stamp_errors_are_calibrated_globally_when_the_evidence_says_so() {
     let dir = tempfile::tempdir().unwrap();
-    let plan = std::fs::read_to_string(support::repo_file("pipelines/plan-sample-2rows.toml"))
-        .unwrap()
-        .replace("along_m = 2000.0", "along_m = 3000.0")
-        .replace("across_m = 560.0", "across_m = 1120.0")
-        .replace("turn_time_s = 180.0", "turn_time_s = 120.0");
-    std::fs::write(dir.path().join("plan.toml"), plan).unwrap();
-    let scenario = dir.path().join("scenario.toml");
-    std::fs::write(
-        &scenario,
-        "plan = \"plan.toml\"\n[flight]\ntransit_in_s = 20.0\ntransit_out_s = 10.0\n\
-         [scanner]\nboresight_error_rad = [0.002, -0.001, 0.003]\nstamp_delay_s = 0.01\n",
-    )
-    .unwrap();
-    let sim = dir.path().join("sim");
-    let o = support::run(&["simulate", scenario.to_str().unwrap(), "--seed", "5", "--out", sim.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let errors = "[scanner]\nboresight_error_rad = [0.002, -0.001, 0.003]\nstamp_delay_s = 0.01\n";
+    let sim = simulate_four_rows(dir.path(), errors, 5);
     let out = dir.path().join("georef");
-    let o = support::run(&[
-        "georef",
-        sim.join("tape.mcap").to_str().unwrap(),
-        "--trajectory",
-        sim.join("truth.parquet").to_str().unwrap(),
-        "--survey",
-        sim.join("retro.csv").to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert_eq!(o.status.code(), Some(0), "stderr: {}", String::from_utf8_lossy(&o.stderr));
-    let s = support::json_stdout(&o);
+    let s = georef_tape(&sim, &sim.join("truth.parquet"), &out, &[]);
     let (a, c) = (&s["alignment"], &s["calibration"]);
     let k = &c["calibration"];
     let f = |v: &serde_json::Value| v.as_f64().unwrap();
@@ -586,4 +571,7 @@ fn boresight_and_stamp_errors_are_calibrated_globally_when_the_evidence_says_so(
     assert!(d2.len() >= 10 && rms <= 0.2 && before > 0.5, "IGM RMS {rms} m over {} sightings", d2.len());
     let clean = &four_rows().summary["calibration"];
     assert_eq!(clean["chosen"], false, "{clean}");
+    // `--model rows` keeps the per-row corrections whatever the evidence.
+    let rows = georef_tape(&sim, &sim.join("truth.parquet"), &dir.path().join("rows"), &["--model", "rows"]);
+    assert!(rows["calibration"].is_null() && rows["alignment"]["tie_rms_after_px"] == a["tie_rms_after_px"], "{rows}");
 }
