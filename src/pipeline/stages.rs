@@ -152,13 +152,18 @@ fn merge_report(p: &Pipeline, tape: &Path, work: &Path, georef: Option<&Value>) 
     let html = std::fs::read_to_string(&html_path).map_err(PipelineError::io(&html_path))?;
     let mut table = String::from(
         "<h2>Strips and retroreflectors</h2>\n<table><tr><th>row</th><th>lines</th><th>cells with data</th>\
-         <th>holes</th><th>samples off the ground</th></tr>\n",
+         <th>holes</th><th>samples off the ground</th><th>overlap shift to the rows before (median, px)</th></tr>\n",
     );
     for r in g["rows"].as_array().into_iter().flatten() {
         let lines =
             r["row"]["end_line"].as_u64().unwrap_or(0).saturating_sub(r["row"]["first_line"].as_u64().unwrap_or(0));
+        let c = &r["overlap_correlation"];
+        let shift = match (c["median_dx_px"].as_f64(), c["median_dy_px"].as_f64()) {
+            (Some(dx), Some(dy)) => format!("{dx:+.2} / {dy:+.2} ({} tiles)", c["windows"]),
+            _ => "–".to_string(),
+        };
         table.push_str(&format!(
-            "<tr><td>{}</td><td>{lines}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
+            "<tr><td>{}</td><td>{lines}</td><td>{}</td><td>{}</td><td>{}</td><td>{shift}</td></tr>\n",
             r["row"]["number"], r["defined_cells"], r["hole_cells"], r["missed_samples"]
         ));
     }

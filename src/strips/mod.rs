@@ -9,6 +9,7 @@
 
 pub mod align;
 pub mod calibrate;
+pub mod correlate;
 pub mod coverage;
 pub mod geotiff;
 pub mod grid;

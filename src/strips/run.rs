@@ -15,6 +15,7 @@ use rayon::prelude::*;
 
 use super::align::{align, Alignment, RowCorrection};
 use super::calibrate::{choose, CalibrationFit, Remeasured};
+use super::correlate::{summarize, tile_shift, OverlapCorrelation, TileShift};
 use super::coverage::{analyse, PairCoverage, RowEdges};
 use super::geotiff::{GeoTiffWriter, Sample, SampleType};
 use super::grid::Grid;
@@ -107,6 +108,9 @@ pub struct RowSummary {
     pub defined_cells: u64,
     pub hole_cells: u64,
     pub missed_samples: u64,
+    /// Image correlation of the row's overlap with the rows before it (`None` for the first
+    /// row, or where no tile overlap was evidence).
+    pub overlap_correlation: Option<OverlapCorrelation>,
 }
 
 /// What a run produced.
@@ -456,6 +460,7 @@ pub fn georeference_tape(
             flush(&mut c, true)?;
             let (holes, r, w) = (c.holes, &rows[c.k], c.raster.grid);
             c.igm.finish()?;
+            let overlap_correlation = summarize(&c.files.shifts);
             c.files.finish(&c.raster)?;
             row_summaries.push(RowSummary {
                 row: r.clone(),
@@ -466,6 +471,7 @@ pub fn georeference_tape(
                 defined_cells: c.raster.defined(),
                 hole_cells: holes,
                 missed_samples: c.missed,
+                overlap_correlation,
             });
             Ok(())
         };
@@ -589,6 +595,8 @@ struct StripFiles {
     nodata_dn: Vec<u8>,
     nodata_glt: Vec<u8>,
     glt_buf: Vec<i32>,
+    /// The image-correlation shifts of the tiles merged into a mosaic ([`super::correlate`]).
+    shifts: Vec<TileShift>,
 }
 
 impl StripFiles {
@@ -603,6 +611,7 @@ impl StripFiles {
             nodata_dn: vec![0; TILE * TILE * 2],
             nodata_glt: (0..2 * TILE * TILE).flat_map(|_| (-1i32).to_le_bytes()).collect(),
             glt_buf: Vec::with_capacity(2 * TILE * TILE),
+            shifts: Vec::new(),
         })
     }
 
@@ -628,6 +637,10 @@ impl StripFiles {
             let Some(m) = mosaic.as_deref_mut() else { continue };
             let (c0, r0) = w.offset_in(&m.grid);
             let (tr, tc) = ((t.index / tiles_across) * TILE, (t.index % tiles_across) * TILE);
+            // The check against the rows before, while the mosaic holds only theirs here.
+            if let Some(s) = tile_shift(&cells.dn, r0 + tr, c0 + tc, &m.dn, m.grid.cols, m.grid.rows) {
+                self.shifts.push(s);
+            }
             for (o, &line) in cells.glt_line.iter().enumerate() {
                 let (r, c) = (tr + o / TILE, tc + o % TILE);
                 if line < 0 || r >= w.rows || c >= w.cols {

@@ -574,4 +574,23 @@ fn boresight_and_stamp_errors_are_calibrated_globally_when_the_evidence_says_so(
     // `--model rows` keeps the per-row corrections whatever the evidence.
     let rows = georef_tape(&sim, &sim.join("truth.parquet"), &dir.path().join("rows"), &["--model", "rows"]);
     assert!(rows["calibration"].is_null() && rows["alignment"]["tie_rms_after_px"] == a["tie_rms_after_px"], "{rows}");
+    // Image correlation in the overlaps (each row's tiles against the rows before it) sees the
+    // same: the calibrated strips dovetail, the per-row corrected ones are off by about a pixel.
+    let medians = |s: &serde_json::Value| -> Vec<f64> {
+        s["rows"].as_array().unwrap()[1..]
+            .iter()
+            .map(|r| {
+                r["overlap_correlation"]["median_dx_px"]
+                    .as_f64()
+                    .unwrap()
+                    .hypot(f(&r["overlap_correlation"]["median_dy_px"]))
+            })
+            .collect()
+    };
+    let (calibrated, per_row, smoothed_clean) = (medians(&s), medians(&rows), medians(&four_rows().summary));
+    eprintln!("overlap correlation, median shift per row: calibrated {calibrated:.3?} px, per row {per_row:.3?} px, clean {smoothed_clean:.3?} px");
+    // Measured: calibrated [0.017, 0.025, 0.041], per row [1.093, 0.706, 0.826], clean
+    // (smoothed) [0.004, 0.092, 0.052] px.
+    assert!(calibrated.iter().chain(&smoothed_clean).all(|m| *m < 0.15), "{calibrated:?} {smoothed_clean:?}");
+    assert!(per_row.iter().all(|m| *m > 0.5), "{per_row:?}");
 }
