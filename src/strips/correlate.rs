@@ -51,25 +51,40 @@ pub fn tile_shift(
     cols: usize,
     rows: usize,
 ) -> Option<TileShift> {
-    let at = |r: i64, c: i64| -> u16 {
-        if r < 0 || c < 0 || r as usize >= rows || c as usize >= cols {
-            return 0;
+    // The mosaic around the tile, widened by the search, read once (0 beyond its edges) —
+    // where any of it was written.
+    const SIDE: usize = TILE + 2 * MAX_SHIFT as usize;
+    let margin = MAX_SHIFT as usize;
+    if !mosaic.any_written_in(
+        r0.saturating_sub(margin),
+        c0.saturating_sub(margin),
+        r0 + TILE + margin,
+        c0 + TILE + margin,
+    ) {
+        return None;
+    }
+    let mut around = vec![0u16; SIDE * SIDE];
+    for (k, v) in around.iter_mut().enumerate() {
+        let (r, c) = ((r0 + k / SIDE) as i64 - MAX_SHIFT, (c0 + k % SIDE) as i64 - MAX_SHIFT);
+        if r >= 0 && c >= 0 && (r as usize) < rows && (c as usize) < cols {
+            *v = mosaic.get(r as usize * cols + c as usize);
         }
-        mosaic.get(r as usize * cols + c as usize)
+    }
+    // The mosaic at tile cell `o` moved by (dy, dx).
+    let at = |o: usize, dy: i64, dx: i64| -> u16 {
+        let (r, c) = ((o / TILE) as i64 + MAX_SHIFT + dy, (o % TILE) as i64 + MAX_SHIFT + dx);
+        around[r as usize * SIDE + c as usize]
     };
     // The overlap at zero shift: cells of the tile with data where the mosaic has data too.
-    let cells: Vec<(i64, i64, f64)> = (0..TILE * TILE)
-        .filter(|&o| dn[o] != 0)
-        .map(|o| ((r0 + o / TILE) as i64, (c0 + o % TILE) as i64, f64::from(dn[o])))
-        .filter(|&(r, c, _)| at(r, c) != 0)
-        .collect();
+    let cells: Vec<(usize, f64)> =
+        (0..TILE * TILE).filter(|&o| dn[o] != 0 && at(o, 0, 0) != 0).map(|o| (o, f64::from(dn[o]))).collect();
     if cells.len() < MIN_CELLS {
         return None;
     }
     let ncc = |dy: i64, dx: i64| -> Option<f64> {
         let (mut n, mut sa, mut sb, mut saa, mut sbb, mut sab) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-        for &(r, c, a) in &cells {
-            let b = at(r + dy, c + dx);
+        for &(o, a) in &cells {
+            let b = at(o, dy, dx);
             if b == 0 {
                 continue;
             }

@@ -107,6 +107,17 @@ impl<T: Copy + PartialEq> Tiled<T> {
         }
     }
 
+    /// Whether any tile holding a cell of rows [r0, r1) × columns [c0, c1) (clipped to the
+    /// raster) was ever written.
+    pub fn any_written_in(&self, r0: usize, c0: usize, r1: usize, c1: usize) -> bool {
+        let (r1, c1) = (r1.min(self.rows), c1.min(self.cols));
+        if r0 >= r1 || c0 >= c1 {
+            return false;
+        }
+        (r0 / TILE..=(r1 - 1) / TILE)
+            .any(|ty| (c0 / TILE..=(c1 - 1) / TILE).any(|tx| self.tiles[ty * self.tiles_x + tx].is_some()))
+    }
+
     /// Tiles across and down.
     pub fn tiles_across(&self) -> usize {
         self.tiles_x
