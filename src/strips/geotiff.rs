@@ -19,6 +19,21 @@ use std::path::{Path, PathBuf};
 use super::StripsError;
 use crate::export::atomic::temp_path;
 
+/// What a raster holds: `width` × `height` pixels of `bands` samples of type `ty`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RasterShape {
+    pub width: u32,
+    pub height: u32,
+    pub bands: u16,
+    pub ty: SampleType,
+}
+
+impl RasterShape {
+    pub fn new(width: u32, height: u32, bands: u16, ty: SampleType) -> Self {
+        RasterShape { width, height, bands, ty }
+    }
+}
+
 /// The sample type of a band.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SampleType {
@@ -144,65 +159,48 @@ impl Ifd {
 }
 
 impl GeoTiffWriter {
-    /// Starts `path` (written as a temporary file until [`finish`](Self::finish)): `width` ×
-    /// `height` pixels of `bands` samples of type `ty`, georeferenced by `geo` when given.
+    /// Starts `path` (written as a temporary file until [`finish`](Self::finish)) holding
+    /// `shape`, georeferenced by `geo` when given.
     pub fn create(
         path: &Path,
-        width: u32,
-        height: u32,
-        bands: u16,
-        ty: SampleType,
+        shape: RasterShape,
         geo: Option<&GeoRef>,
         nodata: Option<&str>,
     ) -> Result<Self, StripsError> {
-        Self::start(path, width, height, bands, ty, geo, None, nodata, Layout::Strips)
+        Self::start(path, shape, geo, None, nodata, Layout::Strips)
     }
 
     /// Starts a stripped `path` that names its projected CRS (GeoKeys with the EPSG code) but
     /// has no grid of its own (no tiepoint or pixel scale): an IGM, whose sample values are
     /// coordinates in that CRS.
-    pub fn create_with_crs(
-        path: &Path,
-        width: u32,
-        height: u32,
-        bands: u16,
-        ty: SampleType,
-        epsg: u32,
-    ) -> Result<Self, StripsError> {
-        Self::start(path, width, height, bands, ty, None, Some(epsg), None, Layout::Strips)
+    pub fn create_with_crs(path: &Path, shape: RasterShape, epsg: u32) -> Result<Self, StripsError> {
+        Self::start(path, shape, None, Some(epsg), None, Layout::Strips)
     }
 
     /// Starts a tiled `path` of `tile` × `tile` pixel tiles (a multiple of 16), written in any
     /// order with [`write_tile`](Self::write_tile); tile t covers columns (t mod tiles_across)·tile
     /// and rows (t div tiles_across)·tile, tiles_across = ⌈width / tile⌉.
-    #[allow(clippy::too_many_arguments)]
     pub fn create_tiled(
         path: &Path,
-        width: u32,
-        height: u32,
-        bands: u16,
-        ty: SampleType,
+        shape: RasterShape,
         geo: Option<&GeoRef>,
         nodata: Option<&str>,
         tile: u32,
     ) -> Result<Self, StripsError> {
-        Self::start(path, width, height, bands, ty, geo, None, nodata, Layout::Tiles(tile))
+        Self::start(path, shape, geo, None, nodata, Layout::Tiles(tile))
     }
 
     /// The file's header and directory: georeferenced on `geo`'s grid, or (no grid) naming
     /// only the CRS `crs_epsg` in its GeoKeys, or neither.
-    #[allow(clippy::too_many_arguments)]
     fn start(
         path: &Path,
-        width: u32,
-        height: u32,
-        bands: u16,
-        ty: SampleType,
+        shape: RasterShape,
         geo: Option<&GeoRef>,
         crs_epsg: Option<u32>,
         nodata: Option<&str>,
         layout: Layout,
     ) -> Result<Self, StripsError> {
+        let RasterShape { width, height, bands, ty } = shape;
         let io = |e: std::io::Error| StripsError::Io { path: path.to_path_buf(), source: e };
         let row_bytes = u64::from(width) * u64::from(bands) * u64::from(ty.bytes());
         let (padded_w, padded_h) = match layout {
@@ -445,7 +443,7 @@ pub fn write_raster<T: Sample>(
     geo: Option<&GeoRef>,
     nodata: Option<&str>,
 ) -> Result<(), StripsError> {
-    let mut w = GeoTiffWriter::create(path, width, height, bands, T::TYPE, geo, nodata)?;
+    let mut w = GeoTiffWriter::create(path, RasterShape::new(width, height, bands, T::TYPE), geo, nodata)?;
     w.write_rows(samples)?;
     w.finish()
 }
@@ -473,9 +471,14 @@ mod tests {
         let pt = dir.path().join("t.tif");
         let (w, h, t) = (40usize, 70usize, 16usize);
         let image: Vec<u16> = (0..w * h).map(|i| (i % 65521) as u16 + 1).collect();
-        let mut wr =
-            GeoTiffWriter::create_tiled(&pt, w as u32, h as u32, 1, SampleType::U16, Some(&geo), Some("0"), 16)
-                .unwrap();
+        let mut wr = GeoTiffWriter::create_tiled(
+            &pt,
+            RasterShape::new(w as u32, h as u32, 1, SampleType::U16),
+            Some(&geo),
+            Some("0"),
+            16,
+        )
+        .unwrap();
         let (tx, ty) = (w.div_ceil(t), h.div_ceil(t));
         for k in (0..tx * ty).rev() {
             let (c0, r0) = ((k % tx) * t, (k / tx) * t);
@@ -499,7 +502,8 @@ mod tests {
             _ => panic!("type"),
         }
         let one = dir.path().join("one.tif");
-        let mut wr = GeoTiffWriter::create_tiled(&one, 5, 3, 1, SampleType::U16, None, None, 16).unwrap();
+        let mut wr =
+            GeoTiffWriter::create_tiled(&one, RasterShape::new(5, 3, 1, SampleType::U16), None, None, 16).unwrap();
         wr.write_tile(0, &(1..=256u16).collect::<Vec<_>>()).unwrap();
         wr.finish().unwrap();
         let mut dec = tiff::decoder::Decoder::new(std::fs::File::open(&one).unwrap()).unwrap();
@@ -509,8 +513,14 @@ mod tests {
             }
             _ => panic!("type"),
         }
-        let missing =
-            GeoTiffWriter::create_tiled(&dir.path().join("m.tif"), 40, 70, 1, SampleType::U16, None, None, 16).unwrap();
+        let missing = GeoTiffWriter::create_tiled(
+            &dir.path().join("m.tif"),
+            RasterShape::new(40, 70, 1, SampleType::U16),
+            None,
+            None,
+            16,
+        )
+        .unwrap();
         assert!(missing.finish().is_err(), "tiles never written");
         let p3 = dir.path().join("b.tif");
         let d3: Vec<f64> = (0..(5 * 3 * 3)).map(|i| i as f64 * 0.5).collect();

@@ -17,7 +17,7 @@ use super::align::{align, Alignment, RowCorrection};
 use super::calibrate::{choose, CalibrationFit, Remeasured};
 use super::correlate::{summarize, tile_shift, OverlapCorrelation, TileShift};
 use super::coverage::{analyse, PairCoverage, RowEdges};
-use super::geotiff::{GeoTiffWriter, Sample, SampleType};
+use super::geotiff::{GeoTiffWriter, RasterShape, Sample, SampleType};
 use super::grid::Grid;
 use super::raster::{Resampling, StripCells, StripRaster};
 use super::rows::{find_rows, RowSpan};
@@ -489,8 +489,11 @@ pub fn georeference_tape(
             let b = boxes[k];
             let w = grid.window(b[0] - px, b[1] - px, b[2] + px, b[3] + px);
             let igm_path = strips_dir.join(format!("row_{:02}.igm.tif", r.number));
-            let igm =
-                GeoTiffWriter::create_with_crs(&igm_path, n as u32, r.lines() as u32, 3, SampleType::F64, utm.epsg())?;
+            let igm = GeoTiffWriter::create_with_crs(
+                &igm_path,
+                RasterShape::new(n as u32, r.lines() as u32, 3, SampleType::F64),
+                utm.epsg(),
+            )?;
             let mut raster = StripRaster::new(w, n, scanner.ifov_rad, opts.resampling);
             let corr = &corrections[k];
             raster.schedule(&corrected_boxes(&line_boxes[r.first_line..r.end_line], corr));
@@ -603,9 +606,23 @@ impl StripFiles {
     fn create(strip: &Path, glt: Option<&Path>, window: Grid) -> Result<Self, StripsError> {
         let (w, h, geo, tile) = (window.cols as u32, window.rows as u32, window.georef(), TILE as u32);
         Ok(StripFiles {
-            strip: GeoTiffWriter::create_tiled(strip, w, h, 1, SampleType::U16, Some(&geo), Some("0"), tile)?,
+            strip: GeoTiffWriter::create_tiled(
+                strip,
+                RasterShape::new(w, h, 1, SampleType::U16),
+                Some(&geo),
+                Some("0"),
+                tile,
+            )?,
             glt: glt
-                .map(|p| GeoTiffWriter::create_tiled(p, w, h, 2, SampleType::I32, Some(&geo), Some("-1"), tile))
+                .map(|p| {
+                    GeoTiffWriter::create_tiled(
+                        p,
+                        RasterShape::new(w, h, 2, SampleType::I32),
+                        Some(&geo),
+                        Some("-1"),
+                        tile,
+                    )
+                })
                 .transpose()?,
             window,
             nodata_dn: vec![0; TILE * TILE * 2],
@@ -763,15 +780,8 @@ fn write_tiled<T: Sample + PartialEq>(
     bands: &[&Tiled<T>],
     nodata: &str,
 ) -> Result<(), StripsError> {
-    let mut w = GeoTiffWriter::create(
-        path,
-        grid.cols as u32,
-        grid.rows as u32,
-        bands.len() as u16,
-        T::TYPE,
-        Some(&grid.georef()),
-        Some(nodata),
-    )?;
+    let shape = RasterShape::new(grid.cols as u32, grid.rows as u32, bands.len() as u16, T::TYPE);
+    let mut w = GeoTiffWriter::create(path, shape, Some(&grid.georef()), Some(nodata))?;
     let (mut one, mut row) = (Vec::new(), Vec::with_capacity(grid.cols * bands.len()));
     let mut per_band: Vec<Vec<T>> = vec![Vec::new(); bands.len()];
     for r in 0..grid.rows {
