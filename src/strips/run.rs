@@ -349,6 +349,16 @@ pub fn georeference_tape(
         }
         _ => None,
     };
+    if let Some(a) = &alignment {
+        let px = |v: Option<f64>| v.map_or("–".to_string(), |v| format!("{v:.3}"));
+        tracing::info!(
+            anchors = a.anchors,
+            ties = a.ties.len(),
+            "per-row alignment: misregistration at the ties {} px → {} px",
+            px(a.tie_rms_before_px),
+            px(a.tie_rms_after_px)
+        );
+    }
     let calibrated_scanner;
     let calibrated_stamps_s: Vec<f64>;
     let (georef, stamps_s) = match calibration.as_mut().filter(|c| c.chosen) {
@@ -395,6 +405,20 @@ pub fn georeference_tape(
         }
         None => (georef, stamps_s.as_slice()),
     };
+    if let Some(fit) = &calibration {
+        let c = fit.calibration;
+        tracing::info!(
+            taken = fit.chosen,
+            "global calibration: roll {:.3}, pitch {:.3}, yaw {:.3} mrad, stamp delay {:.2} ms; \
+             information criterion {:.1} (global) vs {:.1} (per row)",
+            1e3 * c.roll_rad,
+            1e3 * c.pitch_rad,
+            1e3 * c.yaw_rad,
+            1e3 * c.stamp_delay_s,
+            fit.bic_global,
+            fit.bic_rows
+        );
+    }
     for (e, c) in edges.iter_mut().zip(&corrections) {
         for p in e.left.iter_mut().chain(e.right.iter_mut()) {
             *p = c.apply(p.0, p.1);
@@ -461,6 +485,10 @@ pub fn georeference_tape(
             let (holes, r, w) = (c.holes, &rows[c.k], c.raster.grid);
             c.igm.finish()?;
             let overlap_correlation = summarize(&c.files.shifts);
+            let shift = overlap_correlation
+                .as_ref()
+                .map_or("–".to_string(), |o| format!("{:+.3} / {:+.3}", o.median_dx_px, o.median_dy_px));
+            tracing::info!(row = r.number, holes, "strip done; overlap shift to the rows before (median): {shift} px");
             c.files.finish(&c.raster)?;
             row_summaries.push(RowSummary {
                 row: r.clone(),
