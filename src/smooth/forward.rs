@@ -19,7 +19,7 @@ use crate::time::UtcNs;
 
 use super::aid::{self, RetroFix};
 use super::ingest::{GnssFix, InsEpoch};
-use super::model::{NodePoint, System, N};
+use super::model::{Measurement, NodePoint, System, N};
 use super::{chi2_quantile, ProcessConfig, SmoothError};
 
 /// No index.
@@ -89,6 +89,35 @@ fn point_from(epochs: &[InsEpoch], k: usize, t: UtcNs) -> NodePoint {
 /// The linearization point at stamp `t` inside the INS span (interpolated between epochs).
 pub fn point_at(epochs: &[InsEpoch], t: UtcNs) -> NodePoint {
     point_from(epochs, epochs.partition_point(|e| e.t <= t).saturating_sub(1), t)
+}
+
+/// The update of `est` by the measurement `m` (of fix `fix`) at node `i`, time `t`: the
+/// posterior where the NIS is finite and within `gate` (else `None`), and the innovation record
+/// (z − Hx⁻ and √S_ii per row; rows beyond the measurement's 0).
+fn gated_update(
+    i: usize,
+    t: UtcNs,
+    est: &Estimate<f64>,
+    m: &Measurement,
+    gate: f64,
+    fix: u32,
+) -> Result<(Option<Estimate<f64>>, Innovation), SmoothError> {
+    let err = |source| SmoothError::Filter { time_s: t.as_secs_f64(), node: i, source };
+    let (post, nis) = update_with(i, est, &m.h, &m.r, &m.z).map_err(err)?;
+    let nis = nis.map(|(v, _)| v).unwrap_or(0.0);
+    let hx = crate::kf::linalg::mul_vec(&m.h, &est.x);
+    let s = crate::kf::linalg::mul(&m.h, &crate::kf::linalg::mul_adj(&est.p, &m.h)) + &m.r;
+    let rows = m.z.len();
+    let accepted = nis.is_finite() && nis <= gate;
+    let innovation = Innovation {
+        fix,
+        time_s: t.as_secs_f64(),
+        innovation_m: [0, 1, 2].map(|k| if k < rows { m.z[k] - hx[k] } else { 0.0 }),
+        sigma_m: [0, 1, 2].map(|k| if k < rows { s[(k, k)].max(0.0).sqrt() } else { 0.0 }),
+        nis,
+        accepted,
+    };
+    Ok((accepted.then_some(post), innovation))
 }
 
 /// The linearization point of a node.
@@ -224,21 +253,9 @@ pub fn run(
             match aid::measurement(&point, &retro[k]) {
                 None => retro_unusable += 1,
                 Some(m) => {
-                    let err = |source| SmoothError::Filter { time_s: node.t.as_secs_f64(), node: i, source };
-                    let (post, nis) = update_with(i, &est, &m.h, &m.r, &m.z).map_err(err)?;
-                    let nis = nis.map(|(v, _)| v).unwrap_or(0.0);
-                    let hx = crate::kf::linalg::mul_vec(&m.h, &est.x);
-                    let s = crate::kf::linalg::mul(&m.h, &crate::kf::linalg::mul_adj(&est.p, &m.h)) + &m.r;
-                    let accepted = nis.is_finite() && nis <= retro_gate;
-                    retro_innovations.push(Innovation {
-                        fix: k as u32,
-                        time_s: node.t.as_secs_f64(),
-                        innovation_m: [m.z[0] - hx[0], m.z[1] - hx[1], 0.0],
-                        sigma_m: [s[(0, 0)].max(0.0).sqrt(), s[(1, 1)].max(0.0).sqrt(), 0.0],
-                        nis,
-                        accepted,
-                    });
-                    if accepted {
+                    let (post, innovation) = gated_update(i, node.t, &est, &m, retro_gate, k as u32)?;
+                    retro_innovations.push(innovation);
+                    if let Some(post) = post {
                         est = post;
                         updated = true;
                     }
@@ -248,21 +265,9 @@ pub fn run(
             let fix = &fixes[node.fix as usize];
             let point = node_point(epochs, &node);
             let m = system.measurement(&point, fix);
-            let err = |source| SmoothError::Filter { time_s: node.t.as_secs_f64(), node: i, source };
-            let (post, nis) = update_with(i, &est, &m.h, &m.r, &m.z).map_err(err)?;
-            let nis = nis.map(|(v, _)| v).unwrap_or(0.0);
-            let hx = crate::kf::linalg::mul_vec(&m.h, &est.x);
-            let s = crate::kf::linalg::mul(&m.h, &crate::kf::linalg::mul_adj(&est.p, &m.h)) + &m.r;
-            let accepted = nis.is_finite() && nis <= gate;
-            innovations.push(Innovation {
-                fix: node.fix,
-                time_s: node.t.as_secs_f64(),
-                innovation_m: [0, 1, 2].map(|k| m.z[k] - hx[k]),
-                sigma_m: [0, 1, 2].map(|k| s[(k, k)].max(0.0).sqrt()),
-                nis,
-                accepted,
-            });
-            if accepted {
+            let (post, innovation) = gated_update(i, node.t, &est, &m, gate, node.fix)?;
+            innovations.push(innovation);
+            if let Some(post) = post {
                 est = post;
                 updated = true;
                 gnss_used[first_epoch(&node)] = true;
