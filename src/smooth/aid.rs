@@ -24,10 +24,9 @@
 
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 
-use crate::ins::state::*;
 use crate::time::UtcNs;
 
-use super::model::{wgs84_metres_per_rad, Measurement, NodePoint, N};
+use super::model::{position_and_lever_rows, wgs84_metres_per_rad, Measurement, NodePoint, N};
 
 /// One retroreflector sighting as the filter takes it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -72,17 +71,8 @@ pub fn measurement(p: &NodePoint, fix: &RetroFix) -> Option<Measurement> {
     let ground_enu_m = origin_enu_m + u_enu * slant_m;
     let lever_enu_m = a_enu_m + u_enu * slant_m;
     // z₃ = δP + L × ψ, rows E, N, U.
-    let l = lever_enu_m;
     let mut h3 = DMatrix::zeros(3, N);
-    h3[(0, LON)] = m_lon;
-    h3[(1, LAT)] = m_lat;
-    h3[(2, HEIGHT)] = 1.0;
-    h3[(0, PSI_A)] += l.y;
-    h3[(0, PSI_N)] -= l.z;
-    h3[(1, PSI_E)] += l.z;
-    h3[(1, PSI_A)] -= l.x;
-    h3[(2, PSI_N)] += l.x;
-    h3[(2, PSI_E)] -= l.y;
+    position_and_lever_rows(&mut h3, [1, 0, 2], (m_lat, m_lon), &lever_enu_m);
     // M = I − u e_Uᵀ / u_U: along the ray onto S's height.
     let mut m = Matrix3::identity();
     for i in 0..3 {
@@ -106,6 +96,7 @@ pub fn measurement(p: &NodePoint, fix: &RetroFix) -> Option<Measurement> {
 mod tests {
     use super::*;
     use crate::ins::extended::NavPoint3;
+    use crate::ins::state::{HEIGHT, PSI_E};
 
     fn point(lat: f64, lon: f64, h: f64, c: Matrix3<f64>) -> NodePoint {
         NodePoint {

@@ -36,6 +36,26 @@ pub const GM_U: usize = 18;
 /// Size of the smoother's state.
 pub const N: usize = 19;
 
+/// Writes into rows `north`, `east`, `up` of `h` the sensitivity of a point held at the ENU
+/// offset `lever_enu_m` from the IMU point to the position error (metres per radian of latitude
+/// and longitude, `m_lat`, `m_lon`) and to the tilt error ψ: δp + L × ψ.
+pub fn position_and_lever_rows(
+    h: &mut DMatrix<f64>,
+    [north, east, up]: [usize; 3],
+    (m_lat, m_lon): (f64, f64),
+    l: &Vector3<f64>,
+) {
+    h[(north, LAT)] = m_lat;
+    h[(east, LON)] = m_lon;
+    h[(up, HEIGHT)] = 1.0;
+    h[(north, PSI_E)] += l.z;
+    h[(north, PSI_A)] -= l.x;
+    h[(east, PSI_A)] += l.y;
+    h[(east, PSI_N)] -= l.z;
+    h[(up, PSI_N)] += l.x;
+    h[(up, PSI_E)] -= l.y;
+}
+
 /// WGS-84 meridian and prime-vertical radii plus height: metres per radian of latitude and of
 /// longitude, at latitude `lat_rad` and height `height_m`.
 pub fn wgs84_metres_per_rad(lat_rad: f64, height_m: f64) -> (f64, f64) {
@@ -224,16 +244,7 @@ impl System {
             p.nav.height_m + a.z - fix.height_m,
         ]);
         let mut h = DMatrix::zeros(3, N);
-        h[(0, LAT)] = m_lat;
-        h[(1, LON)] = m_lon;
-        h[(2, HEIGHT)] = 1.0;
-        // a × ψ, rows north, east, up (ENU components 1, 0, 2).
-        h[(0, PSI_E)] += a.z;
-        h[(0, PSI_A)] -= a.x;
-        h[(1, PSI_A)] += a.y;
-        h[(1, PSI_N)] -= a.z;
-        h[(2, PSI_N)] += a.x;
-        h[(2, PSI_E)] -= a.y;
+        position_and_lever_rows(&mut h, [0, 1, 2], (m_lat, m_lon), &a);
         h[(0, GM_N)] = -1.0;
         h[(1, GM_E)] = -1.0;
         h[(2, GM_U)] = -1.0;
