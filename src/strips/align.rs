@@ -88,6 +88,20 @@ struct Obs {
     sigma_m: f64,
 }
 
+/// The tie points among `sightings`: every pair (i < j) of sightings of one target from two
+/// adjacent rows.
+pub fn tie_pairs(sightings: &[Sighting]) -> Vec<(usize, usize)> {
+    let mut pairs = Vec::new();
+    for (i, s) in sightings.iter().enumerate() {
+        for (j, t) in sightings.iter().enumerate().skip(i + 1) {
+            if s.id == t.id && t.row.abs_diff(s.row) == 1 {
+                pairs.push((i, j));
+            }
+        }
+    }
+    pairs
+}
+
 /// The σ of an anchor's horizontal residual per axis, m: the sighting's and the survey's.
 pub fn anchor_sigma_m(s: &Sighting, sigma_survey_m: f64) -> f64 {
     (s.sigma_e_m.hypot(s.sigma_n_m) / 2f64.sqrt()).hypot(sigma_survey_m).max(0.01)
@@ -136,21 +150,16 @@ pub fn align(rows: &[(usize, f64, f64)], sightings: &[Sighting], sigma_survey_m:
         });
     }
     let anchors = obs.len();
-    for (i, s) in sightings.iter().enumerate() {
-        for t in &sightings[i + 1..] {
-            if s.id != t.id || t.row.abs_diff(s.row) != 1 {
-                continue;
-            }
-            let (Some(ka), Some(kb)) = (index(s.row), index(t.row)) else { continue };
-            let sigma = tie_sigma_m(s, t);
-            obs.push(Obs {
-                a: (ka, s.east_m, s.north_m),
-                b: Some((kb, t.east_m, t.north_m)),
-                target: (0.0, 0.0),
-                sigma_m: sigma,
-            });
-            tie_ids.push((s.id, (s.row.min(t.row), s.row.max(t.row))));
-        }
+    for (i, j) in tie_pairs(sightings) {
+        let (s, t) = (&sightings[i], &sightings[j]);
+        let (Some(ka), Some(kb)) = (index(s.row), index(t.row)) else { continue };
+        obs.push(Obs {
+            a: (ka, s.east_m, s.north_m),
+            b: Some((kb, t.east_m, t.north_m)),
+            target: (0.0, 0.0),
+            sigma_m: tie_sigma_m(s, t),
+        });
+        tie_ids.push((s.id, (s.row.min(t.row), s.row.max(t.row))));
     }
     // Which rows may rotate: targets spread along the row.
     let rotate: Vec<bool> = (0..rows.len())

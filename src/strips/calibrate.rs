@@ -19,7 +19,7 @@
 
 use nalgebra::{Matrix4, Vector4};
 
-use super::align::{anchor_sigma_m, outlier_limit_m, reject_outliers, tie_sigma_m, RowCorrection};
+use super::align::{anchor_sigma_m, outlier_limit_m, reject_outliers, tie_pairs, tie_sigma_m, RowCorrection};
 use crate::georef::retro::Sighting;
 use crate::georef::{GeorefError, LineGeoreferencer, PoseSource, ScannerGeometry};
 use crate::tape::ScannerConfig;
@@ -128,14 +128,13 @@ fn within_limit(d: &[f64]) -> (Vec<f64>, usize) {
 impl Remeasured {
     pub fn of(sightings: &[Sighting], pixel_m: f64) -> Self {
         let anchors: Vec<f64> = sightings.iter().map(|s| s.residual_e_m.hypot(s.residual_n_m)).collect();
-        let mut ties = Vec::new();
-        for (i, s) in sightings.iter().enumerate() {
-            for t in &sightings[i + 1..] {
-                if s.id == t.id && t.row.abs_diff(s.row) == 1 {
-                    ties.push((s.east_m - t.east_m).hypot(s.north_m - t.north_m));
-                }
-            }
-        }
+        let ties: Vec<f64> = tie_pairs(sightings)
+            .into_iter()
+            .map(|(i, j)| {
+                let (s, t) = (&sightings[i], &sightings[j]);
+                (s.east_m - t.east_m).hypot(s.north_m - t.north_m)
+            })
+            .collect();
         let ((anchors, rejected_anchors), (ties, rejected_ties)) = (within_limit(&anchors), within_limit(&ties));
         let ties: Vec<f64> = ties.iter().map(|d| d / pixel_m).collect();
         Remeasured {
@@ -165,13 +164,11 @@ fn observations(sightings: &[Sighting], sigma_survey_m: f64) -> Vec<Obs> {
     let mut obs: Vec<Obs> = (0..sightings.len())
         .map(|a| Obs { a, b: None, sigma_m: anchor_sigma_m(&sightings[a], sigma_survey_m) })
         .collect();
-    for (i, s) in sightings.iter().enumerate() {
-        for (j, t) in sightings.iter().enumerate().skip(i + 1) {
-            if s.id == t.id && t.row.abs_diff(s.row) == 1 {
-                obs.push(Obs { a: i, b: Some(j), sigma_m: tie_sigma_m(s, t) });
-            }
-        }
-    }
+    obs.extend(tie_pairs(sightings).into_iter().map(|(a, b)| Obs {
+        a,
+        b: Some(b),
+        sigma_m: tie_sigma_m(&sightings[a], &sightings[b]),
+    }));
     obs
 }
 
@@ -337,24 +334,15 @@ pub fn choose(
     let bic_global = chi2_global + 4.0 * n.ln();
     let bic_rows = chi2_rows + rows_unknowns as f64 * n.ln();
     let significant = (0..4).any(|i| x[i].abs() > 3.0 * sigma[i]);
-    let ties: Vec<f64> = obs
-        .iter()
-        .zip(&keep)
-        .filter(|(o, k)| **k && o.b.is_some())
-        .map(|(o, _)| {
-            let r = residual(o, &x);
-            r.0.hypot(r.1) / pixel_m
-        })
-        .collect();
-    let anchors: Vec<f64> = obs
-        .iter()
-        .zip(&keep)
-        .filter(|(o, k)| **k && o.b.is_none())
-        .map(|(o, _)| {
-            let r = residual(o, &x);
-            r.0.hypot(r.1)
-        })
-        .collect();
+    // The accepted residual distances: ties (in pixels) and anchors (m).
+    let (mut ties, mut anchors) = (Vec::new(), Vec::new());
+    for (o, _) in obs.iter().zip(&keep).filter(|(_, k)| **k) {
+        let r = residual(o, &x);
+        match o.b {
+            Some(_) => ties.push(r.0.hypot(r.1) / pixel_m),
+            None => anchors.push(r.0.hypot(r.1)),
+        }
+    }
     Ok(Some(CalibrationFit {
         calibration,
         sigma,
