@@ -366,34 +366,28 @@ pub fn georeference_tape(
             // Refined: the blobs measured again with the calibration and the fit repeated on
             // them (the model is linearized about the calibration so far).
             let mut total = fit.calibration;
-            let again = loop {
+            let mut settled = false;
+            let (again, scanner, stamps) = loop {
                 let scanner = total.scanner(&recorded);
                 let stamps: Vec<f64> = stamps_s.iter().map(|t| t - total.stamp_delay_s).collect();
                 let g = LineGeoreferencer { scanner: &scanner, terrain, utm };
                 let again = measure_blobs(&g, poses, &stamps, &blobs, &rows, &row_of_line, survey, opts)?;
-                if fit.refinements == CALIBRATION_REFINEMENTS {
-                    break again;
-                }
-                let config = total.config(&recorded);
-                let Some(step) = choose(&g, &config, poses, &again, sigma_survey_m, &[], 0, opts.pixel_m)? else {
-                    break again;
+                let step = match settled || fit.refinements == CALIBRATION_REFINEMENTS {
+                    true => None,
+                    false => choose(&g, &total.config(&recorded), poses, &again, sigma_survey_m, &[], 0, opts.pixel_m)?,
                 };
+                let Some(step) = step else { break (again, scanner, stamps) };
                 total = total.plus(&step.calibration);
                 fit.refinements += 1;
                 (fit.sigma, fit.tie_rms_after_px, fit.tie_max_after_px) =
                     (step.sigma, step.tie_rms_after_px, step.tie_max_after_px);
                 (fit.anchor_rms_after_m, fit.rejected) = (step.anchor_rms_after_m, step.rejected);
-                if step.calibration.is_negligible() {
-                    let scanner = total.scanner(&recorded);
-                    let stamps: Vec<f64> = stamps_s.iter().map(|t| t - total.stamp_delay_s).collect();
-                    let g = LineGeoreferencer { scanner: &scanner, terrain, utm };
-                    break measure_blobs(&g, poses, &stamps, &blobs, &rows, &row_of_line, survey, opts)?;
-                }
+                // A negligible step: measured once more with it, and done.
+                settled = step.calibration.is_negligible();
             };
             fit.calibration = total;
             fit.remeasured = Some(Remeasured::of(&again, opts.pixel_m));
-            calibrated_scanner = total.scanner(&recorded);
-            calibrated_stamps_s = stamps_s.iter().map(|t| t - total.stamp_delay_s).collect();
+            (calibrated_scanner, calibrated_stamps_s) = (scanner, stamps);
             let georef = LineGeoreferencer { scanner: &calibrated_scanner, terrain, utm };
             (boxes, edges, line_boxes) = row_geometry(&georef, poses, &calibrated_stamps_s, &rows)?;
             corrections = rows
