@@ -9,6 +9,7 @@
 
 pub mod cli;
 pub mod export;
+pub mod file_error;
 pub mod geo;
 pub mod georef;
 pub mod ins;
@@ -22,6 +23,8 @@ pub mod strips;
 pub mod study;
 pub mod tape;
 pub mod time;
+
+pub use file_error::FileError;
 
 /// Process exit codes, documented in the README (the mcap CLI's convention).
 pub mod exit {

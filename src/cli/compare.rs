@@ -34,12 +34,22 @@ pub fn run(a: &CompareArgs) -> anyhow::Result<i32> {
         for (k, name) in COMPONENTS.iter().enumerate() {
             v[*name] = serde_json::json!({"rms": c.rms[k], "max_abs": c.max_abs[k]});
         }
+        if let (Some(r), Some(m)) = (c.velocity_rms_mps, c.velocity_max_abs_mps) {
+            for (k, name) in ["vel_e_mps", "vel_n_mps", "vel_u_mps"].iter().enumerate() {
+                v[*name] = serde_json::json!({"rms": r[k], "max_abs": m[k]});
+            }
+        }
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         println!("{} rows matched, {} unmatched", c.matched, c.unmatched);
         println!("{:<12} {:>14} {:>14}", "component", "rms", "max |error|");
         for (k, name) in COMPONENTS.iter().enumerate() {
             println!("{:<12} {:>14.6e} {:>14.6e}", name, c.rms[k], c.max_abs[k]);
+        }
+        if let (Some(r), Some(m)) = (c.velocity_rms_mps, c.velocity_max_abs_mps) {
+            for (k, name) in ["vel_e_mps", "vel_n_mps", "vel_u_mps"].iter().enumerate() {
+                println!("{:<12} {:>14.6e} {:>14.6e}", name, r[k], m[k]);
+            }
         }
         println!("horizontal rms {:.6e} m", c.horizontal_rms_m);
     }

@@ -45,6 +45,16 @@ pub struct ProcessArgs {
     /// terrain height).
     #[arg(long, value_name = "FILE")]
     pub dem: Option<PathBuf>,
+    /// Noise and robustness figures to fix (TOML: `gnss_variance_scale`,
+    /// `gnss_white_fraction`, `gnss_correlation_time_s`, `gyro_noise_scale`,
+    /// `accel_noise_scale`, `self_tune`, `vertical_inputs`, `initial_from_data`,
+    /// `initial_position_m`, `initial_velocity_mps`, `initial_height_m`, `mismatch_run`; at the
+    /// top level or under `[model]`). A tuned figure given here is not tuned (docs/smoother.md).
+    #[arg(long, value_name = "FILE")]
+    pub model: Option<PathBuf>,
+    /// Do not tune the noise figures from the tape (use the defaults or --model's).
+    #[arg(long)]
+    pub no_tune: bool,
 }
 
 /// One kind of aiding for `--aid`.
@@ -62,6 +72,12 @@ pub fn run(a: &ProcessArgs) -> anyhow::Result<i32> {
     }
     if a.aid.contains(&Aid::None) && a.aid.len() > 1 {
         anyhow::bail!("--aid none cannot be combined with other aiding (give e.g. --aid gnss,retro or --aid none)");
+    }
+    if let Some(p) = &a.model {
+        crate::smooth::tune::ModelOverrides::load(p)?.apply(&mut config);
+    }
+    if a.no_tune {
+        config.self_tune = false;
     }
     config.use_gnss = a.aid.contains(&Aid::Gnss);
     config.use_retro = a.aid.contains(&Aid::Retro);

@@ -19,6 +19,15 @@ pub const WGS84_A_M: f64 = 6_378_137.0;
 /// WGS-84 flattening.
 pub const WGS84_F: f64 = 1.0 / 298.257_223_563;
 
+/// Normal gravity (Somigliana, WGS-84, with the second-order free-air term), m/s².
+pub fn normal_gravity_mps2(lat_rad: f64, height_m: f64) -> f64 {
+    let s2 = lat_rad.sin().powi(2);
+    let g0 = 9.780_325_335_9 * (1.0 + 0.001_931_852_652_41 * s2) / (1.0 - 0.006_694_379_990_13 * s2).sqrt();
+    let m = 0.003_449_786_506_84;
+    g0 * (1.0 - 2.0 / WGS84_A_M * (1.0 + WGS84_F + m - 2.0 * WGS84_F * s2) * height_m
+        + 3.0 * height_m * height_m / (WGS84_A_M * WGS84_A_M))
+}
+
 /// A point on or above the WGS-84 ellipsoid: latitude and longitude in degrees, ellipsoidal
 /// height in metres.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -96,14 +96,7 @@ pub fn ecef_from_enu(lat_rad: f64, lon_rad: f64) -> Matrix3<f64> {
     Matrix3::new(-so, -sl * co, cl * co, co, -sl * so, cl * so, 0.0, cl, sl)
 }
 
-/// Normal gravity (Somigliana, WGS-84, with the second-order free-air term), m/s².
-pub fn normal_gravity_mps2(lat_rad: f64, height_m: f64) -> f64 {
-    let s2 = lat_rad.sin().powi(2);
-    let g0 = 9.780_325_335_9 * (1.0 + 0.001_931_852_652_41 * s2) / (1.0 - 0.006_694_379_990_13 * s2).sqrt();
-    let m = 0.003_449_786_506_84;
-    g0 * (1.0 - 2.0 / WGS84_A_M * (1.0 + WGS84_F + m - 2.0 * WGS84_F * s2) * height_m
-        + 3.0 * height_m * height_m / (WGS84_A_M * WGS84_A_M))
-}
+pub use crate::geo::normal_gravity_mps2;
 
 /// The true state of the aircraft (IMU reference point) at one instant.
 #[derive(Debug, Clone, Copy)]

@@ -18,9 +18,9 @@
 use nalgebra::DMatrix;
 
 use crate::ins::state::*;
-use crate::kf::filter::{predict_with, Estimate, RtsWorkspace};
+use crate::kf::filter::{Estimate, RtsWorkspace};
 
-use super::forward::{first_epoch, transition, ForwardRun, Node, StepBuffers};
+use super::forward::{first_epoch, predict, transition, ForwardRun, Node, StepBuffers};
 use super::ingest::InsEpoch;
 use super::model::{System, N};
 use super::SmoothError;
@@ -164,8 +164,8 @@ pub fn run(
         chain.clear();
         chain.push(cps[j].est.clone());
         for i in a..b {
-            transition(system, epochs, nodes, i, &mut buf)?;
-            let pred = predict_with(&buf.sys, &chain[chain.len() - 1], &mut buf.scratch);
+            transition(system, epochs, nodes, &fwd.inflations, i, &mut buf)?;
+            let pred = predict(&mut buf, &chain[chain.len() - 1]);
             if phis.len() <= i - a {
                 phis.push(buf.sys.phi.clone());
             } else {

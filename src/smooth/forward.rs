@@ -21,6 +21,7 @@ use super::aid::{self, RetroFix};
 use super::ingest::{GnssFix, InsEpoch};
 use super::model::{Measurement, NodePoint, System, N};
 use super::{chi2_quantile, ProcessConfig, SmoothError};
+use crate::ins::state::{ACC_U, HEIGHT, LAT, LON, VE, VN, VU};
 
 /// No index.
 pub const NONE: u32 = u32::MAX;
@@ -109,12 +110,16 @@ fn gated_update(
     let s = crate::kf::linalg::mul(&m.h, &crate::kf::linalg::mul_adj(&est.p, &m.h)) + &m.r;
     let rows = m.z.len();
     let accepted = nis.is_finite() && nis <= gate;
+    let log_det_s = crate::kf::linalg::cholesky(&s, 0.0)
+        .map(|l| (0..rows).map(|k| 2.0 * l[(k, k)].ln()).sum())
+        .unwrap_or(f64::INFINITY);
     let innovation = Innovation {
         fix,
         time_s: t.as_secs_f64(),
         innovation_m: [0, 1, 2].map(|k| if k < rows { m.z[k] - hx[k] } else { 0.0 }),
         sigma_m: [0, 1, 2].map(|k| if k < rows { s[(k, k)].max(0.0).sqrt() } else { 0.0 }),
         nis,
+        log_det_s,
         accepted,
     };
     Ok((accepted.then_some(post), innovation))
@@ -143,6 +148,8 @@ pub struct Innovation {
     pub innovation_m: [f64; 3],
     pub sigma_m: [f64; 3],
     pub nis: f64,
+    /// ln det S of the innovation covariance (the likelihood's other term, `smooth::tune`).
+    pub log_det_s: f64,
     pub accepted: bool,
 }
 
@@ -162,12 +169,24 @@ pub struct ForwardRun {
     pub gnss_used: Vec<bool>,
     pub gate: f64,
     pub fixes_outside: usize,
+    /// Where the uncertainty was widened after a model mismatch (the backward pass adds the
+    /// same variance), and the mismatches themselves.
+    pub inflations: Vec<Inflation>,
+    pub mismatches: Vec<Mismatch>,
+    /// The initial 1σ of every state (after [`initial_from_fixes`]).
+    pub initial_sigma: Vec<f64>,
+    /// The largest |D_h| (m) and |D_v| (m/s) of the vertical inputs and the trend removed from
+    /// D_v (m/s²), when they were used.
+    pub vertical_inputs: Option<(f64, f64, f64)>,
 }
 
 /// Reusable buffers of one propagation step.
 pub struct StepBuffers {
     pub sys: Discrete<f64>,
     pub scratch: DMatrix<f64>,
+    /// The step's known input (`smooth::inputs`), added to the predicted state.
+    pub input: DVector<f64>,
+    pub has_input: bool,
 }
 
 impl StepBuffers {
@@ -176,8 +195,42 @@ impl StepBuffers {
         StepBuffers {
             sys: Discrete { dt_s: 0.0, phi: z(), qd: z(), h: DMatrix::zeros(0, N), r: DMatrix::zeros(0, 0) },
             scratch: z(),
+            input: DVector::zeros(N),
+            has_input: false,
         }
     }
+}
+
+/// The prediction over the step in `buf` (after [`transition`]): Φx + input, ΦPΦᵀ + Qd. The
+/// forward and the backward pass both predict through here, so their arithmetic is the same.
+pub fn predict(buf: &mut StepBuffers, est: &Estimate<f64>) -> Estimate<f64> {
+    let mut pred = predict_with(&buf.sys, est, &mut buf.scratch);
+    if buf.has_input {
+        pred.x += &buf.input;
+    }
+    pred
+}
+
+/// Extra variance added to the prediction into a node: where a model mismatch was found, the
+/// position and velocity uncertainty widened to what the innovations said (state, variance).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Inflation {
+    pub node: usize,
+    pub variances: Vec<(usize, f64)>,
+}
+
+/// A model mismatch the forward pass found: fixes rejected in a row from `start_s` to `end_s`
+/// (stamps, s), then applied again after the uncertainty was widened.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Mismatch {
+    pub start_s: f64,
+    pub end_s: f64,
+    pub fixes: usize,
+    /// The largest innovation of the run, north, east, up, m.
+    pub innovation_m: [f64; 3],
+    /// Position and velocity 1σ added, north, east, up (m, m/s).
+    pub added_sigma_position_m: [f64; 3],
+    pub added_sigma_velocity_mps: [f64; 3],
 }
 
 impl Default for StepBuffers {
@@ -186,21 +239,41 @@ impl Default for StepBuffers {
     }
 }
 
-/// Fills `buf.sys` with Φ, Qd from node `i` to node `i + 1` (F at the step's middle).
+/// Fills `buf` with Φ, Qd and the known input from node `i` to node `i + 1` (F at the step's
+/// middle; the input b of `smooth::inputs` enters as (I + Φ)/2 · b, the midpoint rule), plus
+/// the inflation into node `i + 1`, if any (`inflations` sorted by node).
 pub fn transition(
     system: &System,
     epochs: &[InsEpoch],
     nodes: &[Node],
+    inflations: &[Inflation],
     i: usize,
     buf: &mut StepBuffers,
 ) -> Result<(), SmoothError> {
-    let dt = nodes[i + 1].t.seconds_since(nodes[i].t);
-    let p = point_at(epochs, UtcNs(nodes[i].t.0 + (nodes[i + 1].t.0 - nodes[i].t.0) / 2));
+    let (t0, t1) = (nodes[i].t, nodes[i + 1].t);
+    let dt = t1.seconds_since(t0);
+    let p = point_at(epochs, UtcNs(t0.0 + (t1.0 - t0.0) / 2));
     buf.sys.dt_s = dt;
-    let StepBuffers { sys, scratch } = buf;
+    let StepBuffers { sys, scratch, input, has_input } = buf;
     system
         .transition_into(&p, dt, &mut sys.phi, &mut sys.qd, scratch)
-        .map_err(|source| SmoothError::Model { time_s: nodes[i].t.as_secs_f64(), source })
+        .map_err(|source| SmoothError::Model { time_s: t0.as_secs_f64(), source })?;
+    *has_input = false;
+    if let Some(inputs) = &system.inputs {
+        let (u_h, u_v) = inputs.step(t0, t1);
+        for r in 0..N {
+            input[r] = 0.5 * (sys.phi[(r, HEIGHT)] * u_h + sys.phi[(r, VU)] * u_v);
+        }
+        input[HEIGHT] += 0.5 * u_h;
+        input[VU] += 0.5 * u_v;
+        *has_input = true;
+    }
+    if let Ok(k) = inflations.binary_search_by_key(&(i + 1), |f| f.node) {
+        for &(s, v) in &inflations[k].variances {
+            sys.qd[(s, s)] += v;
+        }
+    }
+    Ok(())
 }
 
 /// Epochs per propagation step: `config.propagation_interval_s` over the mean INS interval.
@@ -210,6 +283,61 @@ pub fn stride(config: &ProcessConfig, epochs: &[InsEpoch]) -> usize {
     }
     let dt = epochs[epochs.len() - 1].t.seconds_since(epochs[0].t) / (epochs.len() - 1) as f64;
     ((config.propagation_interval_s / dt).round() as usize).max(1)
+}
+
+/// The initial uncertainty the first GNSS fixes call for: the configured P0 with the position
+/// variance widened to (2·|median innovation| of the first five fixes)² per axis, and the
+/// velocity variance to (2·|drift|)², the drift being the change of the median innovation
+/// from those fixes to the fixes 20–30 s later, over the time between. Medians, so an outlier
+/// among the first fixes does not widen the prior (and is still rejected).
+pub fn initial_from_fixes(system: &System, epochs: &[InsEpoch], fixes: &[GnssFix], p: &mut DMatrix<f64>) {
+    let (first, last) = (epochs[0].t, epochs[epochs.len() - 1].t);
+    let inside: Vec<&GnssFix> = fixes.iter().filter(|f| f.t >= first && f.t <= last).collect();
+    let Some(f0) = inside.first() else { return };
+    let innovation = |f: &GnssFix| system.measurement(&point_at(epochs, f.t), f).z;
+    let median = |group: &[&GnssFix]| -> ([f64; 3], f64) {
+        let z: Vec<DVector<f64>> = group.iter().map(|f| innovation(f)).collect();
+        let mid = |k: usize| {
+            let mut v: Vec<f64> = z.iter().map(|z| z[k]).collect();
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        };
+        let t = group[group.len() / 2].t.seconds_since(f0.t);
+        ([mid(0), mid(1), mid(2)], t)
+    };
+    let head: Vec<&GnssFix> = inside.iter().take(5).copied().collect();
+    let (z0, t0) = median(&head);
+    let later: Vec<&GnssFix> =
+        inside.iter().filter(|f| (20.0..=30.0).contains(&f.t.seconds_since(f0.t))).take(11).copied().collect();
+    let (m_lat, m_lon) = super::model::wgs84_metres_per_rad(epochs[0].lat_rad, epochs[0].height_m);
+    for (k, (s, m)) in [(LAT, m_lat), (LON, m_lon), (HEIGHT, 1.0)].into_iter().enumerate() {
+        let v = (2.0 * z0[k] / m).powi(2);
+        p[(s, s)] = p[(s, s)].max(v);
+    }
+    if !later.is_empty() {
+        let (z1, t1) = median(&later);
+        if t1 > t0 {
+            for (k, s) in [VN, VE, VU].into_iter().enumerate() {
+                let v = (2.0 * (z1[k] - z0[k]) / (t1 - t0)).powi(2);
+                p[(s, s)] = p[(s, s)].max(v);
+            }
+        }
+    }
+}
+
+/// A run of rejected GNSS fixes: where it began (node, the prediction there, the lengths of
+/// the outputs then) and how far it got.
+struct RejectRun {
+    node: usize,
+    prior: Estimate<f64>,
+    innovations: usize,
+    retro_innovations: usize,
+    retro_unusable: usize,
+    checkpoints: usize,
+    fixes: usize,
+    largest_m: [f64; 3],
+    /// Stamp of the last accepted fix before the run (or the first epoch).
+    since: UtcNs,
 }
 
 /// Runs the forward filter over the GNSS fixes and the retroreflector fixes.
@@ -234,16 +362,34 @@ pub fn run(
     let retro_gate = chi2_quantile(2, config.gate_probability);
     let mut retro_innovations = Vec::with_capacity(retro.len());
     let mut retro_unusable = 0;
-    let mut est = Estimate { x: DVector::zeros(N), p: system.p0(config, &NodePoint::at_epoch(&epochs[0])) };
+    let mut p0 = system.p0(config, &NodePoint::at_epoch(&epochs[0]));
+    if config.initial_from_data {
+        initial_from_fixes(system, epochs, fixes, &mut p0);
+    }
+    let mut x0 = DVector::zeros(N);
+    if let (true, Some(inputs)) = (config.initial_from_data, &system.inputs) {
+        // The vertical bias the INS's loop settled against (`VerticalInputs::trend_mps2`).
+        let trend = inputs.trend_mps2();
+        x0[ACC_U] = -trend;
+        p0[(ACC_U, ACC_U)] = p0[(ACC_U, ACC_U)].max(trend * trend);
+    }
+    let initial_sigma: Vec<f64> = p0.diagonal().iter().map(|v| v.max(0.0).sqrt()).collect();
+    let est0 = Estimate { x: x0, p: p0 };
+    let mut est = est0.clone();
     let mut checkpoints = Vec::with_capacity(fixes.len() + nodes.len() / config.max_checkpoint_nodes.max(1) + 2);
     let mut innovations = Vec::with_capacity(fixes.len());
     let mut gnss_used = vec![false; epochs.len()];
     let mut buf = StepBuffers::new();
     let mut last_cp = 0usize;
-    for i in 0..nodes.len() {
+    let mut inflations: Vec<Inflation> = Vec::new();
+    let mut mismatches: Vec<Mismatch> = Vec::new();
+    let mut run: Option<RejectRun> = None;
+    let mut last_accepted = epochs[0].t;
+    let mut i = 0;
+    while i < nodes.len() {
         if i > 0 {
-            transition(system, epochs, &nodes, i - 1, &mut buf)?;
-            est = predict_with(&buf.sys, &est, &mut buf.scratch);
+            transition(system, epochs, &nodes, &inflations, i - 1, &mut buf)?;
+            est = predict(&mut buf, &est);
         }
         let node = nodes[i];
         let mut updated = false;
@@ -265,18 +411,91 @@ pub fn run(
             let fix = &fixes[node.fix as usize];
             let point = node_point(epochs, &node);
             let m = system.measurement(&point, fix);
+            let prior = est.clone();
             let (post, innovation) = gated_update(i, node.t, &est, &m, gate, node.fix)?;
             innovations.push(innovation);
             if let Some(post) = post {
                 est = post;
                 updated = true;
                 gnss_used[first_epoch(&node)] = true;
+                last_accepted = node.t;
+                run = None;
+            } else {
+                let r = run.get_or_insert_with(|| RejectRun {
+                    node: i,
+                    prior,
+                    innovations: innovations.len() - 1,
+                    retro_innovations: retro_innovations.len(),
+                    retro_unusable,
+                    checkpoints: checkpoints.len(),
+                    fixes: 0,
+                    largest_m: [0.0; 3],
+                    since: last_accepted,
+                });
+                r.fixes += 1;
+                for k in 0..3 {
+                    r.largest_m[k] = r.largest_m[k].max(innovation.innovation_m[k].abs());
+                }
+                let again = inflations.iter().any(|f| f.node == r.node);
+                if config.mismatch_run > 0 && r.fixes >= config.mismatch_run && !again {
+                    // A model mismatch: go back to the run's first fix, widen, apply again.
+                    let r = run.take().expect("the run was just set");
+                    let span_s = node.t.seconds_since(r.since).max(1.0);
+                    let (m_lat, m_lon) = super::model::wgs84_metres_per_rad(point.nav.lat_rad, point.nav.height_m);
+                    let pos = [(LAT, m_lat), (LON, m_lon), (HEIGHT, 1.0)];
+                    let mut variances = Vec::new();
+                    for (k, (s, m)) in pos.into_iter().enumerate() {
+                        variances.push((s, (r.largest_m[k] / m).powi(2)));
+                    }
+                    for (k, s) in [VN, VE, VU].into_iter().enumerate() {
+                        variances.push((s, (r.largest_m[k] / span_s).powi(2)));
+                    }
+                    mismatches.push(Mismatch {
+                        start_s: nodes[r.node].t.as_secs_f64(),
+                        end_s: node.t.as_secs_f64(),
+                        fixes: r.fixes,
+                        innovation_m: r.largest_m,
+                        added_sigma_position_m: r.largest_m,
+                        added_sigma_velocity_mps: r.largest_m.map(|v| v / span_s),
+                    });
+                    let mut prior = r.prior;
+                    for &(s, v) in &variances {
+                        prior.p[(s, s)] += v;
+                    }
+                    let at = inflations.partition_point(|f| f.node < r.node);
+                    inflations.insert(at, Inflation { node: r.node, variances });
+                    innovations.truncate(r.innovations);
+                    retro_innovations.truncate(r.retro_innovations);
+                    retro_unusable = r.retro_unusable;
+                    checkpoints.truncate(r.checkpoints);
+                    last_cp = checkpoints.last().map_or(0, |c: &Checkpoint| c.node);
+                    for n in &nodes[r.node..=i] {
+                        if n.fix != NONE && (n.fix as usize) < fixes.len() {
+                            gnss_used[first_epoch(n)] = false;
+                        }
+                    }
+                    est = prior;
+                    i = r.node;
+                    // Re-enter node r.node without predicting again: its prior is `est`.
+                    let node = nodes[i];
+                    let fix = &fixes[node.fix as usize];
+                    let m = system.measurement(&node_point(epochs, &node), fix);
+                    let (post, innovation) = gated_update(i, node.t, &est, &m, gate, node.fix)?;
+                    innovations.push(innovation);
+                    if let Some(post) = post {
+                        est = post;
+                        updated = true;
+                        gnss_used[first_epoch(&node)] = true;
+                        last_accepted = node.t;
+                    }
+                }
             }
         }
         if i == 0 || updated || i - last_cp >= config.max_checkpoint_nodes || i + 1 == nodes.len() {
             checkpoints.push(Checkpoint { node: i, est: est.clone() });
             last_cp = i;
         }
+        i += 1;
     }
     Ok(ForwardRun {
         nodes,
@@ -288,5 +507,9 @@ pub fn run(
         gnss_used,
         gate,
         fixes_outside,
+        inflations,
+        mismatches,
+        initial_sigma,
+        vertical_inputs: system.inputs.as_ref().map(|v| (v.extent().0, v.extent().1, v.trend_mps2())),
     })
 }

@@ -4,7 +4,7 @@
 //! The data path: [`ingest`] reads the INS epochs and the GNSS fixes in stamp order;
 //! [`model`] builds the error-state system along the recorded trajectory (the 16-state
 //! LASERNAV II extended model, the INS's baro-inertial loop, and three Gauss–Markov states for
-//! the correlated part of the GNSS error: 19 states); [`forward`] runs the error-state Kalman
+//! the correlated part of the GNSS error, three accelerometer scale factors: 22 states); [`forward`] runs the error-state Kalman
 //! filter, applying each fix at its own stamp with χ² gating and keeping checkpoints only;
 //! [`backward`] is the fixed-interval RTS smoother, recomputing the predictions between
 //! checkpoints so memory stays per epoch a few dozen numbers; [`solution`] subtracts the
@@ -20,12 +20,14 @@ pub mod aid;
 pub mod backward;
 pub mod forward;
 pub mod ingest;
+pub mod inputs;
 pub mod model;
 pub mod output;
 pub mod report;
 pub mod run;
 pub mod solution;
 pub mod truth;
+pub mod tune;
 
 use std::path::PathBuf;
 
@@ -88,6 +90,27 @@ pub struct ProcessConfig {
     /// Interval of the error-state propagation, s (rounded to whole INS epochs; 0: every
     /// epoch). The epochs between are interpolated.
     pub propagation_interval_s: f64,
+    /// Read the INS's vertical-channel corrections (baro loop) from the tape instead of
+    /// modelling the loop (`smooth::inputs`; used when the tape carries the IMU's specific force).
+    pub vertical_inputs: bool,
+    /// Widen the initial position and velocity uncertainty to what the first GNSS fixes say
+    /// of the INS (the configured figures stay the floor; `forward::initial_from_fixes`).
+    pub initial_from_data: bool,
+    /// Multipliers of the noise the filter assumes (variances): the GNSS fix covariance as the
+    /// tape gives it, the gyro angle random walk, the accelerometer velocity random walk (all
+    /// three axes). `smooth::tune` estimates them from the tape when `self_tune` is on.
+    pub gnss_variance_scale: f64,
+    pub gyro_noise_scale: f64,
+    pub accel_noise_scale: f64,
+    /// Estimate the noise figures from the tape by maximising the innovation likelihood
+    /// (`smooth::tune`) before the final pass; `[model]` values given by the user stay fixed.
+    pub self_tune: bool,
+    /// The noise figures the user fixed (names of `smooth::tune::PARAMETERS`): not tuned.
+    pub fixed: Vec<String>,
+    /// This many fixes rejected in a row are a model mismatch, not outliers: the filter goes
+    /// back to the first of them, widens the position and velocity uncertainty to what the
+    /// innovations say, and applies them again (`forward`).
+    pub mismatch_run: usize,
 }
 
 impl Default for ProcessConfig {
@@ -113,6 +136,14 @@ impl Default for ProcessConfig {
             use_gnss: true,
             use_retro: false,
             retro_passes: 2,
+            vertical_inputs: true,
+            gnss_variance_scale: 1.0,
+            gyro_noise_scale: 1.0,
+            accel_noise_scale: 1.0,
+            self_tune: true,
+            fixed: Vec::new(),
+            initial_from_data: true,
+            mismatch_run: 4,
         }
     }
 }

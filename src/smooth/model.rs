@@ -3,7 +3,8 @@
 //! State (19): the 16 states of `ins::extended` (layout in `ins::state`: δlat, δlon, δv_N,
 //! δv_E, ψ_E, ψ_N, ψ_A, gyro drifts, accelerometer biases, δh, δv_U, E_U, baro bias — every
 //! error *computed minus true*), then the Gauss–Markov part of the GNSS error (fix minus true
-//! antenna, m) east, north, up at [`GM_E`], [`GM_N`], [`GM_U`]. F is the extended model's at
+//! antenna, m) east, north, up at [`GM_E`], [`GM_N`], [`GM_U`], and the accelerometer
+//! scale-factor errors (body x, y, z) at [`SF_X`], [`SF_Y`], [`SF_Z`]: 22. F is the extended model's at
 //! the INS point of the node (specific force f_enu = enu_from_body · f_body), plus the INS's
 //! baro-inertial loop (δh' −= k₁(δh − b), δv_U' −= k₂(δh − b), k₁ = 2ζω, k₂ = ω² + 2g/R), plus
 //! −1/τ on the GNSS states. The INS is strapdown: gyro drifts and accelerometer biases are
@@ -27,14 +28,22 @@ use crate::ins::{EARTH_RADIUS_M, GRAVITY_MPS2};
 use crate::kf::linalg::mul_into;
 
 use super::ingest::{GnssFix, GnssSetup, InsEpoch};
+use super::inputs::VerticalInputs;
 use super::ProcessConfig;
 
 /// GNSS Gauss–Markov error, east, north, up (m).
 pub const GM_E: usize = 16;
 pub const GM_N: usize = 17;
 pub const GM_U: usize = 18;
+/// Accelerometer scale-factor errors, body x, y, z (FLU), dimensionless (measured − true over
+/// true): δf_body = bias + diag(s)·f_body. The LASERNAV II's vertical accelerometer is
+/// specified at 1500 ppm, which in level flight is a 1.5 mg bias and in a 25° bank tilts
+/// 0.6 mg into the horizontal; a bias alone cannot hold both.
+pub const SF_X: usize = 19;
+pub const SF_Y: usize = 20;
+pub const SF_Z: usize = 21;
 /// Size of the smoother's state.
-pub const N: usize = 19;
+pub const N: usize = 22;
 
 /// Writes into rows `north`, `east`, `up` of `h` the sensitivity of a point held at the ENU
 /// offset `lever_enu_m` from the IMU point to the position error (metres per radian of latitude
@@ -133,12 +142,16 @@ pub struct System {
     gm_tau_s: f64,
     /// Steady 1σ of the GNSS Gauss–Markov states (E, N, U), m.
     pub gm_sigma_m: [f64; 3],
-    white_fraction: f64,
+    /// The white part of a fix's covariance: white fraction × variance scale.
+    white_scale: f64,
     /// G Qc Gᵀ, 19×19.
     q: DMatrix<f64>,
     pub lever_arm_flu_m: Vector3<f64>,
     /// Configured sigmas when a fix has no covariance: horizontal, vertical, m.
     pub sigma_default_m: (f64, f64),
+    /// The INS's own vertical-channel corrections read from the tape (`smooth::inputs`);
+    /// when present they replace the modelled baro loop.
+    pub inputs: Option<VerticalInputs>,
 }
 
 /// A GNSS measurement ready for the update.
@@ -150,20 +163,35 @@ pub struct Measurement {
 }
 
 impl System {
-    /// The system for `config` and the receiver `gnss` (its lever arm and default sigmas).
-    pub fn new(config: &ProcessConfig, gnss: &GnssSetup) -> Self {
+    /// The system for `config` and the receiver `gnss` (its lever arm and default sigmas) over
+    /// the tape's `epochs`: with `config.vertical_inputs`, the vertical channel's corrections
+    /// are read from them and the baro loop is not modelled.
+    pub fn new(config: &ProcessConfig, gnss: &GnssSetup, epochs: &[InsEpoch]) -> Self {
         let model = ExtendedModel::new(&config.lasernav, config.vertical);
-        let (k1_per_s, k2_per_s2) = match config.baro_loop {
-            Some((w, zeta)) => (2.0 * zeta * w, w * w + 2.0 * GRAVITY_MPS2 / EARTH_RADIUS_M),
-            None => (0.0, 0.0),
+        let inputs = config.vertical_inputs.then(|| VerticalInputs::from_epochs(epochs)).flatten();
+        let (k1_per_s, k2_per_s2) = match (config.baro_loop, &inputs) {
+            (Some((w, zeta)), None) => (2.0 * zeta * w, w * w + 2.0 * GRAVITY_MPS2 / EARTH_RADIUS_M),
+            _ => (0.0, 0.0),
         };
-        let wf = config.gnss_white_fraction.clamp(0.0, 1.0);
-        let gm = (1.0 - wf).sqrt();
+        // Some of the variance always stays in the Gauss–Markov state (a zero-variance state
+        // would make the smoother gain singular).
+        let wf = config.gnss_white_fraction.clamp(0.0, 0.99);
+        let scale = config.gnss_variance_scale.max(1e-6);
+        let gm = ((1.0 - wf) * scale).sqrt();
         let (sh, sv) = (gnss.sigma_horizontal_m, gnss.sigma_vertical_m);
         let gm_sigma_m = [sh * gm, sh * gm, sv * gm];
         let tau = config.gnss_correlation_time_s.max(1e-3);
         let mut q = DMatrix::zeros(N, N);
         q.view_mut((0, 0), (N16, N16)).copy_from(&model.process_noise());
+        // The gyro and accelerometer white noise as tuned; the horizontal accelerometers have
+        // the vertical one's velocity random walk (the 16-state model gives only the vertical).
+        for s in [PSI_E, PSI_N, PSI_A] {
+            q[(s, s)] *= config.gyro_noise_scale;
+        }
+        let vrw2 = config.vertical.vrw_up_mps_per_rs.powi(2) * config.accel_noise_scale;
+        for s in [VE, VN, VU] {
+            q[(s, s)] = vrw2;
+        }
         for (k, i) in [GM_E, GM_N, GM_U].into_iter().enumerate() {
             q[(i, i)] = 2.0 * gm_sigma_m[k].powi(2) / tau;
         }
@@ -173,10 +201,11 @@ impl System {
             k2_per_s2,
             gm_tau_s: tau,
             gm_sigma_m,
-            white_fraction: wf,
+            white_scale: wf * scale,
             q,
             lever_arm_flu_m: Vector3::from(gnss.lever_arm_flu_m),
             sigma_default_m: (sh, sv),
+            inputs,
         }
     }
 
@@ -195,6 +224,10 @@ impl System {
         for (k, i) in [GM_E, GM_N, GM_U].into_iter().enumerate() {
             p[(i, i)] = self.gm_sigma_m[k].powi(2);
         }
+        let a = &config.lasernav.accelerometer;
+        for (i, ppm) in [(SF_X, a.scale_factor_x_ppm), (SF_Y, a.scale_factor_y_ppm), (SF_Z, a.scale_factor_z_ppm)] {
+            p[(i, i)] = (ppm * 1e-6).powi(2);
+        }
         p
     }
 
@@ -209,6 +242,14 @@ impl System {
         f[(VU, BARO_BIAS)] += self.k2_per_s2;
         for i in [GM_E, GM_N, GM_U] {
             f[(i, i)] = -1.0 / self.gm_tau_s;
+        }
+        // δv̇_enu += C · diag(f_body) · s.
+        let c = &p.enu_from_flu;
+        let f_body = c.transpose() * Vector3::from(p.nav.f_enu_mps2);
+        for (i, v) in [VE, VN, VU].into_iter().enumerate() {
+            for (j, sf) in [SF_X, SF_Y, SF_Z].into_iter().enumerate() {
+                f[(v, sf)] = c[(i, j)] * f_body[j];
+            }
         }
         Ok(f)
     }
@@ -259,7 +300,7 @@ impl System {
                 DMatrix::from_diagonal(&DVector::from_row_slice(&[sh * sh, sh * sh, sv * sv]))
             }
         };
-        let mut r = cov * self.white_fraction.max(1e-6);
+        let mut r = cov * self.white_scale.max(1e-6);
         crate::kf::linalg::hermitian_part_in_place(&mut r);
         Measurement { h, r, z }
     }

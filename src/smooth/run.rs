@@ -41,6 +41,10 @@ pub struct ProcessOptions {
 /// The smoother's result over a set of epochs.
 #[derive(Debug, Clone)]
 pub struct Smoothed {
+    /// The configuration the final pass ran with (the tuned one, `self_tune` then off).
+    pub config: ProcessConfig,
+    /// What the self-tuning found (`smooth::tune`), when it ran.
+    pub tuning: Option<super::tune::Tuning>,
     pub forward: ForwardRun,
     pub estimates: Vec<EpochEstimate>,
     pub stats: BackwardStats,
@@ -65,11 +69,18 @@ pub fn smooth_epochs_aided(
     fixes: &[GnssFix],
     retro: &[RetroFix],
 ) -> Result<Smoothed, SmoothError> {
-    let system = System::new(config, gnss);
-    let fwd = forward::run(config, &system, epochs, fixes, retro)?;
+    let (config, tuning) = if config.self_tune && !fixes.is_empty() {
+        let (mut tuned, tuning) = super::tune::tune(config, gnss, epochs, fixes)?;
+        tuned.self_tune = false;
+        (tuned, Some(tuning))
+    } else {
+        (config.clone(), None)
+    };
+    let system = System::new(&config, gnss, epochs);
+    let fwd = forward::run(&config, &system, epochs, fixes, retro)?;
     let (estimates, stats) = backward::run(&system, epochs, &fwd)?;
     let poses = epochs.iter().zip(&estimates).zip(&fwd.gnss_used).map(|((e, s), &u)| correct(e, s, u)).collect();
-    Ok(Smoothed { forward: fwd, estimates, stats, solution: Solution { poses } })
+    Ok(Smoothed { config, tuning, forward: fwd, estimates, stats, solution: Solution { poses } })
 }
 
 /// A GNSS gap: no fix for longer than the threshold (from the INS start / to the INS end too).
@@ -164,6 +175,18 @@ pub fn process(options: &ProcessOptions) -> Result<Outcome, SmoothError> {
     if !rejected.is_empty() {
         warnings.push(format!("{} GNSS fixes rejected by the χ² gate", rejected.len()));
     }
+    let mismatches = &sm.forward.mismatches;
+    if !mismatches.is_empty() {
+        let list: Vec<String> = mismatches
+            .iter()
+            .map(|m| format!("{:.1}–{:.1} s ({} fixes)", m.start_s - t0_s(&ing), m.end_s - t0_s(&ing), m.fixes))
+            .collect();
+        warnings.push(format!(
+            "model mismatch: fixes rejected in a row at {} from the first epoch; the position and velocity \
+             uncertainty was widened there and the fixes applied again (report: model_mismatch)",
+            list.join(", ")
+        ));
+    }
     let long: Vec<_> = gap_list.iter().filter(|g| !ing.fixes.is_empty() || g.1 > g.0).collect();
     if !ing.fixes.is_empty() && !long.is_empty() {
         warnings.push(format!("{} GNSS gaps longer than {} s bridged by the INS", long.len(), config.gap_threshold_s));
@@ -175,9 +198,12 @@ pub fn process(options: &ProcessOptions) -> Result<Outcome, SmoothError> {
             "states": super::model::N,
             "gate_probability": config.gate_probability,
             "gate_nis": sm.forward.gate,
-            "gnss_correlation_time_s": config.gnss_correlation_time_s,
-            "gnss_white_fraction": config.gnss_white_fraction,
-            "baro_loop_radps_damping": config.baro_loop,
+            "gnss_correlation_time_s": sm.config.gnss_correlation_time_s,
+            "gnss_white_fraction": sm.config.gnss_white_fraction,
+            "gnss_variance_scale": sm.config.gnss_variance_scale,
+            "gyro_noise_scale": sm.config.gyro_noise_scale,
+            "accel_noise_scale": sm.config.accel_noise_scale,
+            "baro_loop_radps_damping": if sm.forward.vertical_inputs.is_some() { None } else { config.baro_loop },
             "lever_arm_flu_m": gnss.lever_arm_flu_m,
             "sigma_horizontal_m": gnss.sigma_horizontal_m,
             "sigma_vertical_m": gnss.sigma_vertical_m,
@@ -196,6 +222,13 @@ pub fn process(options: &ProcessOptions) -> Result<Outcome, SmoothError> {
         "gaps": gap_list.iter().map(|g| json!({"start_s": g.0, "end_s": g.1, "duration_s": g.1 - g.0,
             "start_from_first_epoch_s": g.0 - t0})).collect::<Vec<_>>(),
         "gating": {"gate_nis": sm.forward.gate, "rejected": rejected},
+        "model_mismatch": mismatches,
+        "self_tuning": sm.tuning,
+        "initial_sigma": initial_sigma_json(&sm.forward.initial_sigma, &ing.epochs[0]),
+        "vertical_inputs": sm.forward.vertical_inputs.map(|(h, v, trend)| json!({
+            "max_abs_height_m": h, "max_abs_vertical_velocity_mps": v, "vertical_velocity_trend_mps2": trend,
+            "note": "the INS's own vertical-channel corrections (baro loop), read from the tape: height change minus the integral of vertical velocity, vertical-velocity change minus the integral of the inertial vertical acceleration (docs/smoother.md)",
+        })),
         "consistency": {
             "nodes_checked": sm.stats.nodes,
             "smoothed_variance_above_filtered_nodes": sm.stats.consistency_violations,
@@ -238,6 +271,22 @@ pub fn process(options: &ProcessOptions) -> Result<Outcome, SmoothError> {
     }
     super::report::write(&options.out, &report, &figures)?;
     Ok(Outcome { report, warnings, data_loss })
+}
+
+fn t0_s(ing: &Ingested) -> f64 {
+    ing.epochs[0].t.as_secs_f64()
+}
+
+/// The initial 1σ the filter started from, in the report's units.
+fn initial_sigma_json(sigma: &[f64], first: &InsEpoch) -> Value {
+    use crate::ins::state::*;
+    let (m_lat, m_lon) = super::model::wgs84_metres_per_rad(first.lat_rad, first.height_m);
+    json!({
+        "north_m": sigma[LAT] * m_lat, "east_m": sigma[LON] * m_lon, "up_m": sigma[HEIGHT],
+        "velocity_north_mps": sigma[VN], "velocity_east_mps": sigma[VE], "velocity_up_mps": sigma[VU],
+        "tilt_east_rad": sigma[PSI_E], "tilt_north_rad": sigma[PSI_N], "azimuth_rad": sigma[PSI_A],
+        "note": "configured figures, widened to what the first GNSS fixes say of the INS (initial_from_data)",
+    })
 }
 
 fn inputs(options: &ProcessOptions) -> Result<Value, SmoothError> {
@@ -356,7 +405,7 @@ fn retro_passes(
         if fixes.is_empty() {
             break;
         }
-        sm = smooth_epochs_aided(config, gnss, &ing.epochs, &ing.fixes, &fixes)?;
+        sm = smooth_epochs_aided(&sm.config.clone(), gnss, &ing.epochs, &ing.fixes, &fixes)?;
         used = fixes;
     }
     let fixes = used;
@@ -408,6 +457,7 @@ pub fn table_of(s: &Solution) -> Table {
             p.iter().map(|x| x.pitch_rad.to_degrees()).collect(),
             p.iter().map(|x| x.heading_rad.to_degrees()).collect(),
         ],
+        velocity: Some([0, 1, 2].map(|k| p.iter().map(|x| x.vel_enu_mps[k]).collect())),
     }
 }
 

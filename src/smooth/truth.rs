@@ -19,11 +19,14 @@ use super::SmoothError;
 
 /// The columns a comparison reads.
 pub const NEEDED: [&str; 7] = ["time_s", "lat_deg", "lon_deg", "height_m", "roll_deg", "pitch_deg", "heading_deg"];
+/// The velocity columns, compared when both tables have them.
+pub const VELOCITY: [&str; 3] = ["vel_e_mps", "vel_n_mps", "vel_u_mps"];
 
-/// A trajectory as the columns of [`NEEDED`].
+/// A trajectory as the columns of [`NEEDED`] (and of [`VELOCITY`], when present).
 #[derive(Debug, Clone, Default)]
 pub struct Table {
     pub cols: Vec<Vec<f64>>,
+    pub velocity: Option<[Vec<f64>; 3]>,
 }
 
 impl Table {
@@ -43,16 +46,19 @@ impl Table {
         }
         let file = std::fs::File::open(path).map_err(|e| fail(e.to_string()))?;
         let df = ParquetReader::new(file).finish().map_err(|e| fail(e.to_string()))?;
-        let mut cols = Vec::with_capacity(NEEDED.len());
-        for name in NEEDED {
+        let column = |name: &str| -> Result<Vec<f64>, SmoothError> {
             let miss = |d: String| fail(format!("column `{name}`: {d}"));
             let c = df.column(name).map_err(|e| miss(e.to_string()))?;
             let c = c.cast(&DataType::Float64).map_err(|e| miss(e.to_string()))?;
             let ca = c.f64().map_err(|e| miss(e.to_string()))?;
-            let v: Vec<f64> = ca.rechunk().cont_slice().map_err(|e| miss(e.to_string()))?.to_vec();
-            cols.push(v);
-        }
-        Ok(Table { cols })
+            Ok(ca.rechunk().cont_slice().map_err(|e| miss(e.to_string()))?.to_vec())
+        };
+        let cols = NEEDED.iter().map(|n| column(n)).collect::<Result<Vec<_>, _>>()?;
+        let velocity = match VELOCITY.map(|n| df.column(n).is_ok()) {
+            [true, true, true] => Some([column(VELOCITY[0])?, column(VELOCITY[1])?, column(VELOCITY[2])?]),
+            _ => None,
+        };
+        Ok(Table { cols, velocity })
     }
 
     fn read_csv(path: &Path) -> Result<Table, SmoothError> {
@@ -71,7 +77,7 @@ impl Table {
                 c.push(v.ok_or_else(|| fail(format!("row {}: column {j} is not a number", line + 2)))?);
             }
         }
-        Ok(Table { cols })
+        Ok(Table { cols, velocity: None })
     }
 }
 
@@ -86,6 +92,9 @@ pub struct Comparison {
     pub rms: [f64; 6],
     pub max_abs: [f64; 6],
     pub horizontal_rms_m: f64,
+    /// Velocity error RMS and maximum, east, north, up, m/s (when both tables have velocity).
+    pub velocity_rms_mps: Option<[f64; 3]>,
+    pub velocity_max_abs_mps: Option<[f64; 3]>,
     /// Per matched row: time_s and the six errors (trajectory − truth).
     #[serde(skip)]
     pub errors: Vec<(f64, [f64; 6])>,
@@ -102,6 +111,9 @@ fn wrap_deg(d: f64) -> f64 {
 pub fn compare(traj: &Table, truth: &Table) -> Comparison {
     let mut c = Comparison::default();
     let mut sum = [0.0; 6];
+    let mut vel_sum = [0.0; 3];
+    let mut vel_max = [0.0f64; 3];
+    let both_velocity = traj.velocity.as_ref().zip(truth.velocity.as_ref());
     let tt = &truth.cols[0];
     for i in 0..traj.len() {
         let t = traj.cols[0][i];
@@ -129,11 +141,22 @@ pub fn compare(traj: &Table, truth: &Table) -> Comparison {
             sum[j] += e[j] * e[j];
             c.max_abs[j] = c.max_abs[j].max(e[j].abs());
         }
+        if let Some((va, vb)) = both_velocity {
+            for j in 0..3 {
+                let d = va[j][i] - vb[j][k];
+                vel_sum[j] += d * d;
+                vel_max[j] = vel_max[j].max(d.abs());
+            }
+        }
         c.errors.push((t, e));
         c.rows.push(i);
         c.matched += 1;
     }
     let n = c.matched.max(1) as f64;
+    if both_velocity.is_some() {
+        c.velocity_rms_mps = Some(vel_sum.map(|s| (s / n).sqrt()));
+        c.velocity_max_abs_mps = Some(vel_max);
+    }
     c.rms = sum.map(|s| (s / n).sqrt());
     c.horizontal_rms_m = ((sum[0] + sum[1]) / n).sqrt();
     c

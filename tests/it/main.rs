@@ -2,6 +2,7 @@
 
 mod support;
 
+mod external;
 mod georef;
 mod ins;
 mod kf;

@@ -1,0 +1,313 @@
+//! Self-tuning noise: the noise figures that matter most, estimated from the tape itself by
+//! maximising the likelihood of the GNSS innovations of the forward filter.
+//!
+//! The parameters ([`PARAMETERS`]) are multipliers of variances (and one time constant): the
+//! GNSS fix covariance as the tape gives it (`gnss_variance_scale`), the white share of it
+//! (`gnss_white_fraction`, the rest is the Gauss–Markov state), that state's correlation time
+//! (`gnss_correlation_time_s`), the gyro angle random walk (`gyro_noise_scale`) and the
+//! accelerometer velocity random walk (`accel_noise_scale`). The objective is the negative
+//! log-likelihood of the innovations, ½ Σ (min(NIS, gate) + ln det S), over every fix — the
+//! NIS capped at the gate so that outliers weigh as much as a fix at the gate and no more,
+//! and rejected fixes counted so that shrinking the noise until everything is rejected does
+//! not pay. A coordinate search in the logarithm of each parameter (steps ×4, ×2, ×√2, each
+//! tried up, else down, and walked on while the objective drops, at most four steps) bounds
+//! the cost: at most 1 + 26·|parameters| forward passes (a dozen or two in practice), each at a 1-s propagation interval (the noise figures
+//! do not depend on the interpolation between fixes) over at most `WINDOW_S` of the tape.
+//!
+//! The vertical channel's baro error (σ, τ) is not among them: the smoother reads the INS's
+//! baro-loop corrections from the tape (`smooth::inputs`) and needs no barometer model.
+//! The curvature of the objective at the optimum gives each parameter's uncertainty (a
+//! factor, 1σ, from the second difference in the log parameter: σ_ln = 1/√(∂²J/∂(ln θ)²)).
+//! Must not: change a parameter the user fixed (`ProcessConfig::fixed`), or read files.
+
+use serde::Serialize;
+
+use super::forward;
+use super::ingest::{GnssFix, GnssSetup, InsEpoch};
+use super::model::System;
+use super::{ProcessConfig, SmoothError};
+
+/// The tuned parameters, by the names the `[model]` table and the report use.
+pub const PARAMETERS: [&str; 5] =
+    ["gnss_variance_scale", "gnss_white_fraction", "gnss_correlation_time_s", "gyro_noise_scale", "accel_noise_scale"];
+
+/// Longest stretch of the tape the tuning passes run over, s (from the first fix).
+pub const WINDOW_S: f64 = 1800.0;
+
+/// Bounds of each parameter (the search stays inside).
+const BOUNDS: [(f64, f64); 5] = [(0.01, 1e4), (0.02, 0.98), (10.0, 7200.0), (1e-2, 1e4), (1e-2, 1e6)];
+
+fn get(c: &ProcessConfig, k: usize) -> f64 {
+    match k {
+        0 => c.gnss_variance_scale,
+        1 => c.gnss_white_fraction,
+        2 => c.gnss_correlation_time_s,
+        3 => c.gyro_noise_scale,
+        _ => c.accel_noise_scale,
+    }
+}
+
+fn set(c: &mut ProcessConfig, k: usize, v: f64) {
+    let v = v.clamp(BOUNDS[k].0, BOUNDS[k].1);
+    match k {
+        0 => c.gnss_variance_scale = v,
+        1 => c.gnss_white_fraction = v,
+        2 => c.gnss_correlation_time_s = v,
+        3 => c.gyro_noise_scale = v,
+        _ => c.accel_noise_scale = v,
+    }
+}
+
+/// One tuned parameter in the report.
+#[derive(Debug, Clone, Serialize)]
+pub struct Estimate {
+    pub name: &'static str,
+    pub initial: f64,
+    pub value: f64,
+    /// 1σ of the estimate as a factor (value ×/÷ this), from the objective's curvature;
+    /// `None` where the objective is flat (the tape does not make it observable).
+    pub sigma_factor: Option<f64>,
+    pub fixed: bool,
+}
+
+/// What the tuning did.
+#[derive(Debug, Clone, Serialize)]
+pub struct Tuning {
+    pub parameters: Vec<Estimate>,
+    pub passes: usize,
+    pub objective_initial: f64,
+    pub objective_final: f64,
+    pub window_s: f64,
+    pub fixes_used: usize,
+    pub note: &'static str,
+}
+
+/// ½ Σ (min(NIS, gate) + ln det S) of the forward pass with `config`.
+fn objective(
+    config: &ProcessConfig,
+    gnss: &GnssSetup,
+    epochs: &[InsEpoch],
+    fixes: &[GnssFix],
+) -> Result<f64, SmoothError> {
+    let system = System::new(config, gnss, epochs);
+    let run = forward::run(config, &system, epochs, fixes, &[])?;
+    let j: f64 = run.innovations.iter().map(|i| i.nis.min(run.gate) + i.log_det_s).sum();
+    Ok(if j.is_finite() { 0.5 * j } else { f64::INFINITY })
+}
+
+/// Tunes `config`'s noise figures on the tape's epochs and fixes; returns the tuned
+/// configuration and the report section.
+pub fn tune(
+    config: &ProcessConfig,
+    gnss: &GnssSetup,
+    epochs: &[InsEpoch],
+    fixes: &[GnssFix],
+) -> Result<(ProcessConfig, Tuning), SmoothError> {
+    let start = fixes.first().map_or(epochs[0].t, |f| f.t.max(epochs[0].t));
+    let end = crate::time::UtcNs(start.0 + (WINDOW_S * 1e9) as i64);
+    let lo = epochs.partition_point(|e| e.t < start).saturating_sub(1);
+    let hi = epochs.partition_point(|e| e.t <= end).max(lo + 2).min(epochs.len());
+    let window = &epochs[lo..hi];
+    let (t0, t1) = (window[0].t, window[window.len() - 1].t);
+    let window_fixes: Vec<GnssFix> = fixes.iter().filter(|f| f.t >= t0 && f.t <= t1).copied().collect();
+    let mut c = config.clone();
+    c.propagation_interval_s = c.propagation_interval_s.max(1.0);
+    let free: Vec<usize> =
+        (0..PARAMETERS.len()).filter(|&k| !config.fixed.iter().any(|f| f == PARAMETERS[k])).collect();
+    let mut passes = 1;
+    let j0 = objective(&c, gnss, window, &window_fixes)?;
+    let mut best = j0;
+    if window_fixes.len() >= 30 {
+        for step in [4.0f64, 2.0, std::f64::consts::SQRT_2] {
+            for &k in &free {
+                for factor in [step, 1.0 / step] {
+                    // Walk this way while it pays (at most four steps), else try the other.
+                    let mut moved = false;
+                    for _ in 0..4 {
+                        let here = get(&c, k);
+                        let mut trial = c.clone();
+                        set(&mut trial, k, here * factor);
+                        if get(&trial, k) == here {
+                            break;
+                        }
+                        passes += 1;
+                        let j = objective(&trial, gnss, window, &window_fixes)?;
+                        if j >= best {
+                            break;
+                        }
+                        best = j;
+                        c = trial;
+                        moved = true;
+                    }
+                    if moved {
+                        break;
+                    }
+                }
+            }
+        }
+    }
+    // Curvature in ln θ from the last step's neighbours (h = ln √2), for each free parameter.
+    let h = std::f64::consts::SQRT_2.ln();
+    let mut parameters = Vec::new();
+    for k in 0..PARAMETERS.len() {
+        let fixed = !free.contains(&k);
+        let mut sigma_factor = None;
+        if !fixed && window_fixes.len() >= 30 {
+            let here = get(&c, k);
+            let mut up = c.clone();
+            set(&mut up, k, here * h.exp());
+            let mut down = c.clone();
+            set(&mut down, k, here / h.exp());
+            passes += 2;
+            let (ju, jd) =
+                (objective(&up, gnss, window, &window_fixes)?, objective(&down, gnss, window, &window_fixes)?);
+            let curvature = (ju - 2.0 * best + jd) / (h * h);
+            if curvature > 1e-9 && curvature.is_finite() {
+                sigma_factor = Some((1.0 / curvature.sqrt()).exp());
+            }
+        }
+        parameters.push(Estimate {
+            name: PARAMETERS[k],
+            initial: get(config, k),
+            value: get(&c, k),
+            sigma_factor,
+            fixed,
+        });
+    }
+    let mut tuned = config.clone();
+    for k in 0..PARAMETERS.len() {
+        set(&mut tuned, k, get(&c, k));
+    }
+    let tuning = Tuning {
+        parameters,
+        passes,
+        objective_initial: j0,
+        objective_final: best,
+        window_s: t1.seconds_since(t0),
+        fixes_used: window_fixes.len(),
+        note: "negative log-likelihood of the GNSS innovations (NIS capped at the gate); the baro error is not \
+               modelled: the INS's baro-loop corrections are read from the tape (docs/smoother.md)",
+    };
+    Ok((tuned, tuning))
+}
+
+/// The noise and robustness figures a user fixes: `dovetail process --model FILE` (the keys at
+/// the top level or under `[model]`) and the pipeline's `[model]` table. Every key is
+/// optional; a tuned parameter given here is not tuned.
+#[derive(Debug, Clone, Default, PartialEq, serde::Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelOverrides {
+    pub gnss_variance_scale: Option<f64>,
+    pub gnss_white_fraction: Option<f64>,
+    pub gnss_correlation_time_s: Option<f64>,
+    pub gyro_noise_scale: Option<f64>,
+    pub accel_noise_scale: Option<f64>,
+    /// Tune the remaining parameters (default true).
+    pub self_tune: Option<bool>,
+    /// Read the vertical channel's corrections from the tape (default true).
+    pub vertical_inputs: Option<bool>,
+    /// Widen the initial uncertainty from the first fixes (default true).
+    pub initial_from_data: Option<bool>,
+    /// Initial 1σ floors: horizontal position m, velocity m/s, height m.
+    pub initial_position_m: Option<f64>,
+    pub initial_velocity_mps: Option<f64>,
+    pub initial_height_m: Option<f64>,
+    /// Fixes rejected in a row that mean a model mismatch (0: never).
+    pub mismatch_run: Option<usize>,
+}
+
+/// A `--model` file: the keys, or a `[model]` table of them.
+#[derive(Debug, Clone, serde::Deserialize)]
+#[serde(untagged)]
+enum ModelFile {
+    Table { model: ModelOverrides },
+    Keys(ModelOverrides),
+}
+
+impl ModelOverrides {
+    /// Parses a `--model` file's text (`origin` names it in errors).
+    pub fn from_toml_str(text: &str, origin: &std::path::Path) -> Result<ModelOverrides, crate::FileError> {
+        match toml::from_str::<ModelFile>(text) {
+            Ok(ModelFile::Table { model }) | Ok(ModelFile::Keys(model)) => {
+                model.check(origin)?;
+                Ok(model)
+            }
+            Err(_) => {
+                // Report the error of the plain form (it names the key).
+                let e = toml::from_str::<ModelOverrides>(text).err().map(|e| e.to_string()).unwrap_or_default();
+                Err(crate::FileError::Syntax { path: origin.to_path_buf(), detail: e })
+            }
+        }
+    }
+
+    /// Reads a `--model` file.
+    pub fn load(path: &std::path::Path) -> Result<ModelOverrides, crate::FileError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| crate::FileError::Read { path: path.to_path_buf(), detail: e.to_string() })?;
+        Self::from_toml_str(&text, path)
+    }
+
+    fn check(&self, origin: &std::path::Path) -> Result<(), crate::FileError> {
+        let values = [
+            ("gnss_variance_scale", self.gnss_variance_scale, BOUNDS[0]),
+            ("gnss_white_fraction", self.gnss_white_fraction, (0.0, 1.0)),
+            ("gnss_correlation_time_s", self.gnss_correlation_time_s, (1.0, 1e6)),
+            ("gyro_noise_scale", self.gyro_noise_scale, BOUNDS[3]),
+            ("accel_noise_scale", self.accel_noise_scale, BOUNDS[4]),
+            ("initial_position_m", self.initial_position_m, (1e-3, 1e7)),
+            ("initial_velocity_mps", self.initial_velocity_mps, (1e-5, 1e3)),
+            ("initial_height_m", self.initial_height_m, (1e-3, 1e5)),
+        ];
+        for (key, v, (lo, hi)) in values {
+            if let Some(v) = v {
+                if !(lo..=hi).contains(&v) {
+                    return Err(crate::FileError::Invalid {
+                        path: origin.to_path_buf(),
+                        detail: format!("`{key}` = {v} is outside {lo}..={hi}"),
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Applies the given values to `config` and marks the tuned ones fixed.
+    pub fn apply(&self, config: &mut ProcessConfig) {
+        let tuned = [
+            self.gnss_variance_scale,
+            self.gnss_white_fraction,
+            self.gnss_correlation_time_s,
+            self.gyro_noise_scale,
+            self.accel_noise_scale,
+        ];
+        for (k, v) in tuned.into_iter().enumerate() {
+            if let Some(v) = v {
+                set(config, k, v);
+                if !config.fixed.iter().any(|f| f == PARAMETERS[k]) {
+                    config.fixed.push(PARAMETERS[k].to_string());
+                }
+            }
+        }
+        if let Some(v) = self.self_tune {
+            config.self_tune = v;
+        }
+        if let Some(v) = self.vertical_inputs {
+            config.vertical_inputs = v;
+        }
+        if let Some(v) = self.initial_from_data {
+            config.initial_from_data = v;
+        }
+        if let Some(v) = self.initial_position_m {
+            config.initial_position_m = v;
+        }
+        if let Some(v) = self.initial_velocity_mps {
+            config.initial_velocity_mps = v;
+        }
+        if let Some(v) = self.initial_height_m {
+            config.vertical.height_p0_m = v;
+        }
+        if let Some(v) = self.mismatch_run {
+            config.mismatch_run = v;
+        }
+    }
+}
