@@ -64,13 +64,19 @@ pub struct BackwardStats {
     pub nodes: usize,
 }
 
-fn keep(est: &Estimate<f64>, filtered: &Estimate<f64>) -> EpochEstimate {
+/// What the outputs need of a smoothed estimate; `mount_var_rad2` (the IMU's mounting
+/// misalignment, `System::mount_var_rad2`) is added to the attitude variances, isotropic, so
+/// it holds in any frame.
+fn keep(est: &Estimate<f64>, filtered: &Estimate<f64>, mount_var_rad2: f64) -> EpochEstimate {
     let x = &est.x;
     let mut cov6 = [0.0; 21];
     for (a, &i) in COV6.iter().enumerate() {
         for (b, &j) in COV6.iter().enumerate().skip(a) {
             cov6[packed(a, b)] = est.p[(i, j)];
         }
+    }
+    for a in 3..6 {
+        cov6[packed(a, a)] += mount_var_rad2;
     }
     EpochEstimate {
         dpos: [x[LAT], x[LON], x[HEIGHT]],
@@ -152,7 +158,7 @@ pub fn run(
     let cps = &fwd.checkpoints;
     let Some(last) = cps.last() else { return Ok((out, stats)) };
     let mut smoothed = last.est.clone();
-    let mut later = keep(&smoothed, &last.est);
+    let mut later = keep(&smoothed, &last.est, system.mount_var_rad2);
     fill(&mut out, epochs, nodes, last.node, &later, None);
     let mut buf = StepBuffers::new();
     let mut ws = RtsWorkspace::new(&DMatrix::<f64>::identity(N, N));
@@ -180,7 +186,7 @@ pub fn run(
             let err = |source| SmoothError::Filter { time_s: nodes[i].t.as_secs_f64(), node: i, source };
             let s = ws.step(i, &chain[k], &chain[k + 1], &smoothed).map_err(err)?;
             check(&mut stats, &chain[k], &s);
-            let here = keep(&s, &chain[k]);
+            let here = keep(&s, &chain[k], system.mount_var_rad2);
             fill(&mut out, epochs, nodes, i, &here, Some((i + 1, &later)));
             later = here;
             smoothed = s;

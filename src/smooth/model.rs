@@ -4,7 +4,8 @@
 //! δv_E, ψ_E, ψ_N, ψ_A, gyro drifts, accelerometer biases, δh, δv_U, E_U, baro bias — every
 //! error *computed minus true*), then the Gauss–Markov part of the GNSS error (fix minus true
 //! antenna, m) east, north, up at [`GM_E`], [`GM_N`], [`GM_U`], and the accelerometer
-//! scale-factor errors (body x, y, z) at [`SF_X`], [`SF_Y`], [`SF_Z`]: 22. F is the extended model's at
+//! scale-factor errors (body x, y, z) at [`SF_X`], [`SF_Y`], [`SF_Z`], and the x and y
+//! accelerometers' misalignment towards z at [`MA_XZ`], [`MA_YZ`]: 24. F is the extended model's at
 //! the INS point of the node (specific force f_enu = enu_from_body · f_body), plus the INS's
 //! baro-inertial loop (δh' −= k₁(δh − b), δv_U' −= k₂(δh − b), k₁ = 2ζω, k₂ = ω² + 2g/R), plus
 //! −1/τ on the GNSS states. The INS is strapdown: gyro drifts and accelerometer biases are
@@ -42,8 +43,15 @@ pub const GM_U: usize = 18;
 pub const SF_X: usize = 19;
 pub const SF_Y: usize = 20;
 pub const SF_Z: usize = 21;
+/// Accelerometer axis misalignment: how much of the body-z specific force the x and y
+/// accelerometers see, rad (δf_x += m_xz·f_z, δf_y += m_yz·f_z). In level flight it is a tilt
+/// of the accelerometer triad, which no fix can tell from the attitude error; in a turn f_z
+/// grows by 1/cos(bank) and they part. Without it the tilt sigmas claim what the data cannot
+/// give.
+pub const MA_XZ: usize = 22;
+pub const MA_YZ: usize = 23;
 /// Size of the smoother's state.
-pub const N: usize = 22;
+pub const N: usize = 24;
 
 /// Writes into rows `north`, `east`, `up` of `h` the sensitivity of a point held at the ENU
 /// offset `lever_enu_m` from the IMU point to the position error (metres per radian of latitude
@@ -149,6 +157,11 @@ pub struct System {
     pub lever_arm_flu_m: Vector3<f64>,
     /// Configured sigmas when a fix has no covariance: horizontal, vertical, m.
     pub sigma_default_m: (f64, f64),
+    /// Variance of the IMU's mounting misalignment to the body frame, rad² per axis (the
+    /// LASERNAV II gyro misalignment figure): a constant attitude offset no fix can see —
+    /// the INS navigates in its sensors' frame — so it is added to the reported attitude
+    /// covariance, not estimated.
+    pub mount_var_rad2: f64,
     /// The INS's own vertical-channel corrections read from the tape (`smooth::inputs`);
     /// when present they replace the modelled baro loop.
     pub inputs: Option<VerticalInputs>,
@@ -205,6 +218,7 @@ impl System {
             q,
             lever_arm_flu_m: Vector3::from(gnss.lever_arm_flu_m),
             sigma_default_m: (sh, sv),
+            mount_var_rad2: (config.lasernav.gyro.misalignment_urad * 1e-6).powi(2),
             inputs,
         }
     }
@@ -228,6 +242,9 @@ impl System {
         for (i, ppm) in [(SF_X, a.scale_factor_x_ppm), (SF_Y, a.scale_factor_y_ppm), (SF_Z, a.scale_factor_z_ppm)] {
             p[(i, i)] = (ppm * 1e-6).powi(2);
         }
+        for (i, urad) in [(MA_XZ, a.orthogonality_x_urad), (MA_YZ, a.orthogonality_y_urad)] {
+            p[(i, i)] = (urad * 1e-6).powi(2);
+        }
         p
     }
 
@@ -250,6 +267,8 @@ impl System {
             for (j, sf) in [SF_X, SF_Y, SF_Z].into_iter().enumerate() {
                 f[(v, sf)] = c[(i, j)] * f_body[j];
             }
+            f[(v, MA_XZ)] = c[(i, 0)] * f_body[2];
+            f[(v, MA_YZ)] = c[(i, 1)] * f_body[2];
         }
         Ok(f)
     }
