@@ -5,8 +5,10 @@
 //! The data path, one file per step: `scenario.rs` reads and checks the scenario and the plan
 //! it flies; `path.rs` lays out the ground track in the plan's tangent plane (transit, rows,
 //! turns of the planned duration); `motion.rs` turns it into the true aircraft state (gusts,
-//! crab, roll and pitch, specific force and body rates); `ins_error.rs` propagates the LASERNAV
-//! II error model from seeded instrument errors; `gnss.rs` makes the 1 Hz antenna fixes;
+//! crab, roll and pitch, specific force and body rates); `imu.rs` corrupts the true IMU with
+//! seeded sensor errors and `strapdown.rs` mechanizes it into the recorded INS solution (the
+//! default), while `ins_error.rs` propagates the linear LASERNAV II error model instead
+//! (`[ins] errors = "linear"`); `gnss.rs` makes the 1 Hz antenna fixes;
 //! `scene.rs` is the procedural ground with its retroreflectors and `scanner.rs` ray-casts the
 //! scan lines onto it; `truth.rs` holds the truth table and `run.rs` writes everything.
 //!
@@ -16,6 +18,7 @@
 //! whole tape in memory.
 
 pub mod gnss;
+pub mod imu;
 pub mod ins_error;
 pub mod motion;
 pub mod path;
@@ -24,6 +27,7 @@ pub mod scanner;
 pub mod scenario;
 pub mod scene;
 pub mod sections;
+pub mod strapdown;
 pub mod truth;
 
 use std::path::PathBuf;
@@ -80,6 +84,12 @@ pub mod domain {
     pub const SCENE: u64 = 5;
     /// Sensor noise of one scan line (index = line).
     pub const SCANNER_NOISE: u64 = 6;
+    /// Strapdown INS: the IMU's fixed errors (index 0) and the alignment residuals (index 1).
+    pub const IMU_ERRORS: u64 = 7;
+    /// Strapdown INS: the IMU's white noise and in-run processes (index 0).
+    pub const IMU_NOISE: u64 = 8;
+    /// Strapdown INS: the barometer's Gauss–Markov error (index 0).
+    pub const BARO: u64 = 9;
 }
 
 /// SplitMix64's finalizer: a bijective mix of 64 bits.

@@ -1,4 +1,5 @@
-//! Running a scenario: lay out the path, propagate the INS errors, then stream the flight in
+//! Running a scenario: lay out the path, set up the INS (the strapdown navigator flying an
+//! erroneous IMU, or the linear error model's sample function), then stream the flight in
 //! blocks of simulated time — INS epochs, GNSS fixes and scan lines (rendered in parallel,
 //! each line from its own noise stream) merged in stamp order into the tape — while the truth
 //! table grows; finally the truth table, the survey, the plan flown and a flight summary.
@@ -14,12 +15,13 @@ use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 use rayon::prelude::*;
 
 use super::gnss::Receiver;
-use super::ins_error::{sample, InsErrorModel, Propagation};
+use super::ins_error::{sample, ErrorSample, InsErrorModel, Propagation};
 use super::motion::{euler_deg, imu_means, Gusts, Motion, TruthState};
 use super::path::{FlightPath, PathDesign, SegmentKind};
 use super::scanner::Scanner;
-use super::scenario::{CompressionKey, Scenario};
+use super::scenario::{CompressionKey, InsErrorsKey, Scenario};
 use super::scene::Scene;
+use super::strapdown::{StrapdownConfig, StrapdownIns};
 use super::truth::{TruthRow, TruthTable};
 use super::{domain, SimError};
 use crate::export::atomic::write_atomic;
@@ -120,6 +122,115 @@ pub fn knots(m: &Motion, model: &InsErrorModel, epochs: u64) -> Vec<NavPoint3> {
     (0..n).map(|k| nav_point(&m.state((k as f64 + 0.5) * model.step_s))).collect()
 }
 
+/// What the tape records at one INS epoch, and the truth there.
+#[derive(Debug, Clone)]
+pub struct InsOutput {
+    pub truth: TruthState,
+    /// Mean measured body rate and specific force over the output interval, body FLU.
+    pub rate_body_radps: Vector3<f64>,
+    pub force_body_mps2: Vector3<f64>,
+    /// The INS's attitude, position and velocity.
+    pub enu_from_body: UnitQuaternion<f64>,
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    pub height_m: f64,
+    pub vel_enu_mps: Vector3<f64>,
+}
+
+/// The source of the recorded INS solution (`[ins] errors`).
+#[allow(clippy::large_enum_variant)]
+pub enum InsSource<'a> {
+    /// Truth + a sample function of the linear error model.
+    Linear {
+        model: InsErrorModel,
+        errors: ErrorSample,
+        motion: &'a Motion,
+        seed: u64,
+        before: Option<TruthState>,
+        noise_cache: (usize, Vec<[f64; 6]>),
+    },
+    /// A strapdown navigator mechanizing an erroneous IMU.
+    Strapdown(StrapdownIns<'a>),
+}
+
+impl<'a> InsSource<'a> {
+    /// The INS of scenario `s` over `epochs` output epochs.
+    pub fn new(s: &Scenario, motion: &'a Motion, seed: u64, epochs: u64) -> Result<InsSource<'a>, SimError> {
+        Ok(match s.ins.errors {
+            InsErrorsKey::Strapdown => InsSource::Strapdown(StrapdownIns::new(motion, &StrapdownConfig::new(s), seed)),
+            InsErrorsKey::Linear => {
+                let model = InsErrorModel::new(s);
+                let knot_points = knots(motion, &model, epochs);
+                let propagation = Propagation::new(&model, &knot_points)?;
+                let errors = sample(&model, &propagation, &nav_point(&motion.state(0.0)), seed)?;
+                InsSource::Linear { model, errors, motion, seed, before: None, noise_cache: (usize::MAX, Vec::new()) }
+            }
+        })
+    }
+
+    /// The output of epoch `epoch` at `t_ns` (epochs in order, `dt_ns` apart).
+    pub fn epoch(&mut self, epoch: u64, t_ns: i64, dt_ns: i64) -> InsOutput {
+        match self {
+            InsSource::Strapdown(ins) => {
+                let e = ins.next_epoch();
+                debug_assert_eq!(e.t_ns, t_ns);
+                InsOutput {
+                    truth: e.truth,
+                    rate_body_radps: e.rate_body_radps,
+                    force_body_mps2: e.force_body_mps2,
+                    enu_from_body: e.nav.enu_from_body,
+                    lat_deg: e.nav.lat_rad.to_degrees(),
+                    lon_deg: e.nav.lon_rad.to_degrees(),
+                    height_m: e.nav.height_m,
+                    vel_enu_mps: e.nav.vel_enu_mps,
+                }
+            }
+            InsSource::Linear { model, errors, motion, seed, before, noise_cache } => {
+                let half_dt_s = dt_ns as f64 * 0.5e-9;
+                let m = epoch as usize;
+                let t_s = t_ns as f64 * 1e-9;
+                let start = match before.take() {
+                    Some(b) => b,
+                    None => motion.state(-half_dt_s),
+                };
+                let mid = motion.state(t_s);
+                let after = motion.state(t_s + half_dt_s);
+                let (rate_body, force_body) = imu_means(&start, &mid, &after);
+                *before = Some(after);
+                let x = errors.at_epoch(model, m);
+                let k = m / model.epochs_per_step;
+                if noise_cache.0 != k {
+                    *noise_cache = (k, model.step_noise(*seed, k));
+                }
+                let n = noise_cache.1[m % model.epochs_per_step];
+                let body_from_enu = mid.enu_from_body.transpose();
+                // Strapdown: drifts and biases in body axes, the white noise drawn in E, N, U.
+                let gyro = rate_body
+                    + Vector3::new(x[DRIFT_E], x[DRIFT_N], x[DRIFT_A])
+                    + body_from_enu * Vector3::new(n[0], n[1], n[2]);
+                let accel = force_body
+                    + Vector3::new(x[ACC_E], x[ACC_N], x[ACC_U])
+                    + body_from_enu * Vector3::new(n[3], n[4], n[5]);
+                let psi = Vector3::new(x[PSI_E], x[PSI_N], x[PSI_A]);
+                let reported: Matrix3<f64> = Rotation3::new(-psi).matrix() * mid.enu_from_body;
+                let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(reported));
+                let g = mid.geodetic;
+                let v = mid.velocity_enu_mps;
+                InsOutput {
+                    truth: mid,
+                    rate_body_radps: gyro,
+                    force_body_mps2: accel,
+                    enu_from_body: q,
+                    lat_deg: g.lat_deg + x[LAT].to_degrees(),
+                    lon_deg: g.lon_deg + x[LON].to_degrees(),
+                    height_m: g.height_m + x[HEIGHT],
+                    vel_enu_mps: Vector3::new(v.x + x[VE], v.y + x[VN], v.z + x[VU]),
+                }
+            }
+        }
+    }
+}
+
 fn compression(c: CompressionKey) -> Compression {
     match c {
         CompressionKey::None => Compression::None,
@@ -140,10 +251,7 @@ pub fn simulate(s: &Scenario, seed: u64, out_dir: &Path) -> Result<SimReport, Si
     let end_ns = (duration_s * 1e9).round() as i64;
     let epochs = (end_ns / dt_ns) as u64 + 1;
 
-    let ins = InsErrorModel::new(s);
-    let knot_points = knots(&motion, &ins, epochs);
-    let propagation = Propagation::new(&ins, &knot_points)?;
-    let errors = sample(&ins, &propagation, &nav_point(&motion.state(0.0)), seed)?;
+    let mut ins = InsSource::new(s, &motion, seed, epochs)?;
 
     let mut receiver = Receiver::new(s, seed);
     let scanner = Scanner::new(s);
@@ -217,9 +325,6 @@ pub fn simulate(s: &Scenario, seed: u64, out_dir: &Path) -> Result<SimReport, Si
         elapsed_s: 0.0,
     };
     let mut outliers_s = Vec::new();
-    let half_dt_s = dt_ns as f64 * 0.5e-9;
-    let mut before = motion.state(-half_dt_s);
-    let mut noise_cache: (usize, Vec<[f64; 6]>) = (usize::MAX, Vec::new());
     let (mut next_epoch, mut next_fix_ns, mut next_line) = (0u64, 0i64, 0usize);
     let mut valid_fixes_ns: Vec<i64> = Vec::new();
     let mut block_start = 0i64;
@@ -263,29 +368,10 @@ pub fn simulate(s: &Scenario, seed: u64, out_dir: &Path) -> Result<SimReport, Si
         }
         // INS epochs of the block.
         while next_epoch < epochs && (next_epoch as i64) * dt_ns < block_end {
-            let m = next_epoch as usize;
             let t_ns = next_epoch as i64 * dt_ns;
-            let t_s = t_ns as f64 * 1e-9;
-            let mid = motion.state(t_s);
-            let after = motion.state(t_s + half_dt_s);
-            let (rate_body, force_body) = imu_means(&before, &mid, &after);
-            let x = errors.at_epoch(&ins, m);
-            let k = m / ins.epochs_per_step;
-            if noise_cache.0 != k {
-                noise_cache = (k, ins.step_noise(seed, k));
-            }
-            let n = noise_cache.1[m % ins.epochs_per_step];
-            let body_from_enu = mid.enu_from_body.transpose();
-            // Strapdown: drifts and biases in body axes, the white noise drawn in E, N, U.
-            let gyro = rate_body
-                + Vector3::new(x[DRIFT_E], x[DRIFT_N], x[DRIFT_A])
-                + body_from_enu * Vector3::new(n[0], n[1], n[2]);
-            let accel = force_body
-                + Vector3::new(x[ACC_E], x[ACC_N], x[ACC_U])
-                + body_from_enu * Vector3::new(n[3], n[4], n[5]);
-            let psi = Vector3::new(x[PSI_E], x[PSI_N], x[PSI_A]);
-            let reported: Matrix3<f64> = Rotation3::new(-psi).matrix() * mid.enu_from_body;
-            let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(reported));
+            let out = ins.epoch(next_epoch, t_ns, dt_ns);
+            let mid = out.truth;
+            let q = out.enu_from_body;
             let stamp = UtcNs(s.start.0 + t_ns);
             let mut unknown = [0.0; 9];
             unknown[0] = -1.0;
@@ -293,28 +379,26 @@ pub fn simulate(s: &Scenario, seed: u64, out_dir: &Path) -> Result<SimReport, Si
                 header: Header::at(stamp, "imu"),
                 orientation: Quaternion { x: q.i, y: q.j, z: q.k, w: q.w },
                 orientation_covariance: unknown,
-                angular_velocity: msg_vec(&gyro),
+                angular_velocity: msg_vec(&out.rate_body_radps),
                 angular_velocity_covariance: unknown,
-                linear_acceleration: msg_vec(&accel),
+                linear_acceleration: msg_vec(&out.force_body_mps2),
                 linear_acceleration_covariance: unknown,
             };
             let g = mid.geodetic;
             let fix = NavSatFix {
                 header: Header::at(stamp, "imu"),
                 status: NavSatStatus { status: NavSatStatus::STATUS_FIX, service: NavSatStatus::SERVICE_GPS },
-                latitude: g.lat_deg + x[LAT].to_degrees(),
-                longitude: g.lon_deg + x[LON].to_degrees(),
-                altitude: g.height_m + x[HEIGHT],
+                latitude: out.lat_deg,
+                longitude: out.lon_deg,
+                altitude: out.height_m,
                 position_covariance: [0.0; 9],
                 position_covariance_type: 0,
             };
             let v = mid.velocity_enu_mps;
+            let w = out.vel_enu_mps;
             let vel = TwistStamped {
                 header: Header::at(stamp, "enu"),
-                twist: Twist {
-                    linear: MsgVector3 { x: v.x + x[VE], y: v.y + x[VN], z: v.z + x[VU] },
-                    angular: MsgVector3::default(),
-                },
+                twist: Twist { linear: MsgVector3 { x: w.x, y: w.y, z: w.z }, angular: MsgVector3::default() },
             };
             messages.push((t_ns, 0, Body::Imu(imu.into())));
             messages.push((t_ns, 1, Body::InsFix(fix.into())));
@@ -332,7 +416,6 @@ pub fn simulate(s: &Scenario, seed: u64, out_dir: &Path) -> Result<SimReport, Si
                 heading_deg,
                 gnss_used: valid_fixes_ns.iter().any(|&f| f > prev_ns && f <= t_ns),
             });
-            before = after;
             next_epoch += 1;
         }
         // Scan lines of the block, rendered in parallel.
@@ -378,7 +461,7 @@ pub fn simulate(s: &Scenario, seed: u64, out_dir: &Path) -> Result<SimReport, Si
     let turn = motion.path.turn_figures();
     let summary = serde_json::json!({
         "scenario": s.name, "seed": seed, "start_time_s": s.start.as_secs_f64(), "duration_s": duration_s,
-        "ins_rate_hz": s.ins.rate_hz, "line_rate_hz": s.scanner.line_rate_hz, "ifov_rad": s.ifov_rad,
+        "ins_rate_hz": s.ins.rate_hz, "ins_errors": s.ins.errors, "line_rate_hz": s.scanner.line_rate_hz, "ifov_rad": s.ifov_rad,
         "rows": s.rows.clone().collect::<Vec<_>>(), "segments": segments_json,
         "turn_rate_deg_s": turn.map(|t| t.0.to_degrees()), "turn_away_s": turn.map(|t| t.1),
         "gnss": { "mode": s.gnss.mode, "sigma_horizontal_m": sigma_h, "sigma_vertical_m": sigma_v,

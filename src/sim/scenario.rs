@@ -219,6 +219,40 @@ fn resolve(
     c.positive("ins.baro_loop_radps", i.baro_loop_radps)?;
     c.within("ins.baro_loop_damping", i.baro_loop_damping, 0.05, 5.0)?;
     c.positive("ins.baro_bias_tau_s", i.baro_bias_tau_s)?;
+    c.within("ins.imu_rate_hz", i.imu_rate_hz, 2.0 * i.rate_hz, 10_000.0)?;
+    let sub_steps = i.imu_rate_hz / i.rate_hz;
+    let dt_ns = (1e9 / i.rate_hz).round();
+    if (sub_steps - sub_steps.round()).abs() > 1e-9
+        || sub_steps.round() % 2.0 != 0.0
+        || dt_ns % sub_steps.round() != 0.0
+    {
+        return Err(c.fail(
+            "ins.imu_rate_hz",
+            format!(
+                "{}: must be an even multiple of ins.rate_hz ({}) with a whole number of ns per IMU interval",
+                i.imu_rate_hz, i.rate_hz
+            ),
+        ));
+    }
+    c.within("ins.gyro_error_scale", i.gyro_error_scale, 0.0, 100.0)?;
+    c.within("ins.accel_error_scale", i.accel_error_scale, 0.0, 100.0)?;
+    for (key, v) in [
+        ("ins.gyro_in_run_sigma_dph", i.gyro_in_run_sigma_dph),
+        ("ins.accel_in_run_sigma_ug", i.accel_in_run_sigma_ug),
+        ("ins.accel_bias_ug", i.accel_bias_ug),
+        ("ins.accel_scale_factor_ppm", i.accel_scale_factor_ppm),
+        ("ins.accel_misalignment_urad", i.accel_misalignment_urad),
+        ("ins.alignment_tilt_residual_mrad", i.alignment_tilt_residual_mrad),
+        ("ins.alignment_azimuth_residual_mrad", i.alignment_azimuth_residual_mrad),
+    ] {
+        c.within(key, v, 0.0, 1000.0)?;
+    }
+    c.positive("ins.gyro_in_run_tau_s", i.gyro_in_run_tau_s)?;
+    c.positive("ins.accel_in_run_tau_s", i.accel_in_run_tau_s)?;
+    if !(2..=3).contains(&i.baro_loop_order) {
+        return Err(c.fail("ins.baro_loop_order", format!("{}: must be 2 or 3", i.baro_loop_order)));
+    }
+    c.within("ins.height_datum_offset_m", i.height_datum_offset_m, -1000.0, 1000.0)?;
     let lasernav = match &i.parameters {
         None => LasernavParams::builtin(),
         Some(p) => LasernavParams::load(&dir.join(p))?,

@@ -135,12 +135,49 @@ impl Default for WindSection {
     }
 }
 
+/// How the recorded INS solution is made.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InsErrorsKey {
+    /// A strapdown navigator mechanizing an erroneous IMU along the truth (`strapdown.rs`).
+    Strapdown,
+    /// The truth plus a sample function of the linear LASERNAV II error model
+    /// (`ins_error.rs`), for comparisons with the covariance study.
+    Linear,
+}
+
 /// `[ins]`: rate, LASERNAV II parameters, initial errors, vertical channel.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct InsSection {
     /// Output rate of `/ins/*`, Hz.
     pub rate_hz: f64,
+    /// How the INS solution is made (default: strapdown).
+    pub errors: InsErrorsKey,
+    /// Strapdown: IMU sample and mechanization rate, Hz (an even multiple of `rate_hz`).
+    pub imu_rate_hz: f64,
+    /// Strapdown: multipliers of the gyro drift terms (bias, in-run, ARW) and of the
+    /// accelerometer bias terms of the parameter file.
+    pub gyro_error_scale: f64,
+    pub accel_error_scale: f64,
+    /// Strapdown: in-run gyro drift (Gauss–Markov), 1σ °/h and correlation time s.
+    pub gyro_in_run_sigma_dph: f64,
+    pub gyro_in_run_tau_s: f64,
+    /// Strapdown: accelerometer bias (1σ µg), scale factor (1σ ppm) and misalignment (1σ µrad
+    /// per off-diagonal element), the same on the three body axes.
+    pub accel_bias_ug: f64,
+    pub accel_scale_factor_ppm: f64,
+    pub accel_misalignment_urad: f64,
+    /// Strapdown: in-run accelerometer bias (Gauss–Markov), 1σ µg and correlation time s.
+    pub accel_in_run_sigma_ug: f64,
+    pub accel_in_run_tau_s: f64,
+    /// Strapdown: alignment residuals on top of the levelling and gyrocompass errors, 1σ mrad.
+    pub alignment_tilt_residual_mrad: f64,
+    pub alignment_azimuth_residual_mrad: f64,
+    /// Strapdown: order of the baro-inertial loop (2 or 3).
+    pub baro_loop_order: u8,
+    /// Strapdown: the barometric (INS) height datum minus the ellipsoidal height, m.
+    pub height_datum_offset_m: f64,
     /// LASERNAV II parameter file, relative to the scenario (default: the committed
     /// `pipelines/lasernav-ii.toml`, embedded).
     pub parameters: Option<PathBuf>,
@@ -166,6 +203,21 @@ impl Default for InsSection {
     fn default() -> Self {
         InsSection {
             rate_hz: 50.0,
+            errors: InsErrorsKey::Strapdown,
+            imu_rate_hz: 200.0,
+            gyro_error_scale: 1.0,
+            accel_error_scale: 1.0,
+            gyro_in_run_sigma_dph: 0.002,
+            gyro_in_run_tau_s: 3600.0,
+            accel_bias_ug: 50.0,
+            accel_scale_factor_ppm: 5.0,
+            accel_misalignment_urad: 20.0,
+            accel_in_run_sigma_ug: 0.0,
+            accel_in_run_tau_s: 600.0,
+            alignment_tilt_residual_mrad: 0.01,
+            alignment_azimuth_residual_mrad: 0.1,
+            baro_loop_order: 3,
+            height_datum_offset_m: 0.0,
             parameters: None,
             error_step_s: 1.0,
             initial_position_sigma_m: 1.0,

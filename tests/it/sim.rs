@@ -12,6 +12,8 @@ use dovetail::ins::state::{HEIGHT, LAT, LON};
 use dovetail::sim::ins_error::{predicted_covariance, sample, InsErrorModel, Propagation};
 use dovetail::sim::run::{duration_s, knots, motion, nav_point, OUTPUT_FILES};
 use dovetail::sim::scanner::body_from_scanner;
+use dovetail::sim::scenario::InsErrorsKey;
+use dovetail::sim::strapdown::{StrapdownConfig, StrapdownIns};
 use dovetail::sim::{simulate, Scenario};
 use dovetail::tape::{Body, ReadOptions, Stream, Tape};
 use nalgebra::{Matrix3, Vector3};
@@ -94,7 +96,9 @@ fn read_sample(dir: &Path) -> (Tape, Vec<(Stream, i64, Body)>) {
 
 #[test]
 fn the_tape_reads_back_and_the_truth_has_the_contract_columns() {
-    let s = sample_scenario();
+    // The linear error model's INS, to compare /ins/fix − truth with its sample function.
+    let mut s = sample_scenario();
+    s.ins.errors = InsErrorsKey::Linear;
     let dir = tempfile::tempdir().unwrap();
     let report = simulate(&s, 3, dir.path()).unwrap();
     let (tape, msgs) = read_sample(dir.path());
@@ -356,4 +360,50 @@ fn malformed_scenarios_fail_naming_the_key_and_the_file() {
     let path = write(dir.path(), "turn.toml", "plan = \"plan.toml\"\n");
     let e = Scenario::load(&path).and_then(|s| simulate(&s, 1, &dir.path().join("out")).map(|_| ())).unwrap_err();
     assert!(e.to_string().contains("max_bank_deg"), "{e}");
+}
+
+#[test]
+fn the_strapdown_tape_records_the_navigator_and_the_mean_of_the_imu_samples() {
+    // The default INS: /ins/imu rates and specific force are the means of the 200 Hz
+    // erroneous IMU samples of each output interval, /ins/fix and the orientation are the
+    // navigator's solution at the stamp.
+    let s = sample_scenario();
+    assert_eq!(s.ins.errors, InsErrorsKey::Strapdown);
+    let dir = tempfile::tempdir().unwrap();
+    let report = simulate(&s, 3, dir.path()).unwrap();
+    let (_, msgs) = read_sample(dir.path());
+    let imu: Vec<_> = msgs.iter().filter_map(|m| if let Body::Imu(i) = &m.2 { Some(i) } else { None }).collect();
+    let fix: Vec<_> = msgs.iter().filter_map(|m| if let Body::InsFix(f) = &m.2 { Some(f) } else { None }).collect();
+    assert_eq!(imu.len() as u64, report.ins_epochs);
+    let m = motion(&s, 3).unwrap();
+    let cfg = StrapdownConfig::new(&s);
+    assert_eq!((cfg.sub_steps, cfg.dt_ns), (4, 20_000_000));
+    let mut ins = StrapdownIns::new(&m, &cfg, 3);
+    let mut checked = 0;
+    let mut worst_h = 0.0f64;
+    for k in 0..imu.len() {
+        let e = ins.next_epoch();
+        assert_eq!(e.samples.len(), 4);
+        let n = e.samples.len() as f64;
+        let rate = e.samples.iter().map(|x| x.rate_body_radps).sum::<Vector3<f64>>() / n;
+        let force = e.samples.iter().map(|x| x.force_body_mps2).sum::<Vector3<f64>>() / n;
+        // The samples tile the output interval centred on the stamp.
+        let t = e.t_ns as f64 * 1e-9;
+        assert!((e.samples[0].t0_s - (t - 0.01)).abs() < 1e-12 && (e.samples[2].t0_s - t).abs() < 1e-12);
+        let i = imu[k];
+        let w = Vector3::new(i.angular_velocity.x, i.angular_velocity.y, i.angular_velocity.z);
+        let f = Vector3::new(i.linear_acceleration.x, i.linear_acceleration.y, i.linear_acceleration.z);
+        assert!((w - rate).norm() <= 1e-15 && (f - force).norm() <= 1e-12, "epoch {k}: {w} vs {rate}");
+        // Measured ≠ true: the errors are there.
+        let true_rate = e.samples.iter().map(|x| x.true_rate_body_radps).sum::<Vector3<f64>>() / n;
+        assert!((w - true_rate).norm() > 0.0);
+        let q = e.nav.enu_from_body;
+        assert!((i.orientation.w - q.w).abs() < 1e-15 && (i.orientation.x - q.i).abs() < 1e-15);
+        assert!((fix[k].latitude - e.nav.lat_rad.to_degrees()).abs() < 1e-13);
+        assert!((fix[k].altitude - e.nav.height_m).abs() < 1e-9);
+        worst_h = worst_h.max((fix[k].altitude - e.truth.geodetic.height_m).abs());
+        checked += 1;
+    }
+    eprintln!("{checked} epochs checked; largest |INS − true height| {worst_h:.2} m");
+    assert!(worst_h < 4.0 * s.ins.baro_bias_sigma_m);
 }
