@@ -464,6 +464,26 @@ mod tests {
     }
 
     #[test]
+    fn over_an_hour_of_transit_the_horizontal_error_is_that_of_a_one_nmi_per_hour_ins() {
+        // Straight transit for an hour: the levelling and the gyrocompass cancel the bias and
+        // the east drift, so what is left is mainly the north drift's R·ε(t − sin ω_s t/ω_s)
+        // (≈ 540 m at 1 h for 0.004 °/h): hundreds of metres, about the 1 nmi/h class.
+        let plan = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/plan-approx-10x10-gps.toml");
+        let text = format!("plan = {plan:?}\n[flight]\ntransit_in_s = 3600.0\nduration_s = 3600.0\n");
+        let s = Scenario::from_toml_str(&text, std::path::Path::new("hour.toml")).unwrap();
+        let cfg = StrapdownConfig::new(&s);
+        for seed in [1, 2] {
+            let e = fly(&s, &cfg, seed, 3600.0);
+            eprintln!(
+                "seed {seed}, 1 h transit: horizontal {:.1} m (max {:.1}), vertical max {:.2} m, velocity max {:.3} m/s",
+                e.final_horizontal_m, e.horizontal_m, e.vertical_m, e.velocity_mps
+            );
+            assert!(e.horizontal_m > 1.0 && e.horizontal_m < 3000.0, "seed {seed}: {}", e.horizontal_m);
+            assert!(e.vertical_m < 4.0 * s.ins.baro_bias_sigma_m, "seed {seed}: {}", e.vertical_m);
+        }
+    }
+
+    #[test]
     fn the_baro_loop_poles_are_where_the_gains_put_them() {
         let l = BaroLoop::new(0.05, 0.7, 3);
         let g = 2.0 * normal_gravity_mps2(0.0, 0.0) / WGS84_A_M;

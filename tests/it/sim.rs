@@ -1,8 +1,9 @@
 //! The flight simulator (issue 4, `dovetail simulate`): byte-reproducibility from the seed (and
 //! independence of the thread count), the committed sample tape, the tape read back by
 //! dovetail's reader with the contract's truth columns, retroreflectors imaged where the
-//! survey says, INS errors consistent with the LASERNAV II model over a GNSS-free hour, and
-//! malformed scenario files.
+//! survey says, INS errors consistent with the LASERNAV II model over a GNSS-free hour (the
+//! linear model), the strapdown INS's tape recording the navigator and the mean of its IMU
+//! samples, and malformed scenario files.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -334,6 +335,11 @@ fn malformed_scenarios_fail_naming_the_key_and_the_file() {
         ("noplan.toml", "name = \"x\"\n", "plan"),
         ("missing.toml", "plan = \"nowhere.toml\"\n", "nowhere.toml"),
         ("bank.toml", "plan = \"plan.toml\"\n[flight]\nmax_bank_deg = 80.0\n", "flight.max_bank_deg"),
+        ("imu_rate.toml", "plan = \"plan.toml\"\n[ins]\nimu_rate_hz = 150.0\n", "ins.imu_rate_hz"),
+        ("ins_errors.toml", "plan = \"plan.toml\"\n[ins]\nerrors = \"quadratic\"\n", "quadratic"),
+        ("baro_order.toml", "plan = \"plan.toml\"\n[ins]\nbaro_loop_order = 4\n", "ins.baro_loop_order"),
+        ("gyro_scale.toml", "plan = \"plan.toml\"\n[ins]\ngyro_error_scale = -1.0\n", "ins.gyro_error_scale"),
+        ("ins_key.toml", "plan = \"plan.toml\"\n[ins]\ngyro_scale = 2.0\n", "gyro_scale"),
         (
             "manoeuvre_key.toml",
             "plan = \"plan.toml\"\n[flight]\nmanoeuvres = [{ t_s = 5.0, duration_s = 1.0, rol_deg = 5.0 }]\n",
