@@ -484,6 +484,45 @@ mod tests {
     }
 
     #[test]
+    fn the_alignment_levels_against_the_accelerometers_and_gyrocompasses_against_the_gyros() {
+        let s = scenario("");
+        let m = motion(&s, 1).unwrap();
+        let truth = m.state(0.0);
+        let c = truth.enu_from_body;
+        let lat = truth.geodetic.lat_deg.to_radians();
+        let a = AlignmentFigures {
+            position_m: 0.0,
+            height_m: 0.0,
+            velocity_mps: 0.0,
+            tilt_rad: 0.0,
+            azimuth_rad: 0.0,
+            from_sensor_errors: true,
+        };
+        let full = ImuErrorFigures::new(&s);
+        let mut rng = substream(1, domain::IMU_ERRORS, 1);
+        // Levelling: the INS sees the measured specific force at rest as vertical.
+        let mut accel_only = ImuErrorFigures::perfect();
+        accel_only.accel_bias_mps2 = full.accel_bias_mps2;
+        let imu = ImuErrors::draw(&accel_only, 9);
+        let est = alignment_rotation(&truth, &imu, &a, &mut rng).matrix() * c;
+        let g = normal_gravity_mps2(lat, truth.geodetic.height_m);
+        let f_body = c.transpose() * Vector3::new(0.0, 0.0, g);
+        let seen = est * (f_body + imu.accel_error_body_mps2(&f_body));
+        let bias = imu.accel_bias_body_mps2.norm();
+        assert!(bias > 1e-5 && seen.x.hypot(seen.y) < 1e-3 * bias, "{seen} for a bias of {bias}");
+        // Gyrocompassing: the measured Earth rate has no east part.
+        let mut gyro_only = ImuErrorFigures::perfect();
+        gyro_only.gyro_bias_radps = full.gyro_bias_radps;
+        let imu = ImuErrors::draw(&gyro_only, 9);
+        let est = alignment_rotation(&truth, &imu, &a, &mut rng).matrix() * c;
+        let earth = Vector3::new(0.0, EARTH_RATE_RADPS * lat.cos(), EARTH_RATE_RADPS * lat.sin());
+        let w_body = c.transpose() * earth;
+        let seen = est * (w_body + imu.gyro_error_body_radps(&w_body));
+        let drift = (c * imu.gyro_bias_body_radps).x;
+        assert!(drift.abs() > 1e-10 && seen.x.abs() < 1e-3 * drift.abs(), "{} for an east drift of {drift}", seen.x);
+    }
+
+    #[test]
     fn the_baro_loop_poles_are_where_the_gains_put_them() {
         let l = BaroLoop::new(0.05, 0.7, 3);
         let g = 2.0 * normal_gravity_mps2(0.0, 0.0) / WGS84_A_M;
