@@ -1,8 +1,9 @@
 //! The flight simulator (issue 4, `dovetail simulate`): byte-reproducibility from the seed (and
 //! independence of the thread count), the committed sample tape, the tape read back by
 //! dovetail's reader with the contract's truth columns, retroreflectors imaged where the
-//! survey says, INS errors consistent with the LASERNAV II model over a GNSS-free hour, and
-//! malformed scenario files.
+//! survey says, INS errors consistent with the LASERNAV II model over a GNSS-free hour (the
+//! linear model), the strapdown INS's tape recording the navigator and the mean of its IMU
+//! samples, and malformed scenario files.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -12,6 +13,8 @@ use dovetail::ins::state::{HEIGHT, LAT, LON};
 use dovetail::sim::ins_error::{predicted_covariance, sample, InsErrorModel, Propagation};
 use dovetail::sim::run::{duration_s, knots, motion, nav_point, OUTPUT_FILES};
 use dovetail::sim::scanner::body_from_scanner;
+use dovetail::sim::scenario::InsErrorsKey;
+use dovetail::sim::strapdown::{StrapdownConfig, StrapdownIns};
 use dovetail::sim::{simulate, Scenario};
 use dovetail::tape::{Body, ReadOptions, Stream, Tape};
 use nalgebra::{Matrix3, Vector3};
@@ -94,7 +97,9 @@ fn read_sample(dir: &Path) -> (Tape, Vec<(Stream, i64, Body)>) {
 
 #[test]
 fn the_tape_reads_back_and_the_truth_has_the_contract_columns() {
-    let s = sample_scenario();
+    // The linear error model's INS, to compare /ins/fix − truth with its sample function.
+    let mut s = sample_scenario();
+    s.ins.errors = InsErrorsKey::Linear;
     let dir = tempfile::tempdir().unwrap();
     let report = simulate(&s, 3, dir.path()).unwrap();
     let (tape, msgs) = read_sample(dir.path());
@@ -330,6 +335,11 @@ fn malformed_scenarios_fail_naming_the_key_and_the_file() {
         ("noplan.toml", "name = \"x\"\n", "plan"),
         ("missing.toml", "plan = \"nowhere.toml\"\n", "nowhere.toml"),
         ("bank.toml", "plan = \"plan.toml\"\n[flight]\nmax_bank_deg = 80.0\n", "flight.max_bank_deg"),
+        ("imu_rate.toml", "plan = \"plan.toml\"\n[ins]\nimu_rate_hz = 150.0\n", "ins.imu_rate_hz"),
+        ("ins_errors.toml", "plan = \"plan.toml\"\n[ins]\nerrors = \"quadratic\"\n", "quadratic"),
+        ("baro_order.toml", "plan = \"plan.toml\"\n[ins]\nbaro_loop_order = 4\n", "ins.baro_loop_order"),
+        ("gyro_scale.toml", "plan = \"plan.toml\"\n[ins]\ngyro_error_scale = -1.0\n", "ins.gyro_error_scale"),
+        ("ins_key.toml", "plan = \"plan.toml\"\n[ins]\ngyro_scale = 2.0\n", "gyro_scale"),
         (
             "manoeuvre_key.toml",
             "plan = \"plan.toml\"\n[flight]\nmanoeuvres = [{ t_s = 5.0, duration_s = 1.0, rol_deg = 5.0 }]\n",
@@ -356,4 +366,50 @@ fn malformed_scenarios_fail_naming_the_key_and_the_file() {
     let path = write(dir.path(), "turn.toml", "plan = \"plan.toml\"\n");
     let e = Scenario::load(&path).and_then(|s| simulate(&s, 1, &dir.path().join("out")).map(|_| ())).unwrap_err();
     assert!(e.to_string().contains("max_bank_deg"), "{e}");
+}
+
+#[test]
+fn the_strapdown_tape_records_the_navigator_and_the_mean_of_the_imu_samples() {
+    // The default INS: /ins/imu rates and specific force are the means of the 200 Hz
+    // erroneous IMU samples of each output interval, /ins/fix and the orientation are the
+    // navigator's solution at the stamp.
+    let s = sample_scenario();
+    assert_eq!(s.ins.errors, InsErrorsKey::Strapdown);
+    let dir = tempfile::tempdir().unwrap();
+    let report = simulate(&s, 3, dir.path()).unwrap();
+    let (_, msgs) = read_sample(dir.path());
+    let imu: Vec<_> = msgs.iter().filter_map(|m| if let Body::Imu(i) = &m.2 { Some(i) } else { None }).collect();
+    let fix: Vec<_> = msgs.iter().filter_map(|m| if let Body::InsFix(f) = &m.2 { Some(f) } else { None }).collect();
+    assert_eq!(imu.len() as u64, report.ins_epochs);
+    let m = motion(&s, 3).unwrap();
+    let cfg = StrapdownConfig::new(&s);
+    assert_eq!((cfg.sub_steps, cfg.dt_ns), (4, 20_000_000));
+    let mut ins = StrapdownIns::new(&m, &cfg, 3);
+    let mut checked = 0;
+    let mut worst_h = 0.0f64;
+    for k in 0..imu.len() {
+        let e = ins.next_epoch();
+        assert_eq!(e.samples.len(), 4);
+        let n = e.samples.len() as f64;
+        let rate = e.samples.iter().map(|x| x.rate_body_radps).sum::<Vector3<f64>>() / n;
+        let force = e.samples.iter().map(|x| x.force_body_mps2).sum::<Vector3<f64>>() / n;
+        // The samples tile the output interval centred on the stamp.
+        let t = e.t_ns as f64 * 1e-9;
+        assert!((e.samples[0].t0_s - (t - 0.01)).abs() < 1e-12 && (e.samples[2].t0_s - t).abs() < 1e-12);
+        let i = imu[k];
+        let w = Vector3::new(i.angular_velocity.x, i.angular_velocity.y, i.angular_velocity.z);
+        let f = Vector3::new(i.linear_acceleration.x, i.linear_acceleration.y, i.linear_acceleration.z);
+        assert!((w - rate).norm() <= 1e-15 && (f - force).norm() <= 1e-12, "epoch {k}: {w} vs {rate}");
+        // Measured ≠ true: the errors are there.
+        let true_rate = e.samples.iter().map(|x| x.true_rate_body_radps).sum::<Vector3<f64>>() / n;
+        assert!((w - true_rate).norm() > 0.0);
+        let q = e.nav.enu_from_body;
+        assert!((i.orientation.w - q.w).abs() < 1e-15 && (i.orientation.x - q.i).abs() < 1e-15);
+        assert!((fix[k].latitude - e.nav.lat_rad.to_degrees()).abs() < 1e-13);
+        assert!((fix[k].altitude - e.nav.height_m).abs() < 1e-9);
+        worst_h = worst_h.max((fix[k].altitude - e.truth.geodetic.height_m).abs());
+        checked += 1;
+    }
+    eprintln!("{checked} epochs checked; largest |INS − true height| {worst_h:.2} m");
+    assert!(worst_h < 4.0 * s.ins.baro_bias_sigma_m);
 }
