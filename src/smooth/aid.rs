@@ -109,6 +109,7 @@ mod tests {
                 enu_from_body: Some(c),
             },
             enu_from_flu: c,
+            rate_flu_radps: [0.0; 3],
         }
     }
 

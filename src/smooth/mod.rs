@@ -4,7 +4,7 @@
 //! The data path: [`ingest`] reads the INS epochs and the GNSS fixes in stamp order;
 //! [`model`] builds the error-state system along the recorded trajectory (the 16-state
 //! LASERNAV II extended model, the INS's baro-inertial loop, and three Gauss–Markov states for
-//! the correlated part of the GNSS error, three accelerometer scale factors, two misalignments: 24 states); [`forward`] runs the error-state Kalman
+//! the correlated part of the GNSS error, three accelerometer scale factors, two misalignments, the z gyro scale factor: 25 states); [`forward`] runs the error-state Kalman
 //! filter, applying each fix at its own stamp with χ² gating and keeping checkpoints only;
 //! [`backward`] is the fixed-interval RTS smoother, recomputing the predictions between
 //! checkpoints so memory stays per epoch a few dozen numbers; [`solution`] subtracts the

@@ -5,7 +5,8 @@
 //! error *computed minus true*), then the Gauss–Markov part of the GNSS error (fix minus true
 //! antenna, m) east, north, up at [`GM_E`], [`GM_N`], [`GM_U`], and the accelerometer
 //! scale-factor errors (body x, y, z) at [`SF_X`], [`SF_Y`], [`SF_Z`], and the x and y
-//! accelerometers' misalignment towards z at [`MA_XZ`], [`MA_YZ`]: 24. F is the extended model's at
+//! accelerometers' misalignment towards z at [`MA_XZ`], [`MA_YZ`], the z gyro's scale factor at
+//! [`SG_Z`]: 25. F is the extended model's at
 //! the INS point of the node (specific force f_enu = enu_from_body · f_body), plus the INS's
 //! baro-inertial loop (δh' −= k₁(δh − b), δv_U' −= k₂(δh − b), k₁ = 2ζω, k₂ = ω² + 2g/R), plus
 //! −1/τ on the GNSS states. The INS is strapdown: gyro drifts and accelerometer biases are
@@ -50,8 +51,12 @@ pub const SF_Z: usize = 21;
 /// give.
 pub const MA_XZ: usize = 22;
 pub const MA_YZ: usize = 23;
+/// Gyro scale-factor error of the body z axis, dimensionless: δω_z += s_g·ω_z. The LASERNAV II
+/// gyro is specified at 5 ppm, 16 µrad of heading per 180° turn — as much as the INS's whole
+/// heading error after alignment, so without it the turns pull the heading estimate off.
+pub const SG_Z: usize = 24;
 /// Size of the smoother's state.
-pub const N: usize = 24;
+pub const N: usize = 25;
 
 /// Writes into rows `north`, `east`, `up` of `h` the sensitivity of a point held at the ENU
 /// offset `lever_enu_m` from the IMU point to the position error (metres per radian of latitude
@@ -96,6 +101,8 @@ pub fn enu_from_flu(e: &InsEpoch) -> Matrix3<f64> {
 pub struct NodePoint {
     pub nav: NavPoint3,
     pub enu_from_flu: Matrix3<f64>,
+    /// The recorded body rate, FLU, rad/s.
+    pub rate_flu_radps: [f64; 3],
 }
 
 impl NodePoint {
@@ -113,6 +120,7 @@ impl NodePoint {
                 enu_from_body: Some(r),
             },
             enu_from_flu: r,
+            rate_flu_radps: e.gyro_flu_radps,
         }
     }
 
@@ -137,6 +145,7 @@ impl NodePoint {
                 enu_from_body: Some(enu_from_flu),
             },
             enu_from_flu,
+            rate_flu_radps: near.rate_flu_radps,
         }
     }
 }
@@ -245,6 +254,7 @@ impl System {
         for (i, urad) in [(MA_XZ, a.orthogonality_x_urad), (MA_YZ, a.orthogonality_y_urad)] {
             p[(i, i)] = (urad * 1e-6).powi(2);
         }
+        p[(SG_Z, SG_Z)] = (config.lasernav.gyro.scale_factor_ppm * 1e-6).powi(2);
         p
     }
 
@@ -269,6 +279,10 @@ impl System {
             }
             f[(v, MA_XZ)] = c[(i, 0)] * f_body[2];
             f[(v, MA_YZ)] = c[(i, 1)] * f_body[2];
+        }
+        // ψ̇ += C · e_z · s_g ω_z, as the body-fixed drifts enter.
+        for (i, psi) in [PSI_E, PSI_N, PSI_A].into_iter().enumerate() {
+            f[(psi, SG_Z)] = c[(i, 2)] * p.rate_flu_radps[2];
         }
         Ok(f)
     }

@@ -6,12 +6,15 @@
 //! (`gnss_white_fraction`, the rest is the Gauss–Markov state), that state's correlation time
 //! (`gnss_correlation_time_s`), the gyro angle random walk (`gyro_noise_scale`) and the
 //! accelerometer velocity random walk (`accel_noise_scale`). The objective is the negative
-//! log-likelihood of the innovations, ½ Σ (min(NIS, gate) + ln det S), over every fix — the
+//! log-posterior: the log-likelihood of the innovations, ½ Σ (min(NIS, gate) + ln det S),
+//! over every fix, plus a prior on the two instrument scales (the specification, a factor of
+//! 2 per σ: the GNSS fixes alone cannot tell a slow GNSS error from a noisier INS) — the
 //! NIS capped at the gate so that outliers weigh as much as a fix at the gate and no more,
 //! and rejected fixes counted so that shrinking the noise until everything is rejected does
-//! not pay. A coordinate search in the logarithm of each parameter (steps ×4, ×2, ×√2, each
-//! tried up, else down, and walked on while the objective drops, at most four steps) bounds
-//! the cost: at most 1 + 26·|parameters| forward passes (a dozen or two in practice), each at a 1-s propagation interval (the noise figures
+//! not pay. A coarse grid over the GNSS split (white fraction 0.25–0.95 × correlation time
+//! 30–1000 s, 16 passes), then a coordinate search in the logarithm of each parameter (steps
+//! ×4, ×2, ×√2, each tried up, else down, and walked on while the objective drops, at most
+//! four steps) bound the cost: at most 17 + 26·|parameters| forward passes (40–60 in practice), each at a 1-s propagation interval (the noise figures
 //! do not depend on the interpolation between fixes) over at most `WINDOW_S` of the tape.
 //!
 //! The vertical channel's baro error (σ, τ) is not among them: the smoother reads the INS's
@@ -35,7 +38,7 @@ pub const PARAMETERS: [&str; 5] =
 pub const WINDOW_S: f64 = 1800.0;
 
 /// Bounds of each parameter (the search stays inside).
-const BOUNDS: [(f64, f64); 5] = [(0.01, 1e4), (0.02, 0.98), (10.0, 7200.0), (1e-2, 1e4), (1e-2, 1e6)];
+const BOUNDS: [(f64, f64); 5] = [(0.01, 1e4), (0.02, 0.98), (20.0, 7200.0), (0.25, 16.0), (0.25, 16.0)];
 
 fn get(c: &ProcessConfig, k: usize) -> f64 {
     match k {
@@ -92,7 +95,15 @@ fn objective(
     let system = System::new(config, gnss, epochs);
     let run = forward::run(config, &system, epochs, fixes, &[])?;
     let j: f64 = run.innovations.iter().map(|i| i.nis.min(run.gate) + i.log_det_s).sum();
-    Ok(if j.is_finite() { 0.5 * j } else { f64::INFINITY })
+    // The instrument's specification as a prior on its noise (MAP, not ML): a factor of 2 is
+    // one σ. GNSS position alone cannot tell a slow GNSS error from a noisier INS — both
+    // explain the same innovations nearly equally well — and without the prior the search
+    // takes the one that makes the sigmas dishonest.
+    let prior: f64 = [config.gyro_noise_scale, config.accel_noise_scale]
+        .iter()
+        .map(|s| 0.5 * (s.ln() / std::f64::consts::LN_2).powi(2))
+        .sum();
+    Ok(if j.is_finite() { 0.5 * j + prior } else { f64::INFINITY })
 }
 
 /// Tunes `config`'s noise figures on the tape's epochs and fixes; returns the tuned
@@ -118,6 +129,33 @@ pub fn tune(
     let j0 = objective(&c, gnss, window, &window_fixes)?;
     let mut best = j0;
     if window_fixes.len() >= 30 {
+        // First the split of the GNSS error, on a coarse grid (the likelihood is nearly flat
+        // along the ridge where a slow GNSS error trades against INS noise, so a local search
+        // from the defaults can end anywhere on it), then every parameter locally.
+        let (wf_free, tau_free) = (free.contains(&1), free.contains(&2));
+        let wfs: &[f64] = if wf_free { &[0.25, 0.5, 0.75, 0.95] } else { &[f64::NAN] };
+        let taus: &[f64] = if tau_free { &[30.0, 100.0, 300.0, 1000.0] } else { &[f64::NAN] };
+        let grid_start = c.clone();
+        for &wf in wfs {
+            for &tau in taus {
+                let mut trial = grid_start.clone();
+                if wf_free {
+                    set(&mut trial, 1, wf);
+                }
+                if tau_free {
+                    set(&mut trial, 2, tau);
+                }
+                if (get(&trial, 1), get(&trial, 2)) == (get(&grid_start, 1), get(&grid_start, 2)) {
+                    continue;
+                }
+                passes += 1;
+                let j = objective(&trial, gnss, window, &window_fixes)?;
+                if j < best {
+                    best = j;
+                    c = trial;
+                }
+            }
+        }
         for step in [4.0f64, 2.0, std::f64::consts::SQRT_2] {
             for &k in &free {
                 for factor in [step, 1.0 / step] {

@@ -89,9 +89,18 @@ fn truth(n: usize) -> Vec<Epoch> {
                 nn += 0.5 * dt * SPEED_MPS * (h.cos() + hp.cos());
             }
             let roll = (SPEED_MPS * w / GRAVITY_MPS2).atan();
-            // Centripetal acceleration points right of the track (w > 0: turning right).
+            // Centripetal acceleration points right of the track (w > 0: turning right). The
+            // specific force is the physics of a flight over the rotating Earth: f = a +
+            // (2ω_ie + ω_en) × v − g, with normal gravity, so that the vertical channel of the
+            // tape is kinematically consistent (the smoother reads the INS's loop from it).
             let right = V3::new(h.cos(), -h.sin(), 0.0);
-            let f_enu = right * (SPEED_MPS * w) + V3::new(0.0, 0.0, GRAVITY_MPS2);
+            let lat = LAT0_DEG.to_radians() + nn / m_lat;
+            let omega = 7.292_115e-5;
+            let w_ie = V3::new(0.0, omega * lat.cos(), omega * lat.sin());
+            let n_h = m_lon / LAT0_DEG.to_radians().cos();
+            let w_en = V3::new(-v.y / m_lat, v.x / n_h, v.x * lat.tan() / n_h);
+            let g = dovetail::geo::normal_gravity_mps2(lat, H0_M);
+            let f_enu = right * (SPEED_MPS * w) + (2.0 * w_ie + w_en).cross(&v) + V3::new(0.0, 0.0, g);
             Epoch {
                 lat: LAT0_DEG.to_radians() + nn / m_lat,
                 lon: LON0_DEG.to_radians() + e / m_lon,
