@@ -96,6 +96,9 @@ pub struct ProcessConfig {
     /// Widen the initial position and velocity uncertainty to what the first GNSS fixes say
     /// of the INS (the configured figures stay the floor; `forward::initial_from_fixes`).
     pub initial_from_data: bool,
+    /// Multiplier of the data sheet's 1σ of the instrument errors (gyro drifts, accelerometer
+    /// biases, scale factors, misalignments) in the initial covariance.
+    pub instrument_prior_scale: f64,
     /// Multipliers of the noise the filter assumes (variances): the GNSS fix covariance as the
     /// tape gives it, the gyro angle random walk, the accelerometer velocity random walk (all
     /// three axes). `smooth::tune` estimates them from the tape when `self_tune` is on.
@@ -137,6 +140,7 @@ impl Default for ProcessConfig {
             use_retro: false,
             retro_passes: 2,
             vertical_inputs: true,
+            instrument_prior_scale: 1.0,
             gnss_variance_scale: 1.0,
             gyro_noise_scale: 1.0,
             accel_noise_scale: 1.0,

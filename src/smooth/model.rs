@@ -189,7 +189,13 @@ impl System {
     /// the tape's `epochs`: with `config.vertical_inputs`, the vertical channel's corrections
     /// are read from them and the baro loop is not modelled.
     pub fn new(config: &ProcessConfig, gnss: &GnssSetup, epochs: &[InsEpoch]) -> Self {
-        let model = ExtendedModel::new(&config.lasernav, config.vertical);
+        let mut model = ExtendedModel::new(&config.lasernav, config.vertical);
+        // The data sheet's 1σ widened by `instrument_prior_scale`: another lab's unit of the same
+        // grade can be a few times off it, and the turns and fixes pin the biases anyway.
+        let k = config.instrument_prior_scale;
+        model.horizontal.drift_p0_radps = model.horizontal.drift_p0_radps.map(|v| v * k);
+        model.horizontal.acc_bias_p0_mps2 = model.horizontal.acc_bias_p0_mps2.map(|v| v * k);
+        model.acc_bias_up_p0_mps2 *= k;
         let inputs = config.vertical_inputs.then(|| VerticalInputs::from_epochs(epochs)).flatten();
         let (k1_per_s, k2_per_s2) = match (config.baro_loop, &inputs) {
             (Some((w, zeta)), None) => (2.0 * zeta * w, w * w + 2.0 * GRAVITY_MPS2 / EARTH_RADIUS_M),
@@ -248,13 +254,14 @@ impl System {
             p[(i, i)] = self.gm_sigma_m[k].powi(2);
         }
         let a = &config.lasernav.accelerometer;
+        let k = config.instrument_prior_scale;
         for (i, ppm) in [(SF_X, a.scale_factor_x_ppm), (SF_Y, a.scale_factor_y_ppm), (SF_Z, a.scale_factor_z_ppm)] {
-            p[(i, i)] = (ppm * 1e-6).powi(2);
+            p[(i, i)] = (k * ppm * 1e-6).powi(2);
         }
         for (i, urad) in [(MA_XZ, a.orthogonality_x_urad), (MA_YZ, a.orthogonality_y_urad)] {
-            p[(i, i)] = (urad * 1e-6).powi(2);
+            p[(i, i)] = (k * urad * 1e-6).powi(2);
         }
-        p[(SG_Z, SG_Z)] = (config.lasernav.gyro.scale_factor_ppm * 1e-6).powi(2);
+        p[(SG_Z, SG_Z)] = (k * config.lasernav.gyro.scale_factor_ppm * 1e-6).powi(2);
         p
     }
 

@@ -8,6 +8,7 @@ mod ins;
 mod kf;
 mod pipeline;
 mod plan;
+mod robust;
 mod sim;
 mod smooth;
 mod study;
