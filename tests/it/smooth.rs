@@ -501,16 +501,20 @@ fn the_simulators_30_minute_survey_meets_the_accuracy_targets_with_honest_sigmas
     let (rms, hor, nees) = truth_figures(&r);
     let ins = unaided_attitude_rms(&tape, &truth);
     eprintln!(
-        "simulator tape: horizontal {hor:.4} m, up {:.4} m, r/p/h {:?} deg; unaided {ins:?}; NEES {nees:.3}",
+        "simulator tape: horizontal {hor:.4} m, up {:.4} m, r/p/h {:?} deg; unaided {ins:?}; NEES {nees:.3}; velocity {}",
         rms[2],
-        &rms[3..]
+        &rms[3..],
+        r["truth"]["comparison"]["velocity_rms_mps"]
     );
-    // Measured on seed 7: horizontal 3.0 cm, vertical 6.4 cm, roll/pitch 0.00011/0.00013°,
-    // heading 0.0010°, NEES in band 95.3 %.
+    // Measured on seed 7 (strapdown INS since issue 14): see the closing note of issue 14.
     assert!(hor <= 0.05 && rms[2] <= 0.08, "position RMS horizontal {hor} m, vertical {} m", rms[2]);
     assert!(rms[3] <= 0.0025 && rms[4] <= 0.0025 && rms[5] <= 0.005, "attitude RMS {:?} deg", &rms[3..]);
+    // Half the unaided INS's error, or within 3σ of what the smoother reports it cannot tell
+    // (a body-fixed tilt against the accelerometer bias and misalignment; `robust::check`).
+    let sigma = super::robust::attitude_sigmas(&out.join("trajectory.parquet"));
     for k in 0..3 {
-        assert!(rms[3 + k] <= 0.5 * ins[k], "attitude {k}: smoothed {} vs unaided {}", rms[3 + k], ins[k]);
+        let bound = (0.5 * ins[k]).max(3.0 * sigma[k]);
+        assert!(rms[3 + k] <= bound, "attitude {k}: smoothed {} vs unaided {}, σ {}", rms[3 + k], ins[k], sigma[k]);
     }
     assert!(nees >= 0.9, "NEES in band on {nees} of epochs");
     let gaps = r["gaps"].as_array().unwrap();
