@@ -74,7 +74,12 @@ pub fn run(a: &ProcessArgs) -> anyhow::Result<i32> {
         anyhow::bail!("--aid none cannot be combined with other aiding (give e.g. --aid gnss,retro or --aid none)");
     }
     if let Some(p) = &a.model {
-        crate::smooth::tune::ModelOverrides::load(p)?.apply(&mut config);
+        let overrides = crate::smooth::tune::ModelOverrides::load(p)?;
+        if let (Some(params), None) = (&overrides.params, &a.lasernav) {
+            let dir = p.parent().unwrap_or(std::path::Path::new("."));
+            config.lasernav = crate::ins::params::LasernavParams::load(&dir.join(params))?;
+        }
+        overrides.apply(&mut config);
     }
     if a.no_tune {
         config.self_tune = false;

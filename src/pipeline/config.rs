@@ -61,12 +61,9 @@ pub struct Topics {
     pub scanner_line: Option<String>,
 }
 
-#[derive(Debug, Clone, Default, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct ModelSection {
-    /// LASERNAV II parameter file (default: the committed pipelines/lasernav-ii.toml values).
-    pub params: Option<PathBuf>,
-}
+/// `[model]`: the LASERNAV II parameter file and the smoother's noise and robustness figures
+/// to fix (`smooth::tune::ModelOverrides`, the keys of `dovetail process --model`).
+pub type ModelSection = crate::smooth::tune::ModelOverrides;
 
 #[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
@@ -204,6 +201,9 @@ impl Pipeline {
                 "aiding.gate_probability",
                 format!("is {}; give a probability in (0, 1)", config.aiding.gate_probability),
             ));
+        }
+        if let Some((key, what)) = config.model.out_of_range() {
+            return Err(invalid(&format!("model.{key}"), what));
         }
         if config.aiding.retro && config.inputs.survey.is_none() {
             return Err(invalid(

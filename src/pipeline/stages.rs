@@ -58,6 +58,7 @@ fn process_config(p: &Pipeline, tape: &Path) -> Result<ProcessConfig, PipelineEr
         config.lasernav =
             LasernavParams::load(&p.resolve(params)).map_err(|e| stage_err(tape, "smooth")(e.to_string()))?;
     }
+    p.config.model.apply(&mut config);
     config.use_gnss = p.config.aiding.gnss;
     config.use_retro = p.config.aiding.retro;
     config.gate_probability = 1.0 - p.config.aiding.gate_probability;

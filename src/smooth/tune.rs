@@ -14,8 +14,10 @@
 //! not pay. A coarse grid over the GNSS split (white fraction 0.25–0.95 × correlation time
 //! 30–1000 s, 16 passes), then a coordinate search in the logarithm of each parameter (steps
 //! ×4, ×2, ×√2, each tried up, else down, and walked on while the objective drops, at most
-//! four steps) bound the cost: at most 17 + 26·|parameters| forward passes (40–60 in practice), each at a 1-s propagation interval (the noise figures
-//! do not depend on the interpolation between fixes) over at most `WINDOW_S` of the tape.
+//! four steps) bound the cost: at most 17 + 26·|parameters| forward passes (40–60 in
+//! practice), each with nodes at the fixes only (a 10-s propagation interval: the noise
+//! figures do not depend on the propagation between fixes seconds apart) over at most
+//! `WINDOW_S` (10 minutes) of the tape — as many fixes as five parameters need.
 //!
 //! The vertical channel's baro error (σ, τ) is not among them: the smoother reads the INS's
 //! baro-loop corrections from the tape (`smooth::inputs`) and needs no barometer model.
@@ -35,7 +37,7 @@ pub const PARAMETERS: [&str; 5] =
     ["gnss_variance_scale", "gnss_white_fraction", "gnss_correlation_time_s", "gyro_noise_scale", "accel_noise_scale"];
 
 /// Longest stretch of the tape the tuning passes run over, s (from the first fix).
-pub const WINDOW_S: f64 = 1800.0;
+pub const WINDOW_S: f64 = 600.0;
 
 /// Bounds of each parameter (the search stays inside).
 const BOUNDS: [(f64, f64); 5] = [(0.01, 1e4), (0.02, 0.98), (20.0, 7200.0), (0.25, 16.0), (0.25, 16.0)];
@@ -122,7 +124,9 @@ pub fn tune(
     let (t0, t1) = (window[0].t, window[window.len() - 1].t);
     let window_fixes: Vec<GnssFix> = fixes.iter().filter(|f| f.t >= t0 && f.t <= t1).copied().collect();
     let mut c = config.clone();
-    c.propagation_interval_s = c.propagation_interval_s.max(1.0);
+    // Nodes at the fixes only (the fixes are seconds apart; the noise figures do not depend on
+    // the propagation between them).
+    c.propagation_interval_s = c.propagation_interval_s.max(10.0);
     let free: Vec<usize> =
         (0..PARAMETERS.len()).filter(|&k| !config.fixed.iter().any(|f| f == PARAMETERS[k])).collect();
     let mut passes = 1;
@@ -235,6 +239,9 @@ pub fn tune(
 #[derive(Debug, Clone, Default, PartialEq, serde::Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct ModelOverrides {
+    /// LASERNAV II parameter file, relative to the file that names it (default: the committed
+    /// pipelines/lasernav-ii.toml values). Read by the caller, not by [`Self::apply`].
+    pub params: Option<std::path::PathBuf>,
     pub gnss_variance_scale: Option<f64>,
     pub gnss_white_fraction: Option<f64>,
     pub gnss_correlation_time_s: Option<f64>,
@@ -286,6 +293,16 @@ impl ModelOverrides {
     }
 
     fn check(&self, origin: &std::path::Path) -> Result<(), crate::FileError> {
+        match self.out_of_range() {
+            Some((key, detail)) => {
+                Err(crate::FileError::Invalid { path: origin.to_path_buf(), detail: format!("`{key}` {detail}") })
+            }
+            None => Ok(()),
+        }
+    }
+
+    /// The first value outside its range: the key and what is wrong.
+    pub fn out_of_range(&self) -> Option<(&'static str, String)> {
         let values = [
             ("gnss_variance_scale", self.gnss_variance_scale, BOUNDS[0]),
             ("gnss_white_fraction", self.gnss_white_fraction, (0.0, 1.0)),
@@ -296,17 +313,9 @@ impl ModelOverrides {
             ("initial_velocity_mps", self.initial_velocity_mps, (1e-5, 1e3)),
             ("initial_height_m", self.initial_height_m, (1e-3, 1e5)),
         ];
-        for (key, v, (lo, hi)) in values {
-            if let Some(v) = v {
-                if !(lo..=hi).contains(&v) {
-                    return Err(crate::FileError::Invalid {
-                        path: origin.to_path_buf(),
-                        detail: format!("`{key}` = {v} is outside {lo}..={hi}"),
-                    });
-                }
-            }
-        }
-        Ok(())
+        values.into_iter().find_map(|(key, v, (lo, hi))| {
+            v.filter(|v| !(lo..=hi).contains(v)).map(|v| (key, format!("= {v} is outside {lo}..={hi}")))
+        })
     }
 
     /// Applies the given values to `config` and marks the tuned ones fixed.
