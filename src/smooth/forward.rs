@@ -21,7 +21,7 @@ use super::aid::{self, RetroFix};
 use super::ingest::{GnssFix, InsEpoch};
 use super::model::{Measurement, NodePoint, System, N};
 use super::{chi2_quantile, ProcessConfig, SmoothError};
-use crate::ins::state::{ACC_U, HEIGHT, LAT, LON, VE, VN, VU};
+use crate::ins::state::{ACC_U, HEIGHT, LAT, LON, PSI_A, VE, VN, VU};
 
 /// No index.
 pub const NONE: u32 = u32::MAX;
@@ -288,7 +288,8 @@ pub fn stride(config: &ProcessConfig, epochs: &[InsEpoch]) -> usize {
 /// The initial uncertainty the first GNSS fixes call for: the configured P0 with the position
 /// variance widened to (2·|median innovation| of the first five fixes)² per axis, and the
 /// velocity variance to (2·|drift|)², the drift being the change of the median innovation
-/// from those fixes to the fixes 20–30 s later, over the time between. Medians, so an outlier
+/// from those fixes to the fixes 20–30 s later, over the time between, and the azimuth
+/// variance to (2·|horizontal drift| / speed)² (a heading error turns the velocity). Medians, so an outlier
 /// among the first fixes does not widen the prior (and is still rejected).
 pub fn initial_from_fixes(system: &System, epochs: &[InsEpoch], fixes: &[GnssFix], p: &mut DMatrix<f64>) {
     let (first, last) = (epochs[0].t, epochs[epochs.len() - 1].t);
@@ -317,9 +318,17 @@ pub fn initial_from_fixes(system: &System, epochs: &[InsEpoch], fixes: &[GnssFix
     if !later.is_empty() {
         let (z1, t1) = median(&later);
         if t1 > t0 {
+            let drift: Vec<f64> = (0..3).map(|k| (z1[k] - z0[k]) / (t1 - t0)).collect();
             for (k, s) in [VN, VE, VU].into_iter().enumerate() {
-                let v = (2.0 * (z1[k] - z0[k]) / (t1 - t0)).powi(2);
-                p[(s, s)] = p[(s, s)].max(v);
+                p[(s, s)] = p[(s, s)].max((2.0 * drift[k]).powi(2));
+            }
+            // A horizontal velocity error of an INS in motion is mostly its heading error
+            // turning the velocity (δv ≈ ψ_A × v): widen the azimuth to what it implies.
+            let [ve, vn, _] = epochs[0].v_enu_mps;
+            let speed = ve.hypot(vn);
+            if speed > 10.0 {
+                let psi_a = 2.0 * drift[0].hypot(drift[1]) / speed;
+                p[(PSI_A, PSI_A)] = p[(PSI_A, PSI_A)].max(psi_a * psi_a);
             }
         }
     }

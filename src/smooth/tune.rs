@@ -4,8 +4,10 @@
 //! The parameters ([`PARAMETERS`]) are multipliers of variances (and one time constant): the
 //! GNSS fix covariance as the tape gives it (`gnss_variance_scale`), the white share of it
 //! (`gnss_white_fraction`, the rest is the Gauss–Markov state), that state's correlation time
-//! (`gnss_correlation_time_s`), the gyro angle random walk (`gyro_noise_scale`) and the
-//! accelerometer velocity random walk (`accel_noise_scale`). The objective is the negative
+//! (`gnss_correlation_time_s`), the gyro angle random walk (`gyro_noise_scale`), the
+//! accelerometer velocity random walk (`accel_noise_scale`) and the initial 1σ of the
+//! instrument errors against the data sheet (`instrument_prior_scale`: a tactical unit
+//! processed with a navigation-grade file needs ×100). The objective is the negative
 //! log-posterior: the log-likelihood of the innovations, ½ Σ (min(NIS, gate) + ln det S),
 //! over every fix, plus a prior on the two instrument scales (the specification, a factor of
 //! 2 per σ: the GNSS fixes alone cannot tell a slow GNSS error from a noisier INS) — the
@@ -33,14 +35,20 @@ use super::model::System;
 use super::{ProcessConfig, SmoothError};
 
 /// The tuned parameters, by the names the `[model]` table and the report use.
-pub const PARAMETERS: [&str; 5] =
-    ["gnss_variance_scale", "gnss_white_fraction", "gnss_correlation_time_s", "gyro_noise_scale", "accel_noise_scale"];
+pub const PARAMETERS: [&str; 6] = [
+    "gnss_variance_scale",
+    "gnss_white_fraction",
+    "gnss_correlation_time_s",
+    "gyro_noise_scale",
+    "accel_noise_scale",
+    "instrument_prior_scale",
+];
 
 /// Longest stretch of the tape the tuning passes run over, s (from the first fix).
 pub const WINDOW_S: f64 = 600.0;
 
 /// Bounds of each parameter (the search stays inside).
-const BOUNDS: [(f64, f64); 5] = [(0.01, 1e4), (0.02, 0.98), (20.0, 7200.0), (0.25, 16.0), (0.25, 16.0)];
+const BOUNDS: [(f64, f64); 6] = [(0.01, 1e4), (0.02, 0.98), (20.0, 7200.0), (0.25, 1e4), (0.25, 1e4), (1.0, 1e3)];
 
 fn get(c: &ProcessConfig, k: usize) -> f64 {
     match k {
@@ -48,7 +56,8 @@ fn get(c: &ProcessConfig, k: usize) -> f64 {
         1 => c.gnss_white_fraction,
         2 => c.gnss_correlation_time_s,
         3 => c.gyro_noise_scale,
-        _ => c.accel_noise_scale,
+        4 => c.accel_noise_scale,
+        _ => c.instrument_prior_scale,
     }
 }
 
@@ -59,7 +68,8 @@ fn set(c: &mut ProcessConfig, k: usize, v: f64) {
         1 => c.gnss_white_fraction = v,
         2 => c.gnss_correlation_time_s = v,
         3 => c.gyro_noise_scale = v,
-        _ => c.accel_noise_scale = v,
+        4 => c.accel_noise_scale = v,
+        _ => c.instrument_prior_scale = v,
     }
 }
 
@@ -101,7 +111,7 @@ fn objective(
     // one σ. GNSS position alone cannot tell a slow GNSS error from a noisier INS — both
     // explain the same innovations nearly equally well — and without the prior the search
     // takes the one that makes the sigmas dishonest.
-    let prior: f64 = [config.gyro_noise_scale, config.accel_noise_scale]
+    let prior: f64 = [config.gyro_noise_scale, config.accel_noise_scale, config.instrument_prior_scale.sqrt()]
         .iter()
         .map(|s| 0.5 * (s.ln() / std::f64::consts::LN_2).powi(2))
         .sum();
@@ -247,6 +257,8 @@ pub struct ModelOverrides {
     pub gnss_correlation_time_s: Option<f64>,
     pub gyro_noise_scale: Option<f64>,
     pub accel_noise_scale: Option<f64>,
+    /// Multiplier of the data sheet's instrument-error 1σ (default 1; tuned).
+    pub instrument_prior_scale: Option<f64>,
     /// Tune the remaining parameters (default true).
     pub self_tune: Option<bool>,
     /// Read the vertical channel's corrections from the tape (default true).
@@ -309,6 +321,7 @@ impl ModelOverrides {
             ("gnss_correlation_time_s", self.gnss_correlation_time_s, (1.0, 1e6)),
             ("gyro_noise_scale", self.gyro_noise_scale, BOUNDS[3]),
             ("accel_noise_scale", self.accel_noise_scale, BOUNDS[4]),
+            ("instrument_prior_scale", self.instrument_prior_scale, BOUNDS[5]),
             ("initial_position_m", self.initial_position_m, (1e-3, 1e7)),
             ("initial_velocity_mps", self.initial_velocity_mps, (1e-5, 1e3)),
             ("initial_height_m", self.initial_height_m, (1e-3, 1e5)),
@@ -326,6 +339,7 @@ impl ModelOverrides {
             self.gnss_correlation_time_s,
             self.gyro_noise_scale,
             self.accel_noise_scale,
+            self.instrument_prior_scale,
         ];
         for (k, v) in tuned.into_iter().enumerate() {
             if let Some(v) = v {
