@@ -278,3 +278,95 @@ fn grid_low_baro_error_long_tau_poor_gyros_coarse_white_gnss() {
 fn grid_another_mixture() {
     grid_point("grid-6", Point(4.0, 1000.0, 5.0, 2.0, 0.07, 0.75, 106));
 }
+
+/// A tactical-grade INS recorded at 1 Hz, off by kilometres from the start (initial position
+/// 1σ 3 km, height 300 m, velocity 2 m/s; gyros 100× and accelerometers 10× the LASERNAV II
+/// specification), with standalone GPS fixes of 2 m / 3 m (σ honest in the messages), two
+/// 10 km rows with 5-minute transits: the tape and truth in `dir`.
+fn tactical_flight(dir: &Path) -> std::path::PathBuf {
+    std::fs::copy(support::repo_file("pipelines/plan-approx-10x10-gps.toml"), dir.join("plan.toml")).unwrap();
+    let scenario = "plan = \"plan.toml\"\nname = \"tactical\"\n[flight]\nrows = 2\ntransit_in_s = 300.0\n\
+                    transit_out_s = 300.0\n[ins]\nrate_hz = 1.0\nimu_rate_hz = 200.0\n\
+                    initial_position_sigma_m = 3000.0\ninitial_velocity_sigma_mps = 2.0\n\
+                    initial_height_sigma_m = 300.0\ngyro_error_scale = 100.0\naccel_error_scale = 10.0\n\
+                    [gnss]\nmode = \"standalone\"\nsigma_horizontal_m = 2.0\nsigma_vertical_m = 3.0\n\
+                    [scanner]\npixels = 2\nline_rate_hz = 1.0\n";
+    std::fs::write(dir.join("scenario.toml"), scenario).unwrap();
+    let sim = dir.join("sim");
+    let o = support::run(&[
+        "simulate",
+        dir.join("scenario.toml").to_str().unwrap(),
+        "--seed",
+        "5",
+        "--out",
+        sim.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    sim
+}
+
+#[test]
+fn an_ins_kilometres_off_is_not_locked_out_every_fix_is_used() {
+    // Before issue 14 the filter started from a fixed 1 m / 0.01 m/s and rejected every fix of
+    // such a tape. Now the first fixes set the initial uncertainty: the unaided INS is
+    // kilometres off, the smoothed track is metres off, and no fix is rejected.
+    let dir = tempfile::tempdir().unwrap();
+    let sim = tactical_flight(dir.path());
+    let (tape, truth) = (sim.join("tape.mcap"), sim.join("truth.parquet"));
+    let r = process(&tape, &truth, &dir.path().join("smoothed"), "gnss");
+    let u = process(&tape, &truth, &dir.path().join("unaided"), "none");
+    let hor = f(&r["truth"]["comparison"]["horizontal_rms_m"]);
+    let hor_unaided = f(&u["truth"]["comparison"]["horizontal_rms_m"]);
+    let init = f(&r["initial_sigma"]["east_m"]).hypot(f(&r["initial_sigma"]["north_m"]));
+    eprintln!(
+        "tactical: unaided {hor_unaided:.1} m, smoothed {hor:.2} m, initial 1σ {init:.0} m, report {}",
+        r["counts"]
+    );
+    assert!(hor_unaided > 500.0, "the tape's INS should be kilometres off: {hor_unaided} m");
+    assert!(init > 500.0, "the initial uncertainty should come from the fixes: {init} m");
+    assert_eq!(r["counts"]["fixes_rejected"], 0, "{}", r["gating"]["rejected"]);
+    assert!(hor < 10.0, "smoothed horizontal RMS {hor} m");
+    // And what the two rules buy: without them (fixed prior, no mismatch handling) the same
+    // tape loses fixes to the gate.
+    let model = dir.path().join("old.toml");
+    std::fs::write(
+        &model,
+        "initial_from_data = false
+mismatch_run = 0
+",
+    )
+    .unwrap();
+    let o = support::run(&[
+        "process",
+        tape.to_str().unwrap(),
+        "--out",
+        dir.path().join("old").to_str().unwrap(),
+        "--model",
+        model.to_str().unwrap(),
+        "--json",
+    ]);
+    let old = support::json_stdout(&o);
+    let lost = old["counts"]["fixes_rejected"].as_u64().unwrap();
+    assert!(lost > 100, "without the rules {lost} fixes are rejected");
+}
+
+#[test]
+#[ignore = "issue 14, open: a tactical-grade 1 Hz INS is smoothed to 4.4 m against the fixes' own 2.8 m, with overconfident attitude sigmas"]
+fn a_tactical_ins_at_1_hz_is_smoothed_to_the_fixes_own_accuracy_with_honest_sigmas() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = tactical_flight(dir.path());
+    let (tape, truth) = (sim.join("tape.mcap"), sim.join("truth.parquet"));
+    let r = process(&tape, &truth, &dir.path().join("smoothed"), "gnss");
+    let hor = f(&r["truth"]["comparison"]["horizontal_rms_m"]);
+    // The fixes' own horizontal error: 2 m per axis.
+    let fixes_own = 2.0 * std::f64::consts::SQRT_2;
+    assert!(hor <= fixes_own + 0.5, "smoothed horizontal RMS {hor} m against the fixes' {fixes_own} m");
+    let traj = dovetail::smooth::truth::Table::read(&dir.path().join("smoothed/trajectory.parquet")).unwrap();
+    let truth_t = dovetail::smooth::truth::Table::read(&truth).unwrap();
+    let cmp = dovetail::smooth::truth::compare(&traj, &truth_t);
+    let sig = sigmas(&dir.path().join("smoothed/trajectory.parquet"));
+    let within =
+        cmp.rows.iter().zip(&cmp.errors).filter(|(&i, (_, e))| (0..3).all(|k| e[k].abs() <= 3.0 * sig[k][i])).count();
+    let frac = within as f64 / cmp.rows.len() as f64;
+    assert!(frac >= 0.9, "within 3σ on {frac} of the epochs");
+}
