@@ -55,6 +55,23 @@ pub struct ProcessArgs {
     /// Do not tune the noise figures from the tape (use the defaults or --model's).
     #[arg(long)]
     pub no_tune: bool,
+    /// The GNSS antenna from the IMU reference point, body FLU, m: `x,y,z` (instead of the
+    /// tape's `dovetail.gnss` lever arm; needed where the tape has none).
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_lever_arm, allow_hyphen_values = true)]
+    pub lever_arm: Option<[f64; 3]>,
+}
+
+/// `x,y,z` in metres, each finite and within ±100.
+fn parse_lever_arm(s: &str) -> Result<[f64; 3], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|p| p.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|e| format!("{s:?}: {e}; give three numbers in metres, e.g. --lever-arm 0,0,1.2"))?;
+    match v[..] {
+        [x, y, z] if v.iter().all(|c| c.is_finite() && c.abs() <= 100.0) => Ok([x, y, z]),
+        _ => Err(format!("{s:?}: give three finite numbers in metres within ±100, e.g. --lever-arm 0,0,1.2")),
+    }
 }
 
 /// One kind of aiding for `--aid`.
@@ -101,6 +118,7 @@ pub fn run(a: &ProcessArgs) -> anyhow::Result<i32> {
         survey: a.survey.clone(),
         dem: a.dem.clone(),
         reproducible: false,
+        lever_arm_flu_m: a.lever_arm,
     };
     let outcome = process(&options).with_context(|| format!("processing {}", a.tape.display()))?;
     for w in &outcome.warnings {

@@ -19,6 +19,8 @@ pub struct PipelineFile {
     #[serde(default)]
     pub model: ModelSection,
     #[serde(default)]
+    pub tape: TapeOverrides,
+    #[serde(default)]
     pub aiding: Aiding,
     #[serde(default)]
     pub grid: Grid,
@@ -59,6 +61,15 @@ pub struct Topics {
     pub ins_velocity: Option<String>,
     pub gnss_fix: Option<String>,
     pub scanner_line: Option<String>,
+}
+
+/// `[tape]`: values the user gives in place of (or where there is no) tape metadata.
+#[derive(Debug, Clone, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct TapeOverrides {
+    /// The GNSS antenna from the IMU reference point, body FLU, m (instead of the
+    /// `dovetail.gnss` record's `lever_arm_m`).
+    pub lever_arm_m: Option<[f64; 3]>,
 }
 
 /// `[model]`: the LASERNAV II parameter file and the smoother's noise and robustness figures
@@ -200,6 +211,12 @@ impl Pipeline {
             return Err(invalid(
                 "aiding.gate_probability",
                 format!("is {}; give a probability in (0, 1)", config.aiding.gate_probability),
+            ));
+        }
+        if let Some(arm) = config.tape.lever_arm_m.filter(|a| a.iter().any(|v| !v.is_finite() || v.abs() > 100.0)) {
+            return Err(invalid(
+                "tape.lever_arm_m",
+                format!("is {arm:?}; give three finite metres (body FLU), each within ±100"),
             ));
         }
         if let Some((key, what)) = config.model.out_of_range() {

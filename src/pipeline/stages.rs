@@ -79,6 +79,7 @@ fn smooth(p: &Pipeline, tape: &Path, work: &Path) -> Result<StageOutcome, Pipeli
         survey: p.config.inputs.survey.as_ref().map(|s| p.resolve(s)),
         dem: p.config.inputs.dem.as_ref().map(|d| p.resolve(d)),
         reproducible: true,
+        lever_arm_flu_m: p.config.tape.lever_arm_m,
     };
     let outcome = process(&options).map_err(|e| err(e.to_string()))?;
     if !p.config.outputs.sbet {

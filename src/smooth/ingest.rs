@@ -57,6 +57,8 @@ pub struct Ingested {
     pub epochs: Vec<InsEpoch>,
     pub fixes: Vec<GnssFix>,
     pub gnss: Option<GnssSetup>,
+    /// Why `gnss` is missing: the tape reader's message (names the file and the record).
+    pub gnss_problem: Option<String>,
     /// Message counts by name (imu, ins_fix, ins_velocity, gnss_fix, gnss_no_fix, epochs,
     /// incomplete_epochs, duplicate_stamps).
     pub counts: BTreeMap<String, u64>,
@@ -77,12 +79,14 @@ impl Ingested {
     pub fn read(path: &Path) -> Result<Ingested, SmoothError> {
         let options = ReadOptions { log_problems: true, ..ReadOptions::default() };
         let tape = Tape::open(path, &options)?;
+        let gnss = tape.gnss_config().map(|g| GnssSetup {
+            lever_arm_flu_m: g.lever_arm_m,
+            sigma_horizontal_m: g.sigma_horizontal_m,
+            sigma_vertical_m: g.sigma_vertical_m,
+        });
         let mut out = Ingested {
-            gnss: tape.gnss_config().ok().map(|g| GnssSetup {
-                lever_arm_flu_m: g.lever_arm_m,
-                sigma_horizontal_m: g.sigma_horizontal_m,
-                sigma_vertical_m: g.sigma_vertical_m,
-            }),
+            gnss_problem: gnss.as_ref().err().map(|e| e.to_string()),
+            gnss: gnss.ok(),
             ..Default::default()
         };
         let mut pending: HashMap<i64, Partial> = HashMap::new();

@@ -36,6 +36,9 @@ pub struct ProcessOptions {
     /// Byte-reproducible outputs (pipelines): the report names inputs by file name, not path,
     /// and leaves out the timings.
     pub reproducible: bool,
+    /// The GNSS antenna's lever arm, body FLU, m, when the user gives it (instead of the tape's
+    /// `dovetail.gnss` record, or where it is missing).
+    pub lever_arm_flu_m: Option<[f64; 3]>,
 }
 
 /// The smoother's result over a set of epochs.
@@ -101,6 +104,46 @@ pub struct Outcome {
     pub data_loss: bool,
 }
 
+/// The receiver's lever arm and sigmas: the tape's `dovetail.gnss` record, with the user's
+/// `lever_arm_flu_m` in its place when given. A tape whose fixes would be applied without a
+/// known lever arm is refused: taking it as 0 would move every position by the lever arm.
+fn receiver(options: &ProcessOptions, ing: &Ingested, warnings: &mut Vec<String>) -> Result<GnssSetup, SmoothError> {
+    let configured_sigmas = || {
+        ing.fixes.iter().find_map(|f| f.cov_enu_m2.map(|c| (c[0].max(c[4]).sqrt(), c[8].sqrt()))).unwrap_or((1.0, 1.5))
+    };
+    match (ing.gnss, options.lever_arm_flu_m) {
+        (Some(mut g), Some(arm)) => {
+            if g.lever_arm_flu_m != arm {
+                warnings
+                    .push(format!("lever arm {arm:?} m (given) used instead of the tape's {:?} m", g.lever_arm_flu_m));
+            }
+            g.lever_arm_flu_m = arm;
+            Ok(g)
+        }
+        (Some(g), None) => Ok(g),
+        (None, Some(arm)) => {
+            let (sh, sv) = configured_sigmas();
+            warnings.push(format!(
+                "the tape has no valid `dovetail.gnss` record: lever arm {arm:?} m as given, sigmas {sh} m / {sv} m \
+                 from the fixes"
+            ));
+            Ok(GnssSetup { lever_arm_flu_m: arm, sigma_horizontal_m: sh, sigma_vertical_m: sv })
+        }
+        (None, None) if ing.fixes.is_empty() || !options.config.use_gnss => {
+            Ok(GnssSetup { lever_arm_flu_m: [0.0; 3], sigma_horizontal_m: 1.0, sigma_vertical_m: 1.5 })
+        }
+        (None, None) => Err(SmoothError::Input {
+            path: options.tape.clone(),
+            detail: format!(
+                "{}; the GNSS antenna's lever arm is needed to apply the {} fixes: give it with \
+                 `--lever-arm x,y,z` (m, body FLU; pipelines: `[tape] lever_arm_m`) or fix the record",
+                ing.gnss_problem.as_deref().unwrap_or("no `dovetail.gnss` metadata record"),
+                ing.fixes.len()
+            ),
+        }),
+    }
+}
+
 /// Processes one tape into `options.out`.
 pub fn process(options: &ProcessOptions) -> Result<Outcome, SmoothError> {
     let start = Instant::now();
@@ -125,20 +168,7 @@ pub fn process(options: &ProcessOptions) -> Result<Outcome, SmoothError> {
         ing.fixes.clear();
     }
     let t_read = start.elapsed().as_secs_f64();
-    let gnss = match ing.gnss {
-        Some(g) => g,
-        None => {
-            let (sh, sv) = ing
-                .fixes
-                .iter()
-                .find_map(|f| f.cov_enu_m2.map(|c| (c[0].max(c[4]).sqrt(), c[8].sqrt())))
-                .unwrap_or((1.0, 1.5));
-            warnings.push(format!(
-                "the tape has no valid `dovetail.gnss` record: lever arm taken as 0, sigmas {sh} m / {sv} m"
-            ));
-            GnssSetup { lever_arm_flu_m: [0.0; 3], sigma_horizontal_m: sh, sigma_vertical_m: sv }
-        }
-    };
+    let gnss = receiver(options, &ing, &mut warnings)?;
     if ing.fixes.is_empty() && config.use_gnss {
         warnings.push("the tape holds no GNSS fix: the trajectory is the unaided INS, sigmas grow with time".into());
     }

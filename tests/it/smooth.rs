@@ -698,3 +698,61 @@ fn retroreflector_aiding_with_no_sighting_warns_and_still_processes() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("--survey retro.csv"), "{err}");
 }
+
+/// A synthetic tape (`tape::fixtures`) whose `dovetail.gnss` record is `gnss_record`
+/// (`None`: no record at all).
+fn tape_with_gnss_record(path: &Path, gnss_record: Option<&[(&str, &str)]>) {
+    use crate::tape::fixtures::{metadata, Flight};
+    let mut meta = metadata();
+    meta.gnss = None;
+    match gnss_record {
+        None => {
+            meta.records.remove("dovetail.gnss");
+        }
+        Some(kv) => {
+            meta.records
+                .insert("dovetail.gnss".into(), kv.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect());
+        }
+    }
+    let flight = Flight { seconds: 20.0, line_hz: 1, pixels: 4, ..Default::default() };
+    let mut w = TapeWriter::create(path, &WriterOptions::default(), &meta).unwrap();
+    flight.for_each(|b, log| w.write_recorded_at(&b, log).unwrap());
+    w.finish().unwrap();
+}
+
+#[test]
+fn a_tape_without_a_valid_lever_arm_is_refused_unless_the_user_gives_one() {
+    // Issue 16 item 4: taking a missing lever arm as 0 moves every position by it.
+    let dir = tempfile::tempdir().unwrap();
+    let cases: [(&str, Option<&[(&str, &str)]>); 2] = [
+        ("none.mcap", None),
+        (
+            "malformed.mcap",
+            Some(&[("lever_arm_m", "0.1,zero"), ("sigma_horizontal_m", "0.05"), ("sigma_vertical_m", "0.1")]),
+        ),
+    ];
+    for (name, record) in cases {
+        let tape = dir.path().join(name);
+        tape_with_gnss_record(&tape, record);
+        let out = dir.path().join(format!("{name}.out"));
+        let o = support::run(&["process", tape.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{name}: {err}");
+        assert!(err.contains(name) && err.contains("dovetail.gnss") && err.contains("--lever-arm"), "{name}: {err}");
+        assert!(!out.join("trajectory.parquet").exists(), "{name}: nothing is written");
+        let o = support::run(&[
+            "process",
+            tape.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--lever-arm",
+            "0.1,0,1.35",
+            "--json",
+        ]);
+        assert!(matches!(o.status.code(), Some(0) | Some(3)), "{name}: {}", String::from_utf8_lossy(&o.stderr));
+        let r = support::json_stdout(&o);
+        assert_eq!(r["config"]["lever_arm_flu_m"], serde_json::json!([0.1, 0.0, 1.35]), "{name}");
+    }
+    let o = support::run(&["process", "x.mcap", "--out", "y", "--lever-arm", "1,2"]);
+    assert_eq!(o.status.code(), Some(2), "a malformed --lever-arm is a usage error");
+}
