@@ -17,8 +17,10 @@ use crate::kf::filter::{predict_with, update_with, Estimate};
 use crate::kf::model::Discrete;
 use crate::time::UtcNs;
 
-use super::aid::{self, RetroFix};
+use super::aid::RetroFix;
 use super::ingest::{GnssFix, InsEpoch};
+pub use super::measure::Innovation;
+use super::measure::{self, Aiding, Kind, Sources, Stamped};
 use super::model::{Measurement, NodePoint, System, N};
 use super::{chi2_quantile, ProcessConfig, SmoothError};
 use crate::ins::state::{ACC_U, HEIGHT, LAT, LON, PSI_A, VE, VN, VU};
@@ -101,7 +103,7 @@ fn gated_update(
     est: &Estimate<f64>,
     m: &Measurement,
     gate: f64,
-    fix: u32,
+    (kind, fix): (Kind, u32),
 ) -> Result<(Option<Estimate<f64>>, Innovation), SmoothError> {
     let err = |source| SmoothError::Filter { time_s: t.as_secs_f64(), node: i, source };
     let (post, nis) = update_with(i, est, &m.h, &m.r, &m.z).map_err(err)?;
@@ -114,6 +116,7 @@ fn gated_update(
         .map(|l| (0..rows).map(|k| 2.0 * l[(k, k)].ln()).sum())
         .unwrap_or(f64::INFINITY);
     let innovation = Innovation {
+        kind,
         fix,
         time_s: t.as_secs_f64(),
         innovation_m: [0, 1, 2].map(|k| if k < rows { m.z[k] - hx[k] } else { 0.0 }),
@@ -135,22 +138,6 @@ pub fn node_point(epochs: &[InsEpoch], n: &Node) -> NodePoint {
 pub struct Checkpoint {
     pub node: usize,
     pub est: Estimate<f64>,
-}
-
-/// One GNSS fix (or retroreflector sighting) as the filter saw it.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Innovation {
-    /// Index into the GNSS fixes (or the retroreflector fixes).
-    pub fix: u32,
-    pub time_s: f64,
-    /// Innovation z − Hx⁻, north, east, up, m, and its predicted 1σ √S_ii (a sighting has no
-    /// up row: 0 there).
-    pub innovation_m: [f64; 3],
-    pub sigma_m: [f64; 3],
-    pub nis: f64,
-    /// ln det S of the innovation covariance (the likelihood's other term, `smooth::tune`).
-    pub log_det_s: f64,
-    pub accepted: bool,
 }
 
 /// Everything the forward pass hands to the backward pass and the report.
@@ -340,8 +327,7 @@ struct RejectRun {
     node: usize,
     prior: Estimate<f64>,
     innovations: usize,
-    retro_innovations: usize,
-    retro_unusable: usize,
+    unusable: usize,
     checkpoints: usize,
     fixes: usize,
     largest_m: [f64; 3],
@@ -349,28 +335,147 @@ struct RejectRun {
     since: UtcNs,
 }
 
-/// Runs the forward filter over the GNSS fixes and the retroreflector fixes.
-pub fn run(
-    config: &ProcessConfig,
-    system: &System,
-    epochs: &[InsEpoch],
-    fixes: &[GnssFix],
-    retro: &[RetroFix],
-) -> Result<ForwardRun, SmoothError> {
-    // One stamp list: the GNSS fixes, then the sightings, in stamp order (stable: a GNSS fix
-    // before a sighting at the same stamp).
-    let mut order: Vec<(UtcNs, u32)> = fixes.iter().enumerate().map(|(k, f)| (f.t, k as u32)).collect();
-    order.extend(retro.iter().enumerate().map(|(k, f)| (f.t, (fixes.len() + k) as u32)));
-    order.sort_by_key(|o| o.0);
-    let stamps: Vec<UtcNs> = order.iter().map(|o| o.0).collect();
-    let (mut nodes, fixes_outside) = build_nodes(epochs, &stamps, stride(config, epochs));
-    for n in nodes.iter_mut().filter(|n| n.fix != NONE) {
-        n.fix = order[n.fix as usize].1;
+/// The forward pass as it runs: the filter's state and what it has produced so far.
+struct Pass<'a> {
+    config: &'a ProcessConfig,
+    system: &'a System,
+    epochs: &'a [InsEpoch],
+    sources: Sources<'a>,
+    stamps: Vec<Stamped>,
+    nodes: Vec<Node>,
+    est: Estimate<f64>,
+    checkpoints: Vec<Checkpoint>,
+    innovations: Vec<Innovation>,
+    unusable: usize,
+    gnss_used: Vec<bool>,
+    last_cp: usize,
+    inflations: Vec<Inflation>,
+    mismatches: Vec<Mismatch>,
+    run: Option<RejectRun>,
+    last_accepted: UtcNs,
+}
+
+impl Pass<'_> {
+    /// The χ² gate of a measurement with `dof` rows.
+    fn gate(&self, dof: usize) -> f64 {
+        chi2_quantile(dof, self.config.gate_probability)
     }
-    let gate = chi2_quantile(3, config.gate_probability);
-    let retro_gate = chi2_quantile(2, config.gate_probability);
-    let mut retro_innovations = Vec::with_capacity(retro.len());
-    let mut retro_unusable = 0;
+
+    /// Applies the measurement at node `i`, if any. Returns whether the estimate was updated,
+    /// or the node to go back to when a run of rejected fixes turned out a model mismatch.
+    fn apply(&mut self, i: usize) -> Result<Result<bool, usize>, SmoothError> {
+        let node = self.nodes[i];
+        if node.fix == NONE {
+            return Ok(Ok(false));
+        }
+        let stamped = self.stamps[node.fix as usize];
+        let aiding = self.sources.get(&stamped);
+        let point = node_point(self.epochs, &node);
+        let Some(m) = aiding.measurement(self.system, &point) else {
+            self.unusable += 1;
+            return Ok(Ok(false));
+        };
+        let prior = self.est.clone();
+        let gate = self.gate(aiding.dof());
+        let (post, innovation) = gated_update(i, node.t, &self.est, &m, gate, (stamped.kind, stamped.index))?;
+        self.innovations.push(innovation);
+        let is_gnss = matches!(aiding, Aiding::Gnss(_));
+        match post {
+            Some(post) => {
+                self.est = post;
+                if is_gnss {
+                    self.gnss_used[first_epoch(&node)] = true;
+                    self.last_accepted = node.t;
+                    self.run = None;
+                }
+                Ok(Ok(true))
+            }
+            None if is_gnss => Ok(self.rejected(i, prior, &innovation).map_or(Ok(false), Err)),
+            None => Ok(Ok(false)),
+        }
+    }
+
+    /// Counts a rejected GNSS fix into the current run; when the run is a model mismatch,
+    /// widens the prediction at its first fix and returns that node.
+    fn rejected(&mut self, i: usize, prior: Estimate<f64>, innovation: &Innovation) -> Option<usize> {
+        let r = self.run.get_or_insert_with(|| RejectRun {
+            node: i,
+            prior,
+            innovations: self.innovations.len() - 1,
+            unusable: self.unusable,
+            checkpoints: self.checkpoints.len(),
+            fixes: 0,
+            largest_m: [0.0; 3],
+            since: self.last_accepted,
+        });
+        r.fixes += 1;
+        for k in 0..3 {
+            r.largest_m[k] = r.largest_m[k].max(innovation.innovation_m[k].abs());
+        }
+        let again = self.inflations.iter().any(|f| f.node == r.node);
+        if self.config.mismatch_run == 0 || r.fixes < self.config.mismatch_run || again {
+            return None;
+        }
+        let r = self.run.take()?;
+        Some(self.rewind(r, i))
+    }
+
+    /// A model mismatch from the run's first fix to node `i`: the position and velocity
+    /// variance of the prediction at the first fix widened to what the innovations say (as
+    /// extra process noise of that step, which the backward pass adds too), the outputs since
+    /// then taken back. Returns the node to apply again.
+    fn rewind(&mut self, r: RejectRun, i: usize) -> usize {
+        let t = self.nodes[i].t;
+        let span_s = t.seconds_since(r.since).max(1.0);
+        let point = node_point(self.epochs, &self.nodes[i]);
+        let (m_lat, m_lon) = super::model::wgs84_metres_per_rad(point.nav.lat_rad, point.nav.height_m);
+        let mut variances = Vec::new();
+        for (k, (s, m)) in [(LAT, m_lat), (LON, m_lon), (HEIGHT, 1.0)].into_iter().enumerate() {
+            variances.push((s, (r.largest_m[k] / m).powi(2)));
+        }
+        for (k, s) in [VN, VE, VU].into_iter().enumerate() {
+            variances.push((s, (r.largest_m[k] / span_s).powi(2)));
+        }
+        self.mismatches.push(Mismatch {
+            start_s: self.nodes[r.node].t.as_secs_f64(),
+            end_s: t.as_secs_f64(),
+            fixes: r.fixes,
+            innovation_m: r.largest_m,
+            added_sigma_position_m: r.largest_m,
+            added_sigma_velocity_mps: r.largest_m.map(|v| v / span_s),
+        });
+        let mut prior = r.prior;
+        for &(s, v) in &variances {
+            prior.p[(s, s)] += v;
+        }
+        let at = self.inflations.partition_point(|f| f.node < r.node);
+        self.inflations.insert(at, Inflation { node: r.node, variances });
+        self.innovations.truncate(r.innovations);
+        self.unusable = r.unusable;
+        self.checkpoints.truncate(r.checkpoints);
+        self.last_cp = self.checkpoints.last().map_or(0, |c| c.node);
+        for n in &self.nodes[r.node..=i] {
+            if n.fix != NONE && self.stamps[n.fix as usize].kind == Kind::Gnss {
+                self.gnss_used[first_epoch(n)] = false;
+            }
+        }
+        self.est = prior;
+        r.node
+    }
+
+    /// Keeps a checkpoint at node `i` where the backward pass needs one.
+    fn checkpoint(&mut self, i: usize, updated: bool) {
+        let cp = self.config.max_checkpoint_nodes;
+        if i == 0 || updated || i - self.last_cp >= cp || i + 1 == self.nodes.len() {
+            self.checkpoints.push(Checkpoint { node: i, est: self.est.clone() });
+            self.last_cp = i;
+        }
+    }
+}
+
+/// The initial estimate: the system's P0, widened from the first fixes and with the vertical
+/// bias the INS's loop settled against (`initial_from_data`).
+fn initial_estimate(config: &ProcessConfig, system: &System, epochs: &[InsEpoch], fixes: &[GnssFix]) -> Estimate<f64> {
     let mut p0 = system.p0(config, &NodePoint::at_epoch(&epochs[0]));
     if config.initial_from_data {
         initial_from_fixes(system, epochs, fixes, &mut p0);
@@ -382,142 +487,77 @@ pub fn run(
         x0[ACC_U] = -trend;
         p0[(ACC_U, ACC_U)] = p0[(ACC_U, ACC_U)].max(trend * trend);
     }
-    let initial_sigma: Vec<f64> = p0.diagonal().iter().map(|v| v.max(0.0).sqrt()).collect();
-    let est0 = Estimate { x: x0, p: p0 };
-    let mut est = est0.clone();
-    let mut checkpoints = Vec::with_capacity(fixes.len() + nodes.len() / config.max_checkpoint_nodes.max(1) + 2);
-    let mut innovations = Vec::with_capacity(fixes.len());
-    let mut gnss_used = vec![false; epochs.len()];
-    let mut buf = StepBuffers::new();
-    let mut last_cp = 0usize;
-    let mut inflations: Vec<Inflation> = Vec::new();
-    let mut mismatches: Vec<Mismatch> = Vec::new();
-    let mut run: Option<RejectRun> = None;
-    let mut last_accepted = epochs[0].t;
-    let mut i = 0;
-    while i < nodes.len() {
-        if i > 0 {
-            transition(system, epochs, &nodes, &inflations, i - 1, &mut buf)?;
-            est = predict(&mut buf, &est);
-        }
-        let node = nodes[i];
-        let mut updated = false;
-        if node.fix != NONE && node.fix as usize >= fixes.len() {
-            let k = node.fix as usize - fixes.len();
-            let point = node_point(epochs, &node);
-            match aid::measurement(&point, &retro[k]) {
-                None => retro_unusable += 1,
-                Some(m) => {
-                    let (post, innovation) = gated_update(i, node.t, &est, &m, retro_gate, k as u32)?;
-                    retro_innovations.push(innovation);
-                    if let Some(post) = post {
-                        est = post;
-                        updated = true;
-                    }
-                }
-            }
-        } else if node.fix != NONE {
-            let fix = &fixes[node.fix as usize];
-            let point = node_point(epochs, &node);
-            let m = system.measurement(&point, fix);
-            let prior = est.clone();
-            let (post, innovation) = gated_update(i, node.t, &est, &m, gate, node.fix)?;
-            innovations.push(innovation);
-            if let Some(post) = post {
-                est = post;
-                updated = true;
-                gnss_used[first_epoch(&node)] = true;
-                last_accepted = node.t;
-                run = None;
-            } else {
-                let r = run.get_or_insert_with(|| RejectRun {
-                    node: i,
-                    prior,
-                    innovations: innovations.len() - 1,
-                    retro_innovations: retro_innovations.len(),
-                    retro_unusable,
-                    checkpoints: checkpoints.len(),
-                    fixes: 0,
-                    largest_m: [0.0; 3],
-                    since: last_accepted,
-                });
-                r.fixes += 1;
-                for k in 0..3 {
-                    r.largest_m[k] = r.largest_m[k].max(innovation.innovation_m[k].abs());
-                }
-                let again = inflations.iter().any(|f| f.node == r.node);
-                if config.mismatch_run > 0 && r.fixes >= config.mismatch_run && !again {
-                    // A model mismatch: go back to the run's first fix, widen, apply again.
-                    let r = run.take().expect("the run was just set");
-                    let span_s = node.t.seconds_since(r.since).max(1.0);
-                    let (m_lat, m_lon) = super::model::wgs84_metres_per_rad(point.nav.lat_rad, point.nav.height_m);
-                    let pos = [(LAT, m_lat), (LON, m_lon), (HEIGHT, 1.0)];
-                    let mut variances = Vec::new();
-                    for (k, (s, m)) in pos.into_iter().enumerate() {
-                        variances.push((s, (r.largest_m[k] / m).powi(2)));
-                    }
-                    for (k, s) in [VN, VE, VU].into_iter().enumerate() {
-                        variances.push((s, (r.largest_m[k] / span_s).powi(2)));
-                    }
-                    mismatches.push(Mismatch {
-                        start_s: nodes[r.node].t.as_secs_f64(),
-                        end_s: node.t.as_secs_f64(),
-                        fixes: r.fixes,
-                        innovation_m: r.largest_m,
-                        added_sigma_position_m: r.largest_m,
-                        added_sigma_velocity_mps: r.largest_m.map(|v| v / span_s),
-                    });
-                    let mut prior = r.prior;
-                    for &(s, v) in &variances {
-                        prior.p[(s, s)] += v;
-                    }
-                    let at = inflations.partition_point(|f| f.node < r.node);
-                    inflations.insert(at, Inflation { node: r.node, variances });
-                    innovations.truncate(r.innovations);
-                    retro_innovations.truncate(r.retro_innovations);
-                    retro_unusable = r.retro_unusable;
-                    checkpoints.truncate(r.checkpoints);
-                    last_cp = checkpoints.last().map_or(0, |c: &Checkpoint| c.node);
-                    for n in &nodes[r.node..=i] {
-                        if n.fix != NONE && (n.fix as usize) < fixes.len() {
-                            gnss_used[first_epoch(n)] = false;
-                        }
-                    }
-                    est = prior;
-                    i = r.node;
-                    // Re-enter node r.node without predicting again: its prior is `est`.
-                    let node = nodes[i];
-                    let fix = &fixes[node.fix as usize];
-                    let m = system.measurement(&node_point(epochs, &node), fix);
-                    let (post, innovation) = gated_update(i, node.t, &est, &m, gate, node.fix)?;
-                    innovations.push(innovation);
-                    if let Some(post) = post {
-                        est = post;
-                        updated = true;
-                        gnss_used[first_epoch(&node)] = true;
-                        last_accepted = node.t;
-                    }
-                }
-            }
-        }
-        if i == 0 || updated || i - last_cp >= config.max_checkpoint_nodes || i + 1 == nodes.len() {
-            checkpoints.push(Checkpoint { node: i, est: est.clone() });
-            last_cp = i;
-        }
-        i += 1;
-    }
-    Ok(ForwardRun {
+    Estimate { x: x0, p: p0 }
+}
+
+/// Runs the forward filter over the GNSS fixes and the retroreflector fixes.
+pub fn run(
+    config: &ProcessConfig,
+    system: &System,
+    epochs: &[InsEpoch],
+    fixes: &[GnssFix],
+    retro: &[RetroFix],
+) -> Result<ForwardRun, SmoothError> {
+    let stamps = measure::merged(fixes, retro);
+    let times: Vec<UtcNs> = stamps.iter().map(|s| s.t).collect();
+    let (nodes, fixes_outside) = build_nodes(epochs, &times, stride(config, epochs));
+    let est = initial_estimate(config, system, epochs, fixes);
+    let initial_sigma: Vec<f64> = est.p.diagonal().iter().map(|v| v.max(0.0).sqrt()).collect();
+    let mut pass = Pass {
+        config,
+        system,
+        epochs,
+        sources: Sources { fixes, retro },
+        stamps,
+        checkpoints: Vec::with_capacity(fixes.len() + nodes.len() / config.max_checkpoint_nodes.max(1) + 2),
         nodes,
-        checkpoints,
+        est,
+        innovations: Vec::with_capacity(fixes.len() + retro.len()),
+        unusable: 0,
+        gnss_used: vec![false; epochs.len()],
+        last_cp: 0,
+        inflations: Vec::new(),
+        mismatches: Vec::new(),
+        run: None,
+        last_accepted: epochs[0].t,
+    };
+    let mut buf = StepBuffers::new();
+    let mut i = 0;
+    let mut predict_into_node = false;
+    while i < pass.nodes.len() {
+        if predict_into_node {
+            transition(system, epochs, &pass.nodes, &pass.inflations, i - 1, &mut buf)?;
+            pass.est = predict(&mut buf, &pass.est);
+        }
+        match pass.apply(i)? {
+            Ok(updated) => {
+                pass.checkpoint(i, updated);
+                i += 1;
+                predict_into_node = true;
+            }
+            // Go back: the widened prediction at that node is `pass.est`; apply it again.
+            Err(back) => {
+                i = back;
+                predict_into_node = false;
+            }
+        }
+    }
+    let gate = pass.gate(3);
+    let retro_gate = pass.gate(2);
+    let (innovations, retro_innovations): (Vec<Innovation>, Vec<Innovation>) =
+        pass.innovations.into_iter().partition(|i| i.kind == Kind::Gnss);
+    Ok(ForwardRun {
+        nodes: pass.nodes,
+        checkpoints: pass.checkpoints,
         innovations,
         retro_innovations,
         retro_gate,
-        retro_unusable,
-        gnss_used,
+        retro_unusable: pass.unusable,
+        gnss_used: pass.gnss_used,
         gate,
         fixes_outside,
-        inflations,
-        mismatches,
+        inflations: pass.inflations,
+        mismatches: pass.mismatches,
         initial_sigma,
         vertical_inputs: system.inputs.as_ref().map(|v| (v.extent().0, v.extent().1, v.trend_mps2())),
     })

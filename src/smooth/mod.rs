@@ -21,6 +21,7 @@ pub mod backward;
 pub mod forward;
 pub mod ingest;
 pub mod inputs;
+pub mod measure;
 pub mod model;
 pub mod output;
 pub mod report;
