@@ -29,4 +29,41 @@ impl UtcNs {
     pub fn seconds_since(self, earlier: UtcNs) -> f64 {
         (self.0 - earlier.0) as f64 * 1e-9
     }
+
+    /// The current time of the system clock.
+    pub fn now() -> Self {
+        let d = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
+        UtcNs(d.as_nanos() as i64)
+    }
+
+    /// RFC 3339 in UTC, whole seconds (truncated): `2026-12-19T21:20:00Z`.
+    pub fn to_rfc3339(self) -> String {
+        let secs = self.0.div_euclid(1_000_000_000);
+        let (days, sod) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+        // Civil date from days since 1970-01-01 (H. Hinnant's algorithm, proleptic Gregorian).
+        let z = days + 719_468;
+        let era = z.div_euclid(146_097);
+        let doe = z.rem_euclid(146_097);
+        let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+        let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+        let mp = (5 * doy + 2) / 153;
+        let day = doy - (153 * mp + 2) / 5 + 1;
+        let month = if mp < 10 { mp + 3 } else { mp - 9 };
+        let year = yoe + era * 400 + i64::from(month <= 2);
+        format!("{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}Z", sod / 3600, sod / 60 % 60, sod % 60)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::UtcNs;
+
+    #[test]
+    fn rfc3339_of_known_instants() {
+        assert_eq!(UtcNs(0).to_rfc3339(), "1970-01-01T00:00:00Z");
+        assert_eq!(UtcNs(1_717_254_000_999_999_999).to_rfc3339(), "2024-06-01T15:00:00Z");
+        assert_eq!(UtcNs(951_782_400 * 1_000_000_000).to_rfc3339(), "2000-02-29T00:00:00Z");
+        assert_eq!(UtcNs(1_797_715_200 * 1_000_000_000).to_rfc3339(), "2026-12-19T21:20:00Z");
+        assert_eq!(UtcNs(-1_000_000_000).to_rfc3339(), "1969-12-31T23:59:59Z");
+    }
 }

@@ -1,6 +1,7 @@
 //! One run per output folder: an advisory lock (`flock`, via `File::try_lock`) on
 //! `<out>/.dovetail.lock`, held for the run's lifetime and released by the kernel even when the
-//! process is killed. The file records the holder's pid and start time for the message.
+//! process is killed. The file records the holder's pid and start time (RFC 3339, UTC) for the
+//! message.
 //! Must not: wait (a nightly run that finds the folder busy reports it and exits).
 
 use std::io::Write;
@@ -39,6 +40,6 @@ pub fn acquire(dir: &Path, name: &str) -> Result<OutputLock, PipelineError> {
         Err(std::fs::TryLockError::Error(e)) => return Err(PipelineError::Io { path, source: e }),
     }
     file.set_len(0).map_err(PipelineError::io(&path))?;
-    let _ = writeln!(file, "pid {} since {:?}", std::process::id(), std::time::SystemTime::now());
+    let _ = writeln!(file, "pid {} since {}", std::process::id(), crate::time::UtcNs::now().to_rfc3339());
     Ok(OutputLock { _file: file, path })
 }
