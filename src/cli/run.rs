@@ -13,7 +13,8 @@ use crate::pipeline::slurm::{index_from_env, read_tape_list};
 
 #[derive(Debug, clap::Args)]
 #[command(after_help = "Exit codes: 0 every tape done (or up to date), 1 the pipeline could not run (bad file, \
-locked output folder), 3 finished but some tapes failed or lost data (see summary.json).")]
+locked output folder) or, with --index, the tape failed, 3 finished but some tapes failed or lost data (see \
+summary.json; with --index: the tape lost data).")]
 pub struct RunArgs {
     /// Pipeline file (TOML); see docs/operations.md.
     pub pipeline: PathBuf,
@@ -66,6 +67,11 @@ pub fn run(a: &RunArgs) -> Result<i32> {
             _ => String::new(),
         };
         println!("{:<24} {status}{extra}", t.id);
+    }
+    // One tape of a job array: a failed tape fails the task (exit 1); data loss alone is exit 3,
+    // which the array script records and ends COMPLETED.
+    if index.is_some() && !a.summary_only && result.tapes.iter().any(|t| t.status == Status::Failed) {
+        return Ok(crate::exit::ERROR);
     }
     Ok(result.exit_code())
 }

@@ -26,6 +26,8 @@ pub struct PipelineFile {
     pub outputs: Outputs,
     #[serde(default)]
     pub run: RunSection,
+    #[serde(default)]
+    pub slurm: SlurmSection,
 }
 
 #[derive(Debug, Clone, Deserialize, Serialize)]
@@ -147,6 +149,48 @@ impl Default for RunSection {
     }
 }
 
+/// `[slurm]`: what each job-array task asks for (`dovetail slurm`'s options override it); absent
+/// keys keep the defaults of [`crate::pipeline::slurm::Resources`]. Not part of the parameter hash.
+#[derive(Debug, Clone, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SlurmSection {
+    pub partition: Option<String>,
+    /// Time limit: minutes, HH:MM:SS or D-HH:MM:SS.
+    pub time: Option<String>,
+    pub account: Option<String>,
+    /// CPUs per task, at least 1 (an integer here, checked when loaded).
+    pub cpus_per_task: Option<i64>,
+    /// Memory per task, e.g. "2G" or "512M".
+    pub mem: Option<String>,
+}
+
+impl SlurmSection {
+    /// The resources this table asks for (checked values; defaults for absent keys).
+    pub fn resources(&self) -> crate::pipeline::slurm::Resources {
+        let d = crate::pipeline::slurm::Resources::default();
+        crate::pipeline::slurm::Resources {
+            partition: self.partition.clone(),
+            time: self.time.clone(),
+            account: self.account.clone(),
+            cpus_per_task: self.cpus_per_task.and_then(|n| u32::try_from(n).ok()).unwrap_or(d.cpus_per_task),
+            mem: self.mem.clone().unwrap_or(d.mem),
+        }
+    }
+
+    /// The first malformed key and why.
+    fn invalid(&self) -> Option<(&'static str, String)> {
+        use crate::pipeline::slurm::{check_cpus, check_mem, check_name, check_time};
+        let checks: [(&'static str, Option<Result<(), String>>); 5] = [
+            ("slurm.partition", self.partition.as_deref().map(check_name)),
+            ("slurm.account", self.account.as_deref().map(check_name)),
+            ("slurm.time", self.time.as_deref().map(check_time)),
+            ("slurm.mem", self.mem.as_deref().map(check_mem)),
+            ("slurm.cpus_per_task", self.cpus_per_task.map(|n| check_cpus(n).map(|_| ()))),
+        ];
+        checks.into_iter().find_map(|(k, r)| r.and_then(Result::err).map(|e| (k, e)))
+    }
+}
+
 fn yes() -> bool {
     true
 }
@@ -216,6 +260,9 @@ impl Pipeline {
         if !(config.run.memory_budget_gb.is_finite() && config.run.memory_budget_gb > 0.0) {
             return Err(invalid("run.memory_budget_gb", "must be a positive number of GB".into()));
         }
+        if let Some((key, what)) = config.slurm.invalid() {
+            return Err(invalid(key, what));
+        }
         if config.inputs.tapes.is_empty() {
             return Err(invalid("inputs.tapes", "is empty; list tape paths or glob patterns".into()));
         }
@@ -257,12 +304,26 @@ impl Pipeline {
         tape.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "tape".into())
     }
 
-    /// Ids of all tapes, in tape order; an error when two tapes would share an output folder.
+    /// Ids of all tapes, in tape order; an error when two tapes would share an output folder, or
+    /// when an id starts with `.` (hidden names are dovetail's: `.<id>.partial-*`, locks, `.slurm/`).
     pub fn tape_ids(&self) -> Result<Vec<String>, PipelineError> {
         let mut seen = std::collections::BTreeMap::new();
         let mut ids = Vec::with_capacity(self.tapes.len());
         for t in &self.tapes {
             let id = Pipeline::tape_id(t);
+            if id.starts_with('.') {
+                return Err(PipelineError::Invalid {
+                    file: self.file.clone(),
+                    key: "inputs.tapes".into(),
+                    what: format!(
+                        "{}: a tape id (the file name without extension) must not start with '.'; hidden names \
+                         in the output folder are dovetail's own (work folders, locks, the Slurm scripts in {}/); \
+                         rename the tape",
+                        t.display(),
+                        crate::pipeline::slurm::SCRIPTS_DIR
+                    ),
+                });
+            }
             ids.push(id.clone());
             if let Some(other) = seen.insert(id.clone(), t.clone()) {
                 return Err(PipelineError::Invalid {

@@ -258,11 +258,29 @@ fn a_second_run_on_the_same_folder_is_refused() {
     let _held = dovetail::pipeline::lock::acquire(&b.path("out"), ".dovetail.lock").unwrap();
     let o = b.run(&[], &[]);
     assert_eq!(o.status.code(), Some(1));
-    assert!(
-        String::from_utf8_lossy(&o.stderr).contains("locked by another dovetail run"),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    let e = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(e.contains("locked by another dovetail run"), "{e}");
+    // The holder: this process, since an RFC 3339 UTC stamp (2026-12-19T21:20:00Z).
+    let since = format!("pid {} since ", std::process::id());
+    let stamp = &e[e.find(&since).unwrap_or_else(|| panic!("no {since:?} in {e}")) + since.len()..];
+    let stamp: String = stamp.chars().take(20).collect();
+    assert!(is_rfc3339_utc(&stamp), "{stamp:?} is not an RFC 3339 UTC stamp: {e}");
+    assert!(!e.contains("SystemTime") && !e.contains("tv_sec"), "{e}");
+}
+
+/// `YYYY-MM-DDTHH:MM:SSZ`.
+fn is_rfc3339_utc(s: &str) -> bool {
+    let b = s.as_bytes();
+    b.len() == 20
+        && b.iter().enumerate().all(|(i, &c)| match i {
+            4 | 7 => c == b'-',
+            10 => c == b'T',
+            13 | 16 => c == b':',
+            19 => c == b'Z',
+            _ => c.is_ascii_digit(),
+        })
+        && (1..=12).contains(&s[5..7].parse::<u32>().unwrap())
+        && s[11..13].parse::<u32>().unwrap() < 24
 }
 
 #[test]
@@ -314,10 +332,14 @@ fn job_array_tasks_and_the_summary_job() {
     // The scripts.
     let o = run(&["slurm", b.path("nightly.toml").to_str().unwrap(), "--tapes", l, "--max-parallel", "2"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let script = std::fs::read_to_string(b.path("local/slurm/array.sbatch")).unwrap();
+    let script = std::fs::read_to_string(b.path("local/.slurm/array.sbatch")).unwrap();
     assert!(script.contains("#SBATCH --array=0-2%2"), "{script}");
-    assert!(script.contains("--tape-list") && script.contains("--index \"$SLURM_ARRAY_TASK_ID\""), "{script}");
-    let submit = std::fs::read_to_string(b.path("local/slurm/submit.sh")).unwrap();
+    assert!(script.contains("task=\"$SLURM_ARRAY_TASK_ID\"") && script.contains("--tape-list"), "{script}");
+    assert!(script.contains("--index \"$task\""), "{script}");
+    // Today's resources when neither the options nor `[slurm]` say otherwise.
+    assert!(script.contains("#SBATCH --cpus-per-task=2\n#SBATCH --mem=2G\n"), "{script}");
+    assert!(!script.contains("--partition") && !script.contains("--time") && !script.contains("--account"));
+    let submit = std::fs::read_to_string(b.path("local/.slurm/submit.sh")).unwrap();
     assert!(submit.contains("--dependency=afterany:"), "{submit}");
 }
 
@@ -347,9 +369,9 @@ fn slurm_array_on_a_single_node_cluster() {
     b.write_pipeline("local", 1.0);
     assert_eq!(b.run(&[], &[]).status.code(), Some(0));
     let mut local = outputs(&b.path("local"));
-    local.retain(|k, _| !k.starts_with("slurm/"));
+    local.retain(|k, _| !k.starts_with(".slurm/"));
     let mut slurm = slurm;
-    slurm.retain(|k, _| !k.starts_with("slurm/"));
+    slurm.retain(|k, _| !k.starts_with(".slurm/"));
     assert_eq!(slurm, local, "Slurm outputs differ from the local run");
 }
 
@@ -383,4 +405,282 @@ fn damaged_outputs_are_redone_by_size_or_with_verify_by_hash() {
     let o = b.run(&["--verify"], &[]);
     assert!(stdout(&o).contains("processed"), "{}", stdout(&o));
     assert_eq!(outputs(&b.path("out")), reference);
+}
+
+/// A pipeline over placeholder tapes (`dovetail slurm` and the file checks never read them) and
+/// a tape list naming them, for the script tests.
+struct Scripted {
+    dir: tempfile::TempDir,
+}
+
+impl Scripted {
+    fn new(tapes: &[&str], extra: &str) -> Scripted {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::create_dir_all(dir.path().join("tapes")).unwrap();
+        let mut list = String::new();
+        for t in tapes {
+            std::fs::write(dir.path().join("tapes").join(t), b"placeholder").unwrap();
+            list.push_str(&format!("tapes/{t}\n"));
+        }
+        std::fs::write(dir.path().join("tapes.txt"), list).unwrap();
+        let s = Scripted { dir };
+        s.pipeline(extra);
+        s
+    }
+
+    fn path(&self, rel: &str) -> PathBuf {
+        self.dir.path().join(rel)
+    }
+
+    fn pipeline(&self, extra: &str) {
+        std::fs::write(
+            self.path("nightly.toml"),
+            format!("[pipeline]\nname = \"nightly\"\nout = \"out\"\n[inputs]\ntapes = [\"tapes/*.mcap\"]\n{extra}"),
+        )
+        .unwrap();
+    }
+
+    fn slurm(&self, extra: &[&str]) -> std::process::Output {
+        let p = self.path("nightly.toml");
+        let l = self.path("tapes.txt");
+        let mut args = vec!["slurm", p.to_str().unwrap(), "--tapes", l.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        run(&args)
+    }
+
+    fn array(&self) -> String {
+        std::fs::read_to_string(self.path("out/.slurm/array.sbatch")).unwrap()
+    }
+
+    fn summary(&self) -> String {
+        std::fs::read_to_string(self.path("out/.slurm/summary.sbatch")).unwrap()
+    }
+}
+
+fn stderr(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// The `#SBATCH` lines of a script.
+fn sbatch_lines(script: &str) -> Vec<&str> {
+    script.lines().filter(|l| l.starts_with("#SBATCH ")).collect()
+}
+
+#[test]
+fn slurm_resources_from_the_options_and_the_slurm_table() {
+    // From the options.
+    let s = Scripted::new(&["a.mcap", "b.mcap"], "");
+    let o = s.slurm(&[
+        "--partition",
+        "long",
+        "--time",
+        "1-12:00:00",
+        "--account",
+        "survey-ops",
+        "--cpus-per-task",
+        "8",
+        "--mem",
+        "12G",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let array = s.array();
+    let lines = sbatch_lines(&array);
+    for want in [
+        "#SBATCH --array=0-1%4",
+        "#SBATCH --partition=long",
+        "#SBATCH --time=1-12:00:00",
+        "#SBATCH --account=survey-ops",
+        "#SBATCH --cpus-per-task=8",
+        "#SBATCH --mem=12G",
+    ] {
+        assert!(lines.contains(&want), "no {want:?} in {lines:#?}");
+    }
+    assert_eq!(lines.iter().filter(|l| l.starts_with("#SBATCH --cpus-per-task")).count(), 1, "{array}");
+    assert_eq!(lines.iter().filter(|l| l.starts_with("#SBATCH --mem")).count(), 1, "{array}");
+    // The summary job runs in the same partition and account, within the time limit.
+    let summary = s.summary();
+    let sl = sbatch_lines(&summary);
+    for want in ["#SBATCH --partition=long", "#SBATCH --account=survey-ops", "#SBATCH --time=1-12:00:00"] {
+        assert!(sl.contains(&want), "no {want:?} in {summary}");
+    }
+    assert!(stdout(&o).contains("8 CPUs and 12G each"), "{}", stdout(&o));
+
+    // From `[slurm]`, and the options over it.
+    s.pipeline(
+        "[slurm]\npartition = \"short\"\ntime = \"90\"\naccount = \"acct\"\ncpus_per_task = 4\nmem = \"512M\"\n",
+    );
+    let o = s.slurm(&[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let array = s.array();
+    let lines = sbatch_lines(&array);
+    for want in [
+        "#SBATCH --partition=short",
+        "#SBATCH --time=90",
+        "#SBATCH --account=acct",
+        "#SBATCH --cpus-per-task=4",
+        "#SBATCH --mem=512M",
+    ] {
+        assert!(lines.contains(&want), "no {want:?} in {lines:#?}");
+    }
+    let o = s.slurm(&["--mem", "3G", "--partition", "gpu"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let array = s.array();
+    let lines = sbatch_lines(&array);
+    for want in ["#SBATCH --partition=gpu", "#SBATCH --mem=3G", "#SBATCH --cpus-per-task=4", "#SBATCH --time=90"] {
+        assert!(lines.contains(&want), "no {want:?} in {lines:#?}");
+    }
+    assert!(!array.contains("--partition=short") && !array.contains("--mem=512M"), "{array}");
+
+    // Bad values on the command line: a usage error naming the option.
+    for (opt, v) in [("--cpus-per-task", "0"), ("--mem", "2GB"), ("--time", "2:75:00"), ("--partition", "a b")] {
+        let o = s.slurm(&[opt, v]);
+        assert_eq!(o.status.code(), Some(2), "{opt} {v}: {}", stderr(&o));
+        assert!(stderr(&o).contains(opt), "{opt} {v}: {}", stderr(&o));
+    }
+}
+
+#[test]
+fn a_malformed_slurm_table_is_refused_naming_the_key_and_the_file() {
+    let s = Scripted::new(&["a.mcap"], "");
+    for (table, key) in [
+        ("mem = \"2 GB\"", "slurm.mem"),
+        ("mem = \"0G\"", "slurm.mem"),
+        ("time = \"12:00:61\"", "slurm.time"),
+        ("time = \"1-25:00:00\"", "slurm.time"),
+        ("time = \"soon\"", "slurm.time"),
+        ("cpus_per_task = 0", "slurm.cpus_per_task"),
+        ("cpus_per_task = -2", "slurm.cpus_per_task"),
+        ("partition = \"\"", "slurm.partition"),
+        ("account = \"a;rm -rf\"", "slurm.account"),
+    ] {
+        s.pipeline(&format!("[slurm]\n{table}\n"));
+        let o = s.slurm(&[]);
+        assert_eq!(o.status.code(), Some(1), "{table}: {}", stderr(&o));
+        let e = stderr(&o);
+        assert!(e.contains(&format!("`{key}`")) && e.contains("nightly.toml"), "{table}: {e}");
+        assert!(!s.path("out/.slurm/array.sbatch").exists(), "{table}: scripts written anyway");
+        // `dovetail run` loads the same file and refuses it the same way.
+        let o = dovetail().arg("run").arg(s.path("nightly.toml")).arg("--no-progress").output().unwrap();
+        assert_eq!(o.status.code(), Some(1));
+        assert!(stderr(&o).contains(&format!("`{key}`")), "{table}: {}", stderr(&o));
+    }
+    // An unknown key, like the other tables.
+    s.pipeline("[slurm]\nmemory = \"2G\"\n");
+    let o = s.slurm(&[]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = stderr(&o);
+    assert!(e.contains("memory") && e.contains("nightly.toml"), "{e}");
+    // Valid forms are accepted.
+    for time in ["30", "30:00", "02:00:00", "1-00", "1-12:30", "3-00:00:00"] {
+        s.pipeline(&format!("[slurm]\ntime = \"{time}\"\nmem = \"4096\"\n"));
+        let o = s.slurm(&[]);
+        assert!(o.status.success(), "time {time}: {}", stderr(&o));
+        assert!(s.array().contains(&format!("#SBATCH --time={time}\n")), "{}", s.array());
+    }
+}
+
+/// Writes a stand-in for the dovetail binary that prints `line` and exits with `$FAKE_RC`.
+fn fake_dovetail(dir: &Path, line: &str) -> PathBuf {
+    use std::os::unix::fs::PermissionsExt;
+    let exe = dir.join("fake-dovetail");
+    std::fs::write(&exe, format!("#!/bin/bash\necho '{line}'\necho \"args: $*\" >&2\nexit \"$FAKE_RC\"\n")).unwrap();
+    std::fs::set_permissions(&exe, std::fs::Permissions::from_mode(0o755)).unwrap();
+    exe
+}
+
+#[test]
+fn an_array_task_with_data_loss_succeeds_and_records_it_a_failed_tape_fails() {
+    use dovetail::pipeline::slurm::{scripts, write_scripts, Resources};
+    let dir = tempfile::tempdir().unwrap();
+    let logs = dir.path().join("logs dir");
+    std::fs::create_dir_all(&logs).unwrap();
+    let exe =
+        fake_dovetail(dir.path(), "flight-1                 processed (data loss: smooth: GNSS gap of 12.0 s bridged)");
+    let s = scripts(
+        &exe,
+        Path::new("/p/nightly.toml"),
+        Path::new("/p/tapes.txt"),
+        3,
+        2,
+        "nightly",
+        &logs,
+        &Resources::default(),
+    );
+    write_scripts(&logs, &s).unwrap();
+    let task = |rc: i32, index: &str| {
+        Command::new("bash")
+            .arg(logs.join("array.sbatch"))
+            .env("SLURM_ARRAY_TASK_ID", index)
+            .env("FAKE_RC", rc.to_string())
+            .output()
+            .unwrap()
+    };
+    let marker = logs.join("tape-1.data-loss");
+    // Exit 3: the task succeeds, the data loss is recorded with dovetail's line for the tape.
+    let o = task(3, "1");
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--index 1"), "{}", stderr(&o));
+    assert!(stdout(&o).contains("data loss: smooth: GNSS gap"), "the task's log keeps dovetail's line: {}", stdout(&o));
+    let recorded = std::fs::read_to_string(&marker).expect("exit 3 leaves tape-1.data-loss");
+    assert!(recorded.starts_with("task 1: flight-1") && recorded.contains("GNSS gap of 12.0 s"), "{recorded}");
+    assert!(stderr(&o).contains("finished with data loss"), "{}", stderr(&o));
+    // The summary job reports it, and ends COMPLETED on the batch's exit 3.
+    let o = Command::new("bash").arg(logs.join("summary.sbatch")).env("FAKE_RC", "3").output().unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--summary-only"), "{}", stderr(&o));
+    assert!(stdout(&o).contains("data loss: task 1: flight-1") && stdout(&o).contains("GNSS gap"), "{}", stdout(&o));
+    // Exit 1 (the tape failed) or anything unexpected fails the task, and a rerun clears the
+    // old record.
+    for rc in [1, 2, 101] {
+        let o = task(rc, "1");
+        assert_eq!(o.status.code(), Some(rc), "exit {rc}: {}", stderr(&o));
+        assert!(!marker.exists(), "exit {rc} recorded as data loss");
+    }
+    let o = task(0, "1");
+    assert_eq!(o.status.code(), Some(0));
+    assert!(!marker.exists());
+    // The summary job fails when no summary could be built.
+    let o = Command::new("bash").arg(logs.join("summary.sbatch")).env("FAKE_RC", "1").output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+}
+
+#[test]
+fn a_job_array_task_exits_1_on_a_failed_tape_3_on_data_loss_only() {
+    let b = Batch::new(&[1]);
+    std::fs::write(b.path("tapes/flight-1.mcap"), b"this is not an MCAP file at all").unwrap();
+    std::fs::write(b.path("tapes.txt"), "tapes/flight-0.mcap\ntapes/flight-1.mcap\n").unwrap();
+    let l = b.path("tapes.txt");
+    let l = l.to_str().unwrap();
+    let o = b.run(&["--tape-list", l, "--index", "1"], &[]);
+    assert_eq!(o.status.code(), Some(1), "{}", stdout(&o));
+    assert!(stdout(&o).contains("FAILED"), "{}", stdout(&o));
+    let o = b.run(&["--tape-list", l, "--index", "0"], &[]);
+    assert_eq!(o.status.code(), Some(0), "{}", stdout(&o));
+    // The batch as a whole still says 3 (a tape failed), as before.
+    let o = b.run(&["--tape-list", l, "--summary-only"], &[]);
+    assert_eq!(o.status.code(), Some(3), "{}", stdout(&o));
+}
+
+#[test]
+fn the_scripts_folder_is_not_a_tape_output_folder() {
+    use dovetail::pipeline::config::Pipeline;
+    use dovetail::pipeline::slurm::SCRIPTS_DIR;
+    // A tape named slurm.mcap writes to <out>/slurm; the scripts go to <out>/.slurm.
+    assert_eq!(Pipeline::tape_id(Path::new("tapes/slurm.mcap")), "slurm");
+    assert_ne!(Pipeline::tape_id(Path::new("tapes/slurm.mcap")), SCRIPTS_DIR);
+    let s = Scripted::new(&["slurm.mcap", "other.mcap"], "");
+    let o = s.slurm(&[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).contains(&format!("out/{SCRIPTS_DIR}/array.sbatch")), "{}", stdout(&o));
+    assert!(s.path("out/.slurm/array.sbatch").is_file() && s.path("out/.slurm/submit.sh").is_file());
+    assert!(!s.path("out/slurm").exists(), "the scripts went to the folder of the tape slurm.mcap");
+    let array = s.array();
+    assert!(array.contains("/out/.slurm/tape-%a.out"), "{array}");
+    // The only name a tape could share with it, a hidden one, is refused (with the tape named).
+    let s = Scripted::new(&[".slurm.mcap"], "");
+    assert_eq!(Pipeline::tape_id(Path::new(".slurm.mcap")), SCRIPTS_DIR);
+    let o = s.slurm(&[]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains(".slurm.mcap") && stderr(&o).contains("must not start with '.'"), "{}", stderr(&o));
+    assert!(!s.path("out/.slurm/array.sbatch").exists());
 }
