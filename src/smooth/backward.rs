@@ -183,7 +183,7 @@ pub fn run(
         for i in (a..b).rev() {
             let k = i - a;
             ws.set_phi(&phis[k]);
-            let err = |source| SmoothError::Filter { time_s: nodes[i].t.as_secs_f64(), node: i, source };
+            let err = |source| SmoothError::Filter { time_s: nodes[i].t.as_secs_f64(), node: i, error: source };
             let s = ws.step(i, &chain[k], &chain[k + 1], &smoothed).map_err(err)?;
             check(&mut stats, &chain[k], &s);
             let here = keep(&s, &chain[k], system.mount_var_rad2);

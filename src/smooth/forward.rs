@@ -105,7 +105,7 @@ fn gated_update(
     gate: f64,
     (kind, fix): (Kind, u32),
 ) -> Result<(Option<Estimate<f64>>, Innovation), SmoothError> {
-    let err = |source| SmoothError::Filter { time_s: t.as_secs_f64(), node: i, source };
+    let err = |source| SmoothError::Filter { time_s: t.as_secs_f64(), node: i, error: source };
     let (post, nis) = update_with(i, est, &m.h, &m.r, &m.z).map_err(err)?;
     let nis = nis.map(|(v, _)| v).unwrap_or(0.0);
     let hx = crate::kf::linalg::mul_vec(&m.h, &est.x);
@@ -244,7 +244,7 @@ pub fn transition(
     let StepBuffers { sys, scratch, input, has_input } = buf;
     system
         .transition_into(&p, dt, &mut sys.phi, &mut sys.qd, scratch)
-        .map_err(|source| SmoothError::Model { time_s: t0.as_secs_f64(), source })?;
+        .map_err(|source| SmoothError::Model { time_s: t0.as_secs_f64(), error: source })?;
     *has_input = false;
     if let Some(inputs) = &system.inputs {
         let (u_h, u_v) = inputs.step(t0, t1);

@@ -44,10 +44,11 @@ pub enum SmoothError {
     Tape(#[from] crate::tape::TapeError),
     #[error("{path}: {detail}")]
     Input { path: PathBuf, detail: String },
-    #[error("the error model failed at {time_s:.3} s: {source}")]
-    Model { time_s: f64, source: crate::ins::InsError },
-    #[error("the filter failed at {time_s:.3} s (node {node}): {source}")]
-    Filter { time_s: f64, node: usize, source: crate::kf::KfError },
+    /// (`error` is not a `#[source]`: the message holds it, and a chain would print it twice.)
+    #[error("the error model failed at {time_s:.3} s: {error}")]
+    Model { time_s: f64, error: crate::ins::InsError },
+    #[error("the filter failed at {time_s:.3} s (node {node}): {error}")]
+    Filter { time_s: f64, node: usize, error: crate::kf::KfError },
     #[error("cannot write {path}: {detail}")]
     Write { path: PathBuf, detail: String },
     #[error("cannot read {path}: {detail}")]
