@@ -204,6 +204,8 @@ impl StripRaster {
     /// An empty strip on `grid` for a scanner of `pixels` samples.
     pub fn new(grid: Grid, pixels: usize, ifov_rad: f64, resampling: Resampling) -> Self {
         let (c, r) = (grid.cols, grid.rows);
+        // An invariant, not an input check: `tape::metadata` refuses a scanner record of more
+        // than 65535 samples per line (naming the record), so no tape reaches this.
         assert!(pixels <= usize::from(u16::MAX), "a scanner of {pixels} samples per line (at most 65535)");
         StripRaster {
             grid,

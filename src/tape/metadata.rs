@@ -119,8 +119,11 @@ impl ScannerConfig {
     pub fn parse(m: &BTreeMap<String, String>) -> Result<Self, String> {
         let f = Fields { map: m };
         let pixels: u32 = f.number("pixels")?;
-        if pixels == 0 {
-            return Err("`pixels` must be at least 1".to_string());
+        if pixels == 0 || pixels > u32::from(u16::MAX) {
+            return Err(format!(
+                "`pixels` is {pixels}; a scanner has 1 to 65535 samples per line (a line's samples are indexed \
+                 by 16 bits)"
+            ));
         }
         Ok(ScannerConfig {
             pixels,
@@ -240,5 +243,28 @@ mod tests {
         let bad: BTreeMap<String, String> = [("sigma_vertical_m".to_string(), "nan".to_string())].into();
         assert!(t.add_record(GNSS_RECORD, &bad).is_err());
         assert!(t.gnss.is_none() && t.records.contains_key(GNSS_RECORD));
+    }
+
+    #[test]
+    fn scanner_pixels_out_of_range_are_refused_naming_the_key() {
+        let good = ScannerConfig {
+            pixels: 256,
+            ifov_rad: 0.003,
+            boresight_roll_rad: 0.0,
+            boresight_pitch_rad: 0.0,
+            boresight_yaw_rad: 0.0,
+            lever_arm_m: [0.0; 3],
+            saturation_dn: 60000,
+        };
+        assert_eq!(ScannerConfig::parse(&good.to_map()).unwrap().pixels, 256);
+        for bad in ["0", "65536", "4000000000"] {
+            let mut m = good.to_map();
+            m.insert("pixels".into(), bad.into());
+            let e = ScannerConfig::parse(&m).unwrap_err();
+            assert!(e.contains("`pixels`") && e.contains(bad), "{bad}: {e}");
+        }
+        let mut m = good.to_map();
+        m.insert("pixels".into(), "65535".into());
+        assert_eq!(ScannerConfig::parse(&m).unwrap().pixels, 65535);
     }
 }
