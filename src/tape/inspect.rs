@@ -202,6 +202,29 @@ impl GapTracker {
 
 /// Reads the whole tape at `path` and reports on it. Only the streams in
 /// `options.required` must exist; problems are returned, not logged.
+/// What `dovetail process` and `dovetail georef` will say of the tape's contents, as notes:
+/// the GNSS and scanner channels it lacks (processing goes on without them) and the metadata
+/// record without which `process` refuses a tape with fixes.
+fn processing_notes(tape: &Tape) -> Vec<String> {
+    let mut notes = Vec::new();
+    let has = |s: Stream| tape.resolution.found.contains_key(&s);
+    if !has(Stream::GnssFix) {
+        notes.push("no GNSS channel: `dovetail process` gives the unaided INS (sigmas grow with time)".to_string());
+    } else if tape.metadata.gnss.is_none() {
+        notes.push(
+            "no valid `dovetail.gnss` record: `dovetail process` refuses the tape's fixes unless the lever arm \
+             is given (`--lever-arm x,y,z`, pipelines `[tape] lever_arm_m`)"
+                .to_string(),
+        );
+    }
+    if !has(Stream::ScannerLine) {
+        notes.push("no scanner channel: no strips, mosaic or retroreflector sightings".to_string());
+    } else if tape.metadata.scanner.is_none() {
+        notes.push("no valid `dovetail.scanner` record: `dovetail georef` cannot cast the lines' rays".to_string());
+    }
+    notes
+}
+
 pub fn inspect(path: &Path, options: &ReadOptions) -> Result<Report, TapeError> {
     let options = ReadOptions { log_problems: false, ..options.clone() };
     let tape = Tape::open(path, &options)?;
@@ -259,6 +282,8 @@ pub fn inspect(path: &Path, options: &ReadOptions) -> Result<Report, TapeError> 
             problems.push(TapeProblem::Topic { topic, detail });
         }
     }
+    let mut notes = tape.resolution.notes.clone();
+    notes.extend(processing_notes(&tape));
     let opened_with = problems.len();
     let mut problem_counts = stream.problem_counts().clone();
     for p in &problems[..opened_with] {
@@ -273,7 +298,7 @@ pub fn inspect(path: &Path, options: &ReadOptions) -> Result<Report, TapeError> 
         channels,
         streams: trackers.into_values().map(GapTracker::finish).collect(),
         metadata: tape.metadata.clone(),
-        notes: tape.resolution.notes.clone(),
+        notes,
         problems,
         problem_counts,
         messages_seen: stream.messages_seen(),

@@ -740,6 +740,10 @@ fn a_tape_without_a_valid_lever_arm_is_refused_unless_the_user_gives_one() {
         assert_eq!(o.status.code(), Some(1), "{name}: {err}");
         assert!(err.contains(name) && err.contains("dovetail.gnss") && err.contains("--lever-arm"), "{name}: {err}");
         assert!(!out.join("trajectory.parquet").exists(), "{name}: nothing is written");
+        // `inspect` says the same before anything is processed.
+        let o = support::run(&["inspect", tape.to_str().unwrap(), "--json"]);
+        let notes = support::json_stdout(&o)["notes"].to_string();
+        assert!(notes.contains("dovetail.gnss") && notes.contains("--lever-arm"), "{name}: inspect notes {notes}");
         let o = support::run(&[
             "process",
             tape.to_str().unwrap(),
