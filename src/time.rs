@@ -36,11 +36,11 @@ impl UtcNs {
         UtcNs(d.as_nanos() as i64)
     }
 
-    /// RFC 3339 in UTC, whole seconds (truncated): `2026-12-19T21:20:00Z`.
-    pub fn to_rfc3339(self) -> String {
+    /// The UTC calendar date and time of day (proleptic Gregorian; no leap seconds).
+    pub fn civil(self) -> Civil {
         let secs = self.0.div_euclid(1_000_000_000);
         let (days, sod) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
-        // Civil date from days since 1970-01-01 (H. Hinnant's algorithm, proleptic Gregorian).
+        // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
         let z = days + 719_468;
         let era = z.div_euclid(146_097);
         let doe = z.rem_euclid(146_097);
@@ -50,8 +50,37 @@ impl UtcNs {
         let day = doy - (153 * mp + 2) / 5 + 1;
         let month = if mp < 10 { mp + 3 } else { mp - 9 };
         let year = yoe + era * 400 + i64::from(month <= 2);
-        format!("{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}Z", sod / 3600, sod / 60 % 60, sod % 60)
+        Civil {
+            year,
+            month,
+            day,
+            hour: sod / 3600,
+            minute: sod / 60 % 60,
+            second: sod % 60,
+            nanos: self.0.rem_euclid(1_000_000_000),
+            unix_s: secs,
+        }
     }
+
+    /// RFC 3339 in UTC, whole seconds (truncated): `2026-12-19T21:20:00Z`.
+    pub fn to_rfc3339(self) -> String {
+        let c = self.civil();
+        format!("{:04}-{:02}-{:02}T{:02}:{:02}:{:02}Z", c.year, c.month, c.day, c.hour, c.minute, c.second)
+    }
+}
+
+/// A UTC instant as calendar fields ([`UtcNs::civil`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Civil {
+    pub year: i64,
+    pub month: i64,
+    pub day: i64,
+    pub hour: i64,
+    pub minute: i64,
+    pub second: i64,
+    pub nanos: i64,
+    /// Whole seconds since 1970 (floor).
+    pub unix_s: i64,
 }
 
 #[cfg(test)]

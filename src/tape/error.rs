@@ -12,26 +12,10 @@ use crate::time::UtcNs;
 
 /// Formats a stamp as UTC ISO 8601 with nanoseconds and as seconds since 1970.
 pub fn fmt_stamp(t: UtcNs) -> String {
-    let secs = t.0.div_euclid(1_000_000_000);
-    let nanos = t.0.rem_euclid(1_000_000_000);
-    let days = secs.div_euclid(86_400);
-    let sod = secs.rem_euclid(86_400);
-    // Howard Hinnant's civil-from-days.
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z - era * 146_097;
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let day = doy - (153 * mp + 2) / 5 + 1;
-    let month = if mp < 10 { mp + 3 } else { mp - 9 };
-    let year = yoe + era * 400 + i64::from(month <= 2);
+    let c = t.civil();
     format!(
-        "{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}.{nanos:09}Z ({}.{nanos:09} s)",
-        sod / 3600,
-        sod / 60 % 60,
-        sod % 60,
-        secs
+        "{:04}-{:02}-{:02}T{:02}:{:02}:{:02}.{:09}Z ({}.{:09} s)",
+        c.year, c.month, c.day, c.hour, c.minute, c.second, c.nanos, c.unix_s, c.nanos
     )
 }
 
