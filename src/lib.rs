@@ -7,6 +7,7 @@
 //! other tools read. The binary (`src/main.rs`) only parses arguments and maps errors to exit
 //! codes; every command lives in `cli/`.
 
+pub mod choice;
 pub mod cli;
 pub mod export;
 pub mod file_error;

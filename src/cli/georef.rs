@@ -28,7 +28,7 @@ pub struct GeorefArgs {
     /// Output pixel size, m.
     #[arg(long, default_value_t = 1.0)]
     pub pixel_size: f64,
-    #[arg(long, value_enum, default_value_t = Resampling::Nearest)]
+    #[arg(long, default_value = "nearest", value_parser = super::choice::<Resampling>())]
     pub resampling: Resampling,
     /// DEM GeoTIFF of ellipsoidal heights (overrides the tape's flat terrain height).
     #[arg(long)]
@@ -45,7 +45,7 @@ pub struct GeorefArgs {
     /// The alignment's correction model: per-row offsets and rotations (`rows`), one boresight
     /// and line-stamp-delay calibration for the whole tape (`global`), or the global one where
     /// it is significant and the evidence favours it (`auto`, by an information criterion).
-    #[arg(long, value_enum, default_value_t = AlignModel::Auto)]
+    #[arg(long, default_value = "auto", value_parser = super::choice::<AlignModel>())]
     pub model: AlignModel,
     /// Planned overlap of adjacent rows, m, reported beside the measured overlap widths.
     #[arg(long)]

@@ -59,7 +59,7 @@ pub struct ModelArgs {
     #[arg(long)]
     pub complex: bool,
     /// How Φ (and Qd) are computed from F.
-    #[arg(long, value_enum, default_value_t = Method::Pade)]
+    #[arg(long, default_value = "pade", value_parser = super::choice::<Method>())]
     pub method: Method,
 }
 

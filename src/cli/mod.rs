@@ -7,6 +7,14 @@ use clap::{Parser, Subcommand, ValueEnum};
 
 use crate::exit;
 
+/// clap's parser for a [`crate::choice::Choice`]: its names as the possible values (listed in
+/// `--help` and in the error for any other).
+pub fn choice<T: crate::choice::Choice + Clone + Send + Sync>() -> impl clap::builder::TypedValueParser<Value = T> {
+    use clap::builder::TypedValueParser;
+    clap::builder::PossibleValuesParser::new(T::ALL.iter().map(|(_, n)| *n))
+        .map(|name| T::from_name(&name).expect("clap accepts only the listed names"))
+}
+
 pub mod compare;
 pub mod georef;
 pub mod ins;

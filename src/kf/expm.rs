@@ -24,7 +24,7 @@ use super::scalar::Scalar;
 use super::KfError;
 
 /// How to compute a transition matrix.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Method {
     /// Scaling and squaring Padé (Ward's trace shift, Higham 2005 degree choice).
@@ -33,6 +33,11 @@ pub enum Method {
     Taylor,
     /// Closed form for idempotent F (F² = F).
     ClosedForm,
+}
+
+impl crate::choice::Choice for Method {
+    const ALL: &'static [(Self, &'static str)] =
+        &[(Method::Pade, "pade"), (Method::Taylor, "taylor"), (Method::ClosedForm, "closed-form")];
 }
 
 impl Method {

@@ -112,7 +112,7 @@ pub struct Grid {
 impl Grid {
     /// The resampling kernel named by `resampling` (None for an unknown name).
     pub fn resampling_kernel(&self) -> Option<crate::strips::Resampling> {
-        <crate::strips::Resampling as clap::ValueEnum>::from_str(&self.resampling, false).ok()
+        <crate::strips::Resampling as crate::choice::Choice>::from_name(&self.resampling)
     }
 }
 

@@ -28,13 +28,18 @@ use super::tiled::{Slot, Tiled, TILE};
 use crate::georef::GroundPoint;
 
 /// The resampling kernel.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Resampling {
     #[default]
     Nearest,
     Bilinear,
     Cubic,
+}
+
+impl crate::choice::Choice for Resampling {
+    const ALL: &'static [(Self, &'static str)] =
+        &[(Resampling::Nearest, "nearest"), (Resampling::Bilinear, "bilinear"), (Resampling::Cubic, "cubic")];
 }
 
 /// Along-track coverage tolerance on the half footprint.

@@ -65,7 +65,7 @@ pub struct GeorefOptions {
 }
 
 /// The correction model of the alignment.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum AlignModel {
     /// The global calibration where it is significant and fits no worse (information
@@ -76,6 +76,11 @@ pub enum AlignModel {
     Rows,
     /// One boresight and stamp-delay calibration for the tape.
     Global,
+}
+
+impl crate::choice::Choice for AlignModel {
+    const ALL: &'static [(Self, &'static str)] =
+        &[(AlignModel::Auto, "auto"), (AlignModel::Rows, "rows"), (AlignModel::Global, "global")];
 }
 
 impl Default for GeorefOptions {

@@ -40,7 +40,7 @@ pub struct SimulateArgs {
     #[arg(long, default_value_t = 200)]
     pub ensemble: usize,
     /// How Φ and Qd are computed from F.
-    #[arg(long, value_enum, default_value_t = crate::kf::expm::Method::Pade)]
+    #[arg(long, default_value = "pade", value_parser = crate::cli::choice::<crate::kf::expm::Method>())]
     pub method: crate::kf::expm::Method,
 }
 
