@@ -24,9 +24,9 @@ pub struct Known {
     pub heading_bound_deg: f64,
 }
 
-/// The report of `dovetail process TAPE --out OUT --truth TRUTH --aid AID --json`.
-pub fn process(tape: &Path, truth: &Path, out: &Path, aid: &str) -> serde_json::Value {
-    let o = support::run(&[
+/// `dovetail process TAPE --out OUT --truth TRUTH --aid AID --json`, as it ran.
+pub fn process_output(tape: &Path, truth: &Path, out: &Path, aid: &str) -> std::process::Output {
+    support::run(&[
         "process",
         tape.to_str().unwrap(),
         "--out",
@@ -36,7 +36,12 @@ pub fn process(tape: &Path, truth: &Path, out: &Path, aid: &str) -> serde_json::
         "--aid",
         aid,
         "--json",
-    ]);
+    ])
+}
+
+/// The report of [`process_output`], which must have finished (exit 0 or 3).
+pub fn process(tape: &Path, truth: &Path, out: &Path, aid: &str) -> serde_json::Value {
+    let o = process_output(tape, truth, out, aid);
     let code = o.status.code();
     assert!(
         matches!(code, Some(0) | Some(3)),
@@ -192,23 +197,22 @@ pub fn check(name: &str, tape: &Path, truth: &Path, known: Option<Known>) {
     }
 }
 
-/// The east, north, up 1σ columns of a trajectory table.
-pub fn sigmas(path: &Path) -> [Vec<f64>; 3] {
+/// Float columns of a trajectory table.
+fn columns<const K: usize>(path: &Path, names: [&str; K]) -> [Vec<f64>; K] {
     use polars::prelude::*;
     let df = ParquetReader::new(std::fs::File::open(path).unwrap()).finish().unwrap();
-    let col = |n: &str| df.column(n).unwrap().f64().unwrap().rechunk().cont_slice().unwrap().to_vec();
-    [col("sigma_e_m"), col("sigma_n_m"), col("sigma_u_m")]
+    names.map(|n| df.column(n).unwrap().f64().unwrap().rechunk().cont_slice().unwrap().to_vec())
+}
+
+/// The east, north, up 1σ columns of a trajectory table.
+pub fn sigmas(path: &Path) -> [Vec<f64>; 3] {
+    columns(path, ["sigma_e_m", "sigma_n_m", "sigma_u_m"])
 }
 
 /// The RMS over the epochs of the roll, pitch and heading 1σ of a trajectory table, deg.
 pub fn attitude_sigmas(path: &Path) -> [f64; 3] {
-    use polars::prelude::*;
-    let df = ParquetReader::new(std::fs::File::open(path).unwrap()).finish().unwrap();
-    let rms = |n: &str| {
-        let c = df.column(n).unwrap().f64().unwrap().rechunk().cont_slice().unwrap().to_vec();
-        (c.iter().map(|v| v * v).sum::<f64>() / c.len() as f64).sqrt()
-    };
-    [rms("sigma_roll_deg"), rms("sigma_pitch_deg"), rms("sigma_heading_deg")]
+    columns(path, ["sigma_roll_deg", "sigma_pitch_deg", "sigma_heading_deg"])
+        .map(|c| (c.iter().map(|v| v * v).sum::<f64>() / c.len() as f64).sqrt())
 }
 
 /// One grid point: baro σ (m) and τ (s), height datum offset (m), gyro error scale, GNSS

@@ -335,7 +335,7 @@ fn a_30_minute_survey_is_smoothed_to_centimetres_and_honest_sigmas() {
     let traj = dovetail::smooth::truth::Table::read(&out.join("trajectory.parquet")).unwrap();
     let truth_t = dovetail::smooth::truth::Table::read(&truth).unwrap();
     let cmp = dovetail::smooth::truth::compare(&traj, &truth_t);
-    let sig = read_sigmas(&out.join("trajectory.parquet"));
+    let sig = super::robust::sigmas(&out.join("trajectory.parquet"));
     let mut inside = 0;
     for (&i, (t, e)) in cmp.rows.iter().zip(&cmp.errors) {
         let ts = t - START_NS as f64 * 1e-9;
@@ -367,15 +367,7 @@ fn a_30_minute_survey_is_smoothed_to_centimetres_and_honest_sigmas() {
 
 /// `dovetail process TAPE --out OUT --truth TRUTH --json`: the output and the report.
 fn process_with_truth(tape: &Path, truth: &Path, out: &Path) -> (std::process::Output, serde_json::Value) {
-    let o = support::run(&[
-        "process",
-        tape.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--truth",
-        truth.to_str().unwrap(),
-        "--json",
-    ]);
+    let o = super::robust::process_output(tape, truth, out, "gnss");
     let r = support::json_stdout(&o);
     (o, r)
 }
@@ -386,13 +378,6 @@ fn truth_figures(r: &serde_json::Value) -> (Vec<f64>, f64, f64) {
     let c = &r["truth"]["comparison"];
     let rms = (0..6).map(|i| c["rms"][i].as_f64().unwrap()).collect();
     (rms, c["horizontal_rms_m"].as_f64().unwrap(), r["truth"]["nees"]["fraction_in_band"].as_f64().unwrap())
-}
-
-fn read_sigmas(path: &Path) -> [Vec<f64>; 3] {
-    use polars::prelude::*;
-    let df = ParquetReader::new(std::fs::File::open(path).unwrap()).finish().unwrap();
-    let col = |n: &str| df.column(n).unwrap().f64().unwrap().rechunk().cont_slice().unwrap().to_vec();
-    [col("sigma_e_m"), col("sigma_n_m"), col("sigma_u_m")]
 }
 
 /// Reads the SBET and smrmsg back with numpy and PDAL readers.sbet's dtype (17 named
@@ -447,7 +432,7 @@ fn a_tape_without_gnss_processes_with_a_warning_growing_sigmas_and_exit_3() {
         "{}",
         r["warnings"]
     );
-    let s = read_sigmas(&out.join("trajectory.parquet"));
+    let s = super::robust::sigmas(&out.join("trajectory.parquet"));
     let n = s[0].len();
     assert!(
         s[0][n - 1] > 1.5 * s[0][n / 10] && s[1][n - 1] > s[1][n / 10],
@@ -604,8 +589,10 @@ fn retroreflector_aiding_without_gnss_pins_the_trajectory_with_honest_sigmas() {
         TrajectoryTable::read(&ins_dir.join("trajectory.parquet")).unwrap(),
         TrajectoryTable::read(&retro_dir.join("trajectory.parquet")).unwrap(),
     );
-    let (s_ins, s_retro) =
-        (read_sigmas(&ins_dir.join("trajectory.parquet")), read_sigmas(&retro_dir.join("trajectory.parquet")));
+    let (s_ins, s_retro) = (
+        super::robust::sigmas(&ins_dir.join("trajectory.parquet")),
+        super::robust::sigmas(&retro_dir.join("trajectory.parquet")),
+    );
     let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
     let at = |traj, sig, ts: &[f64]| -> (Vec<f64>, Vec<f64>) {
         ts.iter().map(|&t| horizontal_error_at(traj, sig, &truth, t)).unzip()
