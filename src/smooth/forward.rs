@@ -559,6 +559,9 @@ pub fn run(
         inflations: pass.inflations,
         mismatches: pass.mismatches,
         initial_sigma,
-        vertical_inputs: system.inputs.as_ref().map(|v| (v.extent().0, v.extent().1, v.trend_mps2())),
+        vertical_inputs: system.inputs.as_ref().map(|v| {
+            let (height_m, v_up_mps) = v.extent();
+            (height_m, v_up_mps, v.trend_mps2())
+        }),
     })
 }

@@ -205,11 +205,12 @@ pub fn process(options: &ProcessOptions) -> Result<Outcome, SmoothError> {
     if !rejected.is_empty() {
         warnings.push(format!("{} GNSS fixes rejected by the χ² gate", rejected.len()));
     }
+    let t0 = ing.epochs[0].t.as_secs_f64();
     let mismatches = &sm.forward.mismatches;
     if !mismatches.is_empty() {
         let list: Vec<String> = mismatches
             .iter()
-            .map(|m| format!("{:.1}–{:.1} s ({} fixes)", m.start_s - t0_s(&ing), m.end_s - t0_s(&ing), m.fixes))
+            .map(|m| format!("{:.1}–{:.1} s ({} fixes)", m.start_s - t0, m.end_s - t0, m.fixes))
             .collect();
         warnings.push(format!(
             "model mismatch: fixes rejected in a row at {} from the first epoch; the position and velocity \
@@ -221,7 +222,6 @@ pub fn process(options: &ProcessOptions) -> Result<Outcome, SmoothError> {
     if !ing.fixes.is_empty() && !long.is_empty() {
         warnings.push(format!("{} GNSS gaps longer than {} s bridged by the INS", long.len(), config.gap_threshold_s));
     }
-    let t0 = ing.epochs[0].t.as_secs_f64();
     let mut report = json!({
         "inputs": inputs(options)?,
         "config": {
@@ -301,10 +301,6 @@ pub fn process(options: &ProcessOptions) -> Result<Outcome, SmoothError> {
     }
     super::report::write(&options.out, &report, &figures)?;
     Ok(Outcome { report, warnings, data_loss })
-}
-
-fn t0_s(ing: &Ingested) -> f64 {
-    ing.epochs[0].t.as_secs_f64()
 }
 
 /// The initial 1σ the filter started from, in the report's units.
