@@ -4,6 +4,7 @@ mod support;
 
 mod external;
 mod georef;
+mod golden;
 mod ins;
 mod kf;
 mod pipeline;
