@@ -7,6 +7,14 @@
 //! other tools read. The binary (`src/main.rs`) only parses arguments and maps errors to exit
 //! codes; every command lives in `cli/`.
 
+// Errors are values on the cold path: `TapeError` names the file, the topic, the schema and the
+// layout it expected (128 bytes), and every stage's error carries it. Boxing it would add a
+// conversion to every `?` for no measurable gain.
+#![allow(clippy::result_large_err)]
+// `!(x > 0.0)` is how a value is refused when it is NaN as well as when it is not positive:
+// the negation is the point, and `partial_cmp` would hide it.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod choice;
 pub mod cli;
 pub mod export;
