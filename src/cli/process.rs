@@ -8,7 +8,8 @@ use std::path::PathBuf;
 use anyhow::Context;
 
 use crate::exit;
-use crate::smooth::{process, ProcessConfig, ProcessOptions};
+use crate::export::report::{sorted_pretty, write, write_figures, TapeReport};
+use crate::smooth::{process, ProcessConfig, ProcessOptions, TrajectoryOutputs};
 
 #[derive(Debug, clap::Args)]
 #[command(after_help = "Writes into DIR: trajectory.parquet (trajectory.csv with --csv), \
@@ -113,7 +114,7 @@ pub fn run(a: &ProcessArgs) -> anyhow::Result<i32> {
         tape: a.tape.clone(),
         out: a.out.clone(),
         truth: a.truth.clone(),
-        csv: a.csv,
+        outputs: TrajectoryOutputs { csv: a.csv, sbet: true },
         config,
         survey: a.survey.clone(),
         dem: a.dem.clone(),
@@ -124,28 +125,31 @@ pub fn run(a: &ProcessArgs) -> anyhow::Result<i32> {
     for w in &outcome.warnings {
         tracing::warn!("{}: {w}", a.tape.display());
     }
+    let report = TapeReport { trajectory: &outcome.report, georef: None };
+    write_figures(&a.out, &outcome.figures)?;
+    write(&a.out, &report, &outcome.figures)?;
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&outcome.report)?);
+        println!("{}", sorted_pretty(&report)?);
     } else {
         let r = &outcome.report;
         println!("processed {} into {}", a.tape.display(), a.out.display());
         println!(
             "  epochs {}, fixes applied {}, rejected {}, gaps {}",
-            r["counts"]["epochs"],
-            r["counts"]["fixes_applied"],
-            r["counts"]["fixes_rejected"],
-            r["gaps"].as_array().map_or(0, |g| g.len())
+            r.counts.epochs,
+            r.counts.fixes_applied,
+            r.counts.fixes_rejected,
+            r.gaps.len()
         );
-        if let Some(ra) = r.get("retro_aiding").filter(|v| !v.is_null()) {
+        if let Some(ra) = &r.retro_aiding {
             println!(
                 "  retroreflector sightings {}, applied {}, rejected {}",
-                ra["sightings"], ra["applied"], ra["rejected"]
+                ra.sightings, ra.applied, ra.rejected
             );
         }
-        if let Some(t) = r.get("truth") {
-            let c = &t["comparison"];
-            println!("  vs truth: RMS e/n/u m {}, r/p/h deg {}", fmt3(&c["rms"], 0), fmt3(&c["rms"], 3));
-            println!("  NEES in 95% band: {:.3} of epochs", t["nees"]["fraction_in_band"].as_f64().unwrap_or(0.0));
+        if let Some(t) = &r.truth {
+            let rms = &t.comparison.rms;
+            println!("  vs truth: RMS e/n/u m {}, r/p/h deg {}", fmt3(&rms[..3]), fmt3(&rms[3..]));
+            println!("  NEES in 95% band: {:.3} of epochs", t.nees.fraction_in_band);
         }
         for w in &outcome.warnings {
             println!("  warning: {w}");
@@ -154,6 +158,6 @@ pub fn run(a: &ProcessArgs) -> anyhow::Result<i32> {
     Ok(if outcome.data_loss { exit::DATA_LOSS } else { exit::SUCCESS })
 }
 
-fn fmt3(v: &serde_json::Value, from: usize) -> String {
-    (from..from + 3).map(|i| format!("{:.4e}", v[i].as_f64().unwrap_or(f64::NAN))).collect::<Vec<_>>().join(" ")
+fn fmt3(v: &[f64]) -> String {
+    v.iter().map(|x| format!("{x:.4e}")).collect::<Vec<_>>().join(" ")
 }

@@ -3,6 +3,7 @@
 
 pub mod atomic;
 pub mod plot;
+pub mod report;
 pub mod sawtooth;
 pub mod text;
 pub mod trajectory;

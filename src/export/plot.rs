@@ -25,6 +25,14 @@ pub struct LinePlot {
     pub log_y: bool,
 }
 
+/// One plot of a report: its file name beside the report, its caption, the plot.
+#[derive(Debug, Clone)]
+pub struct Figure {
+    pub file: &'static str,
+    pub caption: String,
+    pub plot: LinePlot,
+}
+
 /// Plot output failed.
 #[derive(Debug, thiserror::Error)]
 #[error("cannot write plot {file}: {message}")]

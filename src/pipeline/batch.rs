@@ -238,7 +238,7 @@ pub fn run(p: &Pipeline, options: &BatchOptions) -> Result<BatchResult, Pipeline
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| PipelineError::Stage {
         tape: PathBuf::new(),
         stage: "batch",
-        message: e.to_string(),
+        source: e.into(),
     })?;
     let bar = (options.progress && std::io::stderr().is_terminal()).then(|| {
         let b = indicatif::ProgressBar::new(selected.len() as u64);

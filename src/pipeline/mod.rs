@@ -32,8 +32,30 @@ pub enum PipelineError {
     Locked { dir: PathBuf, lock: PathBuf, holder: String },
     #[error("tape list {file}: {what}")]
     TapeList { file: PathBuf, what: String },
-    #[error("tape {tape}: stage `{stage}`: {message}")]
-    Stage { tape: PathBuf, stage: &'static str, message: String },
+    /// (The message repeats the stage's error, and it stays the `source`: a reader of the
+    /// chain sees where it came from; `cli` prints a source its parent already shows once.)
+    #[error("tape {tape}: stage `{stage}`: {source}")]
+    Stage { tape: PathBuf, stage: &'static str, source: StageError },
+}
+
+/// The error of a stage of the per-tape chain, as that stage reported it.
+#[derive(Debug, thiserror::Error)]
+pub enum StageError {
+    #[error(transparent)]
+    Tape(#[from] crate::tape::TapeError),
+    #[error(transparent)]
+    Params(#[from] crate::ins::InsError),
+    #[error(transparent)]
+    Smooth(#[from] crate::smooth::SmoothError),
+    #[error(transparent)]
+    Georef(#[from] crate::georef::GeorefError),
+    #[error(transparent)]
+    Strips(#[from] crate::strips::StripsError),
+    #[error(transparent)]
+    Report(#[from] crate::export::report::ReportError),
+    /// The batch's worker pool could not start.
+    #[error(transparent)]
+    Pool(#[from] rayon::ThreadPoolBuildError),
 }
 
 /// Writes `v` as pretty JSON with a final newline, atomically (temporary name, then rename).

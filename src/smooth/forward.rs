@@ -358,7 +358,7 @@ struct Pass<'a> {
 impl Pass<'_> {
     /// The χ² gate of a measurement with `dof` rows.
     fn gate(&self, dof: usize) -> f64 {
-        chi2_quantile(dof, self.config.gate_probability)
+        chi2_quantile(dof, 1.0 - self.config.gate_tail_probability)
     }
 
     /// Applies the measurement at node `i`, if any. Returns whether the estimate was updated,

@@ -26,6 +26,7 @@ pub mod model;
 pub mod output;
 pub mod report;
 pub mod run;
+pub mod sightings;
 pub mod solution;
 pub mod truth;
 pub mod tune;
@@ -34,7 +35,8 @@ use std::path::PathBuf;
 
 pub use aid::RetroFix;
 pub use ingest::{GnssFix, Ingested, InsEpoch};
-pub use run::{process, smooth_epochs, smooth_epochs_aided, Outcome, ProcessOptions, Smoothed};
+pub use report::ProcessReport;
+pub use run::{process, smooth_epochs, smooth_epochs_aided, Outcome, ProcessOptions, Smoothed, TrajectoryOutputs};
 pub use solution::{Pose, Solution};
 
 /// Errors of tape post-processing.
@@ -76,8 +78,10 @@ pub struct ProcessConfig {
     /// of each fix's variance (the rest is Gauss–Markov).
     pub gnss_correlation_time_s: f64,
     pub gnss_white_fraction: f64,
-    /// χ² gate probability of a 3-D innovation (a fix whose NIS exceeds the quantile is rejected).
-    pub gate_probability: f64,
+    /// The χ² gate as a tail probability: the chance that a fix agreeing with the model is
+    /// rejected (a fix whose NIS exceeds the 1 − p quantile of χ² is). The pipeline file's
+    /// `aiding.gate_probability` is this same tail probability.
+    pub gate_tail_probability: f64,
     /// A GNSS gap longer than this is listed in the report, s.
     pub gap_threshold_s: f64,
     /// Longest run of nodes between smoother checkpoints (bounds the backward buffer).
@@ -134,7 +138,7 @@ impl Default for ProcessConfig {
             initial_azimuth_rad: 0.3e-3,
             gnss_correlation_time_s: 300.0,
             gnss_white_fraction: 0.75,
-            gate_probability: 0.999_999,
+            gate_tail_probability: 1e-6,
             gap_threshold_s: 2.5,
             max_checkpoint_nodes: 200,
             propagation_interval_s: 0.2,

@@ -1,22 +1,249 @@
-//! The QA report of a processed tape: `report.json` (inputs with content hashes, counts, GNSS
-//! gaps, gating rejections, filter–smoother consistency, normalized innovation statistics,
-//! forward–smoother separation, errors and NEES against truth when given, timings, warnings)
-//! and `report.html` with its PNG plots: position and attitude 1σ versus time (filtered — the
-//! sawtooth — and smoothed), innovations with their 3σ bounds, the track, and errors versus
-//! truth with the smoothed 3σ.
+//! The QA report of a processed tape as a typed value ([`ProcessReport`], `report.json`):
+//! inputs with content hashes, the configuration the final pass ran with, counts, GNSS gaps,
+//! gating rejections, model mismatches, the self-tuning, filter–smoother consistency,
+//! normalized innovation statistics, the retroreflector aiding, errors and NEES against truth
+//! when given, timings, warnings; and the report's plots ([`plots`], [`truth_plots`]): position
+//! and attitude 1σ versus time (filtered — the sawtooth — and smoothed), innovations with their
+//! 3σ bounds, NIS, the track, and errors versus truth with the smoothed 3σ.
 //!
-//! Must not: compute estimates; it reads what the passes produced.
+//! `export::report` writes it (report.json, report.html, the PNGs) — once, with the
+//! georeferencing summary beside it when the pipeline ran that stage.
+//! Must not: compute estimates (it reads what the passes produced), or write files.
 
+use std::collections::BTreeMap;
 use std::io::Read;
 use std::path::Path;
 
-use serde_json::{json, Value};
+use serde::Serialize;
 use sha2::{Digest, Sha256};
 
-use crate::export::atomic::write_atomic;
-use crate::export::plot::{write_png, LinePlot, Series};
-
+use super::backward::BackwardStats;
+use super::forward::{Innovation, Mismatch};
+use super::run::Smoothed;
+use super::truth::Comparison;
+use super::tune::Tuning;
 use super::SmoothError;
+use crate::export::plot::{Figure, LinePlot, Series};
+
+/// `report.json` of `dovetail process`. Written with its keys in alphabetical order (as a JSON
+/// object of serde_json), whatever the order of the fields here.
+#[derive(Debug, Clone, Serialize)]
+pub struct ProcessReport {
+    pub inputs: Inputs,
+    pub config: ConfigUsed,
+    pub counts: Counts,
+    pub gaps: Vec<Gap>,
+    pub gating: Gating,
+    pub model_mismatch: Vec<Mismatch>,
+    pub self_tuning: Option<Tuning>,
+    pub initial_sigma: InitialSigma,
+    pub vertical_inputs: Option<VerticalInputs>,
+    pub consistency: Consistency,
+    pub innovations: InnovationStats,
+    pub retro_aiding: Option<RetroAiding>,
+    pub tape_problems: Vec<String>,
+    pub tape_data_loss: bool,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub truth: Option<TruthReport>,
+    pub warnings: Vec<String>,
+    pub data_loss: bool,
+    /// Wall-clock seconds of each step; left out of byte-reproducible outputs (pipelines).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub timings_s: Option<Timings>,
+}
+
+/// An input file: its path (its name alone in reproducible outputs), size and SHA-256.
+#[derive(Debug, Clone, Serialize)]
+pub struct InputFile {
+    pub path: String,
+    pub bytes: u64,
+    pub sha256: String,
+}
+
+/// The inputs; `survey` and `dem` appear (possibly null) when retroreflector aiding was on.
+#[derive(Debug, Clone, Serialize)]
+pub struct Inputs {
+    pub tape: InputFile,
+    pub truth: Option<InputFile>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub survey: Option<Option<InputFile>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dem: Option<Option<InputFile>>,
+}
+
+/// The configuration the final pass ran with (after the self-tuning).
+#[derive(Debug, Clone, Serialize)]
+pub struct ConfigUsed {
+    pub states: usize,
+    /// The χ² gate's cumulative probability (a fix beyond this quantile of its NIS is rejected).
+    pub gate_probability: f64,
+    pub gate_nis: f64,
+    pub gnss_correlation_time_s: f64,
+    pub gnss_white_fraction: f64,
+    pub gnss_variance_scale: f64,
+    pub gyro_noise_scale: f64,
+    pub accel_noise_scale: f64,
+    /// Natural frequency rad/s and damping of a modelled baro loop; null when the tape's
+    /// vertical-channel corrections were read as inputs instead.
+    pub baro_loop_radps_damping: Option<(f64, f64)>,
+    pub lever_arm_flu_m: [f64; 3],
+    pub sigma_horizontal_m: f64,
+    pub sigma_vertical_m: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Counts {
+    /// Messages read per stream.
+    pub messages: BTreeMap<String, u64>,
+    pub epochs: usize,
+    pub fixes: usize,
+    pub fixes_outside_ins_span: usize,
+    pub fixes_applied: usize,
+    pub fixes_rejected: usize,
+    pub retro_fixes_applied: usize,
+    pub nodes: usize,
+    pub checkpoints: usize,
+}
+
+/// A GNSS gap longer than the threshold, stamps in s.
+#[derive(Debug, Clone, Serialize)]
+pub struct Gap {
+    pub start_s: f64,
+    pub end_s: f64,
+    pub duration_s: f64,
+    pub start_from_first_epoch_s: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Gating {
+    pub gate_nis: f64,
+    pub rejected: Vec<Rejected>,
+}
+
+/// A GNSS fix the χ² gate rejected.
+#[derive(Debug, Clone, Serialize)]
+pub struct Rejected {
+    pub time_s: f64,
+    pub nis: f64,
+    pub innovation_north_east_up_m: [f64; 3],
+    /// The fix's message index on the tape.
+    pub tape_index: u64,
+}
+
+/// The initial 1σ the filter started from.
+#[derive(Debug, Clone, Serialize)]
+pub struct InitialSigma {
+    pub north_m: f64,
+    pub east_m: f64,
+    pub up_m: f64,
+    pub velocity_north_mps: f64,
+    pub velocity_east_mps: f64,
+    pub velocity_up_mps: f64,
+    pub tilt_east_rad: f64,
+    pub tilt_north_rad: f64,
+    pub azimuth_rad: f64,
+    pub note: &'static str,
+}
+
+/// The INS's vertical-channel corrections read from the tape (`smooth::inputs`).
+#[derive(Debug, Clone, Serialize)]
+pub struct VerticalInputs {
+    pub max_abs_height_m: f64,
+    pub max_abs_vertical_velocity_mps: f64,
+    pub vertical_velocity_trend_mps2: f64,
+    pub note: &'static str,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Consistency {
+    pub nodes_checked: usize,
+    pub smoothed_variance_above_filtered_nodes: usize,
+    pub worst_smoothed_over_filtered_variance: f64,
+    pub forward_smoother_separation_over_3sigma_nodes: usize,
+    pub max_forward_smoother_separation_sigma: f64,
+    pub note: &'static str,
+}
+
+/// Summary statistics of the accepted GNSS innovations.
+#[derive(Debug, Clone, Serialize)]
+pub struct InnovationStats {
+    pub accepted: usize,
+    pub mean_nis_per_dof: f64,
+    pub nis_band_95: [f64; 2],
+    pub fraction_nis_in_band: f64,
+    pub normalized_rms_north_east_up: Vec<f64>,
+}
+
+/// The retroreflector aiding (`--aid retro`).
+#[derive(Debug, Clone, Serialize)]
+pub struct RetroAiding {
+    pub passes: Vec<RetroPass>,
+    pub gate_nis: f64,
+    pub sightings: usize,
+    pub applied: usize,
+    pub rejected: usize,
+    pub unusable: usize,
+    pub nis_mean: Option<f64>,
+    pub note: &'static str,
+    pub fixes: Vec<RetroSighting>,
+}
+
+/// One detection pass of the retroreflector aiding.
+#[derive(Debug, Clone, Serialize)]
+pub struct RetroPass {
+    pub pass: usize,
+    pub association_gate_m: f64,
+    pub sightings: usize,
+}
+
+/// One sighting applied (or rejected) as a fix.
+#[derive(Debug, Clone, Serialize)]
+pub struct RetroSighting {
+    pub id: i64,
+    pub time_s: f64,
+    pub innovation_north_east_m: [f64; 2],
+    pub sigma_north_east_m: [f64; 2],
+    pub nis: f64,
+    pub accepted: bool,
+}
+
+/// The comparison against a truth table (`--truth`).
+#[derive(Debug, Clone, Serialize)]
+pub struct TruthReport {
+    pub comparison: Comparison,
+    pub components: [&'static str; 6],
+    pub nees: Nees,
+}
+
+/// Position and attitude NEES against truth.
+#[derive(Debug, Clone, Serialize)]
+pub struct Nees {
+    pub dof: u32,
+    pub band_95: [f64; 2],
+    pub fraction_in_band: f64,
+    pub mean: f64,
+    pub epochs: usize,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Timings {
+    pub read: f64,
+    pub filter_and_smoother: f64,
+    pub total: f64,
+}
+
+impl From<&BackwardStats> for Consistency {
+    fn from(s: &BackwardStats) -> Self {
+        Consistency {
+            nodes_checked: s.nodes,
+            smoothed_variance_above_filtered_nodes: s.consistency_violations,
+            worst_smoothed_over_filtered_variance: s.worst_variance_ratio,
+            forward_smoother_separation_over_3sigma_nodes: s.separation_exceed,
+            max_forward_smoother_separation_sigma: s.max_separation_sigma,
+            note: "separation: |x_filtered - x_smoothed| against sqrt(P_filtered - P_smoothed), position and psi states",
+        }
+    }
+}
 
 /// SHA-256 of a file, hex.
 pub fn sha256_file(path: &Path) -> Result<String, SmoothError> {
@@ -43,13 +270,6 @@ pub fn thin(points: Vec<(f64, f64)>, max: usize) -> Vec<(f64, f64)> {
     points.into_iter().step_by(k).collect()
 }
 
-/// One plot of the report: file name, caption, the plot.
-pub struct Figure {
-    pub file: &'static str,
-    pub caption: String,
-    pub plot: LinePlot,
-}
-
 /// A plot with the given series.
 pub fn figure(
     file: &'static str,
@@ -72,61 +292,9 @@ pub fn figure(
     }
 }
 
-/// Writes `report.json`, the figures and `report.html` into `dir`.
-pub fn write(dir: &Path, report: &Value, figures: &[Figure]) -> Result<(), SmoothError> {
-    let fail = |path: &Path, detail: String| SmoothError::Write { path: path.to_path_buf(), detail };
-    let json_path = dir.join("report.json");
-    let text = serde_json::to_string_pretty(report).map_err(|e| fail(&json_path, e.to_string()))?;
-    write_atomic(&json_path, text.as_bytes()).map_err(|e| fail(&json_path, e.to_string()))?;
-    for f in figures {
-        let path = dir.join(f.file);
-        write_png(&path, &f.plot, 1100, 480).map_err(|e| fail(&path, e.to_string()))?;
-    }
-    let html_path = dir.join("report.html");
-    write_atomic(&html_path, html(report, figures).as_bytes()).map_err(|e| fail(&html_path, e.to_string()))
-}
-
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
-}
-
-fn html(report: &Value, figures: &[Figure]) -> String {
-    let mut out = String::from(
-        "<!doctype html>\n<html><head><meta charset=\"utf-8\"><title>dovetail trajectory report</title>\
-         <style>body{font-family:sans-serif;max-width:1160px;margin:auto}td,th{padding:2px 8px;text-align:left}\
-         pre{background:#f4f4f4;padding:8px;overflow:auto}</style></head><body>\n<h1>Trajectory report</h1>\n",
-    );
-    if let Some(w) = report.get("warnings").and_then(Value::as_array).filter(|w| !w.is_empty()) {
-        out.push_str("<h2>Warnings</h2><ul>");
-        for x in w {
-            out.push_str(&format!("<li>{}</li>", esc(x.as_str().unwrap_or_default())));
-        }
-        out.push_str("</ul>\n");
-    }
-    let section = |out: &mut String, title: &str, key: &str| {
-        if let Some(v) = report.get(key) {
-            let text = serde_json::to_string_pretty(v).unwrap_or_default();
-            out.push_str(&format!("<h2>{}</h2><pre>{}</pre>\n", esc(title), esc(&text)));
-        }
-    };
-    section(&mut out, "Against truth", "truth");
-    section(&mut out, "Consistency", "consistency");
-    section(&mut out, "Innovations", "innovations");
-    for f in figures {
-        out.push_str(&format!("<h3>{}</h3><img src=\"{}\" width=\"1100\">\n", esc(&f.caption), f.file));
-    }
-    section(&mut out, "Counts", "counts");
-    section(&mut out, "GNSS gaps", "gaps");
-    section(&mut out, "Gating", "gating");
-    section(&mut out, "Inputs", "inputs");
-    section(&mut out, "Timings", "timings_s");
-    out.push_str("</body></html>\n");
-    out
-}
-
 /// Summary statistics of normalized innovations: NIS mean / dof, fraction inside the 95% band
 /// of χ²(3), and RMS of each component over its predicted σ (1 when consistent).
-pub fn innovation_stats(inn: &[super::forward::Innovation]) -> Value {
+pub fn innovation_stats(inn: &[Innovation]) -> InnovationStats {
     let used: Vec<_> = inn.iter().filter(|i| i.accepted).collect();
     let n = used.len().max(1) as f64;
     let (lo, hi) = (super::chi2_quantile(3, 0.025), super::chi2_quantile(3, 0.975));
@@ -135,11 +303,100 @@ pub fn innovation_stats(inn: &[super::forward::Innovation]) -> Value {
     let norm_rms: Vec<f64> = (0..3)
         .map(|k| (used.iter().map(|i| (i.innovation_m[k] / i.sigma_m[k]).powi(2)).sum::<f64>() / n).sqrt())
         .collect();
-    json!({
-        "accepted": used.len(),
-        "mean_nis_per_dof": mean_nis / 3.0,
-        "nis_band_95": [lo, hi],
-        "fraction_nis_in_band": inside,
-        "normalized_rms_north_east_up": norm_rms,
-    })
+    InnovationStats {
+        accepted: used.len(),
+        mean_nis_per_dof: mean_nis / 3.0,
+        nis_band_95: [lo, hi],
+        fraction_nis_in_band: inside,
+        normalized_rms_north_east_up: norm_rms,
+    }
+}
+
+/// The report's plots of a smoothing; times from `t0` (s).
+pub fn plots(sm: &Smoothed, t0: f64) -> Vec<Figure> {
+    let poses = &sm.solution.poses;
+    let ts = |i: usize| poses[i].t.as_secs_f64() - t0;
+    let n = poses.len();
+    let (m_lat, m_lon) = super::model::wgs84_metres_per_rad(poses[0].lat_rad, poses[0].height_m);
+    let fsig = |i: usize, k: usize| {
+        let f = &sm.estimates[i].filtered_sigma;
+        match k {
+            0 => f[1] as f64 * m_lon,
+            1 => f[0] as f64 * m_lat,
+            _ => f[2] as f64,
+        }
+    };
+    let mut s = Vec::new();
+    for (k, name) in ["east", "north", "up"].iter().enumerate() {
+        s.push((format!("filtered {name}"), (0..n).map(|i| (ts(i), fsig(i, k))).collect()));
+        s.push((format!("smoothed {name}"), (0..n).map(|i| (ts(i), poses[i].sigma_enu_m[k])).collect()));
+    }
+    let mut a = Vec::new();
+    for (k, name) in ["psi east", "psi north", "psi up"].iter().enumerate() {
+        a.push((
+            format!("filtered {name}"),
+            (0..n).map(|i| (ts(i), (sm.estimates[i].filtered_sigma[3 + k] as f64).to_degrees())).collect(),
+        ));
+    }
+    for (k, name) in ["roll", "pitch", "heading"].iter().enumerate() {
+        a.push((format!("smoothed {name}"), (0..n).map(|i| (ts(i), poses[i].sigma_rph_rad[k].to_degrees())).collect()));
+    }
+    let inn = &sm.forward.innovations;
+    let mut iv = Vec::new();
+    for (k, name) in ["north", "east", "up"].iter().enumerate() {
+        iv.push((format!("innovation {name}"), inn.iter().map(|i| (i.time_s - t0, i.innovation_m[k])).collect()));
+    }
+    iv.push(("+3 sigma (up)".into(), inn.iter().map(|i| (i.time_s - t0, 3.0 * i.sigma_m[2])).collect()));
+    iv.push(("-3 sigma (up)".into(), inn.iter().map(|i| (i.time_s - t0, -3.0 * i.sigma_m[2])).collect()));
+    let nis = vec![
+        ("NIS".to_string(), inn.iter().map(|i| (i.time_s - t0, i.nis.max(1e-6))).collect()),
+        ("gate".to_string(), inn.iter().map(|i| (i.time_s - t0, sm.forward.gate)).collect::<Vec<_>>()),
+    ];
+    let (lat0, lon0) = (poses[0].lat_rad, poses[0].lon_rad);
+    let track = vec![(
+        "smoothed track".to_string(),
+        poses.iter().map(|p| ((p.lon_rad - lon0) * m_lon, (p.lat_rad - lat0) * m_lat)).collect(),
+    )];
+    let time = "time since start, s";
+    vec![
+        figure("sigma_position.png", "Position 1-sigma: filtered (sawtooth) and smoothed", time, "m", s, true),
+        figure("sigma_attitude.png", "Attitude 1-sigma", time, "deg", a, true),
+        figure("innovations.png", "GNSS innovations (z - Hx) with the up 3-sigma bound", time, "m", iv, false),
+        figure("nis.png", "Normalized innovation squared and the chi-square gate", time, "NIS", nis, true),
+        figure("track.png", "Track (east, north from the first epoch)", "east, m", "north, m", track, false),
+    ]
+}
+
+/// The plots against truth: errors with the smoothed 3σ, and the NEES.
+pub fn truth_plots(cmp: &Comparison, sm: &Smoothed, t0: f64, ne: &[(f64, f64)]) -> Vec<Figure> {
+    let poses = &sm.solution.poses;
+    let mut p = Vec::new();
+    let mut a = Vec::new();
+    for (k, name) in super::truth::COMPONENTS.iter().enumerate() {
+        let series: Vec<(f64, f64)> = cmp.errors.iter().map(|(t, e)| (t - t0, e[k])).collect();
+        if k < 3 {
+            p.push((format!("error {name}"), series));
+        } else {
+            a.push((format!("error {name}"), series));
+        }
+    }
+    let sig = |k: usize, deg: bool| -> Vec<(f64, f64)> {
+        cmp.rows
+            .iter()
+            .map(|&i| {
+                let q = &poses[i];
+                let s = if deg { q.sigma_rph_rad[k].to_degrees() } else { q.sigma_enu_m[k] };
+                (q.t.as_secs_f64() - t0, 3.0 * s)
+            })
+            .collect()
+    };
+    p.push(("3 sigma up".into(), sig(2, false)));
+    a.push(("3 sigma heading".into(), sig(2, true)));
+    let time = "time since start, s";
+    let nees = vec![("NEES".into(), ne.iter().map(|(t, q)| (t - t0, q.max(1e-6))).collect())];
+    vec![
+        figure("errors_position.png", "Position error vs truth", time, "m", p, false),
+        figure("errors_attitude.png", "Attitude error vs truth", time, "deg", a, false),
+        figure("nees.png", "NEES (6 dof) vs truth", time, "NEES", nees, true),
+    ]
 }

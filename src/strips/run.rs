@@ -142,7 +142,9 @@ pub struct GeorefSummary {
     pub calibration: Option<CalibrationFit>,
     /// Per adjacent row pair: overlap width and gap area (coverage.geojson has the polygons).
     pub coverage: Vec<PairCoverage>,
-    pub seconds: f64,
+    /// Wall-clock seconds of the run; `None` in byte-reproducible outputs (pipelines).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub seconds: Option<f64>,
 }
 
 fn tape_lines(path: &Path) -> Result<Tape, StripsError> {
@@ -591,7 +593,7 @@ pub fn georeference_tape(
         alignment,
         calibration,
         coverage,
-        seconds: started.elapsed().as_secs_f64(),
+        seconds: Some(started.elapsed().as_secs_f64()),
     })
 }
 
