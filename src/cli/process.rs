@@ -141,10 +141,7 @@ pub fn run(a: &ProcessArgs) -> anyhow::Result<i32> {
             r.gaps.len()
         );
         if let Some(ra) = &r.retro_aiding {
-            println!(
-                "  retroreflector sightings {}, applied {}, rejected {}",
-                ra.sightings, ra.applied, ra.rejected
-            );
+            println!("  retroreflector sightings {}, applied {}, rejected {}", ra.sightings, ra.applied, ra.rejected);
         }
         if let Some(t) = &r.truth {
             let rms = &t.comparison.rms;

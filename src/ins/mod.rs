@@ -28,12 +28,8 @@ pub const EARTH_RADIUS_M: f64 = 6_378_145.0;
 /// Errors of the INS models.
 #[derive(Debug, thiserror::Error)]
 pub enum InsError {
-    #[error("cannot read LASERNAV parameter file {file}: {source}")]
-    Io { file: String, source: std::io::Error },
-    #[error("LASERNAV parameter file {file}: {message}")]
-    Syntax { file: String, message: String },
-    #[error("LASERNAV parameter file {file}: `{key}` = {value}: {what}")]
-    Invalid { file: String, key: String, value: f64, what: String },
+    #[error(transparent)]
+    File(#[from] crate::FileError),
     #[error("trajectory point: {what} (lat {lat_deg:.6}°)")]
     BadPoint { what: String, lat_deg: f64 },
 }

@@ -6,6 +6,7 @@
 //! negative or non-finite values, naming the file and the key. Must not: apply any model
 //! choice — how a parameter enters P0 or Qc is decided in [`super::model`].
 
+use crate::FileError;
 use std::path::Path;
 
 use serde::Deserialize;
@@ -83,22 +84,18 @@ impl LasernavParams {
     /// Reads and validates a parameter file.
     pub fn load(path: &Path) -> Result<Self, InsError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| InsError::Io { file: file.clone(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|e| FileError::read("LASERNAV parameter file", path, e))?;
         Self::parse(&text, &file)
     }
 
     /// Parses and validates parameter text; `file` names it in errors.
     pub fn parse(text: &str, file: &str) -> Result<Self, InsError> {
         let p: LasernavParams =
-            toml::from_str(text).map_err(|e| InsError::Syntax { file: file.to_string(), message: e.to_string() })?;
+            toml::from_str(text).map_err(|e| FileError::syntax("LASERNAV parameter file", file, e))?;
         for (key, value) in p.entries() {
             if !value.is_finite() || value < 0.0 {
-                return Err(InsError::Invalid {
-                    file: file.to_string(),
-                    key: key.to_string(),
-                    value,
-                    what: "must be a finite 1-sigma value ≥ 0".into(),
-                });
+                let detail = format!("`{key}` = {value}: must be a finite 1-sigma value ≥ 0");
+                return Err(FileError::invalid("LASERNAV parameter file", file, detail).into());
             }
         }
         Ok(p)

@@ -20,17 +20,10 @@ use super::scalar::{Scalar, C64};
 use super::KfError;
 
 /// An error in a model file: which file, which key, which entry, and what is wrong.
-#[derive(Debug, thiserror::Error)]
-pub enum ModelError {
-    #[error("cannot read model file {file}: {source}")]
-    Io { file: PathBuf, source: std::io::Error },
-    #[error("model file {file}: {message}")]
-    Syntax { file: PathBuf, message: String },
-    #[error("model file {file}: `{key}`{entry}: {what}")]
-    Invalid { file: PathBuf, key: &'static str, entry: String, what: String },
-    #[error("model file {file}: {what}")]
-    Missing { file: PathBuf, what: String },
-}
+pub type ModelError = crate::FileError;
+
+/// The kind of file in [`ModelError`]'s messages.
+const KIND: &str = "model file";
 
 #[derive(Debug, Deserialize)]
 #[serde(untagged)]
@@ -103,7 +96,7 @@ pub struct Model {
 impl Model {
     /// Reads and validates a model file (`.toml` or `.json`).
     pub fn load(path: &Path) -> Result<Model, ModelError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io { file: path.into(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|e| ModelError::read(KIND, path, e))?;
         let json = path.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("json"));
         Model::parse(&text, json, path)
     }
@@ -112,10 +105,9 @@ impl Model {
     pub fn parse(text: &str, json: bool, path: &Path) -> Result<Model, ModelError> {
         let file = path.to_path_buf();
         let raw: RawModel = if json {
-            serde_json::from_str(text).map_err(|e| ModelError::Syntax { file: file.clone(), message: e.to_string() })?
+            serde_json::from_str(text).map_err(|e| ModelError::syntax(KIND, &file, e))?
         } else {
-            toml::from_str(text)
-                .map_err(|e| ModelError::Syntax { file: file.clone(), message: e.to_string().trim_end().to_string() })?
+            toml::from_str(text).map_err(|e| ModelError::syntax(KIND, &file, e))?
         };
         Validator { file }.validate(raw)
     }
@@ -253,7 +245,7 @@ struct Validator {
 
 impl Validator {
     fn invalid(&self, key: &'static str, entry: String, what: impl Into<String>) -> ModelError {
-        ModelError::Invalid { file: self.file.clone(), key, entry, what: what.into() }
+        ModelError::invalid(KIND, &self.file, format!("`{key}`{entry}: {}", what.into()))
     }
 
     fn entry(&self, key: &'static str, at: String, e: &Entry) -> Result<C64, ModelError> {
@@ -366,7 +358,7 @@ impl Validator {
     }
 
     fn validate(&self, raw: RawModel) -> Result<Model, ModelError> {
-        let missing = |what: &str| ModelError::Missing { file: self.file.clone(), what: what.into() };
+        let missing = |what: &str| ModelError::invalid(KIND, &self.file, what);
         let dynamics = match (&raw.F, &raw.phi) {
             (Some(_), Some(_)) => {
                 return Err(self.invalid("phi", String::new(), "give `F` (continuous) or `phi` (discrete), not both"))

@@ -211,11 +211,11 @@ pub fn run(p: &Pipeline, options: &BatchOptions) -> Result<BatchResult, Pipeline
     let selected: Vec<usize> = match options.index {
         Some(i) if i < p.tapes.len() => vec![i],
         Some(i) => {
-            return Err(PipelineError::Invalid {
-                file: p.file.clone(),
-                key: "--index".into(),
-                what: format!("{i} is past the last of {} tapes", p.tapes.len()),
-            })
+            return Err(PipelineError::invalid(
+                &p.file,
+                "--index",
+                format!("{i} is past the last of {} tapes", p.tapes.len()),
+            ));
         }
         None => (0..p.tapes.len()).collect(),
     };

@@ -231,11 +231,10 @@ pub struct Pipeline {
 impl Pipeline {
     /// Reads, checks and resolves a pipeline file.
     pub fn load(file: &Path) -> Result<Pipeline, PipelineError> {
-        let text = std::fs::read_to_string(file).map_err(|source| PipelineError::Read { file: file.into(), source })?;
-        let config: PipelineFile = toml::from_str(&text)
-            .map_err(|e| PipelineError::Syntax { file: file.into(), message: e.to_string().trim_end().to_string() })?;
+        let text = std::fs::read_to_string(file).map_err(|e| crate::FileError::read(super::KIND, file, e))?;
+        let config: PipelineFile = toml::from_str(&text).map_err(|e| crate::FileError::syntax(super::KIND, file, e))?;
         let dir = file.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new(".")).to_path_buf();
-        let invalid = |key: &str, what: String| PipelineError::Invalid { file: file.into(), key: key.into(), what };
+        let invalid = |key: &str, what: String| PipelineError::invalid(file, key, what);
         if config.pipeline.name.trim().is_empty() {
             return Err(invalid("pipeline.name", "is empty".into()));
         }
@@ -329,29 +328,25 @@ impl Pipeline {
         for t in &self.tapes {
             let id = Pipeline::tape_id(t);
             if id.starts_with('.') {
-                return Err(PipelineError::Invalid {
-                    file: self.file.clone(),
-                    key: "inputs.tapes".into(),
-                    what: format!(
+                return Err(PipelineError::invalid(
+                    &self.file,
+                    "inputs.tapes",
+                    format!(
                         "{}: a tape id (the file name without extension) must not start with '.'; hidden names \
                          in the output folder are dovetail's own (work folders, locks, the Slurm scripts in {}/); \
                          rename the tape",
                         t.display(),
                         crate::pipeline::slurm::SCRIPTS_DIR
                     ),
-                });
+                ));
             }
             ids.push(id.clone());
             if let Some(other) = seen.insert(id.clone(), t.clone()) {
-                return Err(PipelineError::Invalid {
-                    file: self.file.clone(),
-                    key: "inputs.tapes".into(),
-                    what: format!(
-                        "{} and {} would share the output folder {id:?}; rename one",
-                        other.display(),
-                        t.display()
-                    ),
-                });
+                return Err(PipelineError::invalid(
+                    &self.file,
+                    "inputs.tapes",
+                    format!("{} and {} would share the output folder {id:?}; rename one", other.display(), t.display()),
+                ));
             }
         }
         Ok(ids)

@@ -20,12 +20,8 @@ use std::path::PathBuf;
 /// Errors of the pipeline layer, each naming the file and what to do.
 #[derive(Debug, thiserror::Error)]
 pub enum PipelineError {
-    #[error("cannot read pipeline file {file}: {source}")]
-    Read { file: PathBuf, source: std::io::Error },
-    #[error("pipeline file {file}: {message}")]
-    Syntax { file: PathBuf, message: String },
-    #[error("pipeline file {file}: `{key}`: {what}")]
-    Invalid { file: PathBuf, key: String, what: String },
+    #[error(transparent)]
+    File(#[from] crate::FileError),
     #[error("{path}: {source}")]
     Io { path: PathBuf, source: std::io::Error },
     #[error("output folder {dir} is locked by another dovetail run ({holder}); wait for it to finish, or remove {lock} if no run is alive")]
@@ -66,7 +62,15 @@ pub(crate) fn write_json(path: &std::path::Path, v: &impl serde::Serialize) -> R
     crate::export::atomic::write_atomic(path, text.as_bytes()).map_err(PipelineError::io(path))
 }
 
+/// The kind of file in the pipeline's [`crate::FileError`]s.
+pub(crate) const KIND: &str = "pipeline file";
+
 impl PipelineError {
+    /// A value of the pipeline file `file` at `key` that cannot be used.
+    pub(crate) fn invalid(file: &std::path::Path, key: &str, what: impl std::fmt::Display) -> PipelineError {
+        crate::FileError::invalid(KIND, file, format!("`{key}`: {what}")).into()
+    }
+
     pub(crate) fn io(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> PipelineError {
         let path = path.into();
         move |source| PipelineError::Io { path, source }

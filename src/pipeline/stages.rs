@@ -91,7 +91,8 @@ fn smooth(p: &Pipeline, tape: &Path, work: &Path) -> Result<(StageOutcome, Outco
 /// `georef.json` (the summary without its timing).
 fn georef(p: &Pipeline, tape: &Path, work: &Path) -> Result<(StageOutcome, GeorefSummary), PipelineError> {
     let poses = TrajectoryTable::read(&work.join("trajectory.parquet")).map_err(stage_err(tape, "georef"))?;
-    let t = Tape::open(tape, &ReadOptions { required: vec![], ..ReadOptions::default() }).map_err(stage_err(tape, "georef"))?;
+    let t = Tape::open(tape, &ReadOptions { required: vec![], ..ReadOptions::default() })
+        .map_err(stage_err(tape, "georef"))?;
     let dem = p.config.inputs.dem.as_ref().map(|d| p.resolve(d));
     let terrain = tape_terrain(&t, dem.as_deref()).map_err(stage_err(tape, "georef"))?;
     let survey = match &p.config.inputs.survey {
@@ -100,7 +101,8 @@ fn georef(p: &Pipeline, tape: &Path, work: &Path) -> Result<(StageOutcome, Geore
     };
     let resampling = p.config.grid.resampling_kernel().unwrap_or_default(); // checked when the pipeline was loaded
     let opts = GeorefOptions { pixel_m: p.config.grid.pixel_size_m, resampling, ..GeorefOptions::default() };
-    let mut summary = georeference_tape(tape, &poses, terrain.as_ref(), &survey, work, &opts).map_err(stage_err(tape, "georef"))?;
+    let mut summary =
+        georeference_tape(tape, &poses, terrain.as_ref(), &survey, work, &opts).map_err(stage_err(tape, "georef"))?;
     if !p.config.outputs.mosaic {
         for name in ["mosaic.tif", "mosaic.vrt"] {
             let path = work.join(name);

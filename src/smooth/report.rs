@@ -240,7 +240,8 @@ impl From<&BackwardStats> for Consistency {
             worst_smoothed_over_filtered_variance: s.worst_variance_ratio,
             forward_smoother_separation_over_3sigma_nodes: s.separation_exceed,
             max_forward_smoother_separation_sigma: s.max_separation_sigma,
-            note: "separation: |x_filtered - x_smoothed| against sqrt(P_filtered - P_smoothed), position and psi states",
+            note:
+                "separation: |x_filtered - x_smoothed| against sqrt(P_filtered - P_smoothed), position and psi states",
         }
     }
 }

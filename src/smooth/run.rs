@@ -15,7 +15,7 @@ use super::forward::{self, ForwardRun};
 use super::ingest::{GnssFix, GnssSetup, Ingested, InsEpoch};
 use super::model::System;
 use super::report::{
-    innovation_stats, plots, sha256_file, truth_plots, Consistency, ConfigUsed, Counts, Gap, Gating, InitialSigma,
+    innovation_stats, plots, sha256_file, truth_plots, ConfigUsed, Consistency, Counts, Gap, Gating, InitialSigma,
     InputFile, Inputs, Nees, ProcessReport, Rejected, Timings, TruthReport, VerticalInputs,
 };
 use super::solution::{correct, Solution};
@@ -290,7 +290,13 @@ fn rejected(sm: &Smoothed, ing: &Ingested) -> Vec<Rejected> {
 }
 
 /// The warnings of a smoothing: rejections, model mismatches, gaps bridged.
-fn warnings_of(sm: &Smoothed, ing: &Ingested, gap_list: &[(f64, f64)], rejected: usize, threshold_s: f64) -> Vec<String> {
+fn warnings_of(
+    sm: &Smoothed,
+    ing: &Ingested,
+    gap_list: &[(f64, f64)],
+    rejected: usize,
+    threshold_s: f64,
+) -> Vec<String> {
     let mut warnings = Vec::new();
     if rejected > 0 {
         warnings.push(format!("{rejected} GNSS fixes rejected by the χ² gate"));
@@ -413,4 +419,3 @@ pub fn table_of(s: &Solution) -> Table {
         velocity: Some([0, 1, 2].map(|k| p.iter().map(|x| x.vel_enu_mps[k]).collect())),
     }
 }
-

@@ -151,4 +151,3 @@ pub fn retro_passes(
     };
     Ok((sm, v, warning))
 }
-

@@ -292,22 +292,21 @@ impl ModelOverrides {
             Err(_) => {
                 // Report the error of the plain form (it names the key).
                 let e = toml::from_str::<ModelOverrides>(text).err().map(|e| e.to_string()).unwrap_or_default();
-                Err(crate::FileError::Syntax { path: origin.to_path_buf(), detail: e })
+                Err(crate::FileError::syntax("smoother model file", origin, e))
             }
         }
     }
 
     /// Reads a `--model` file.
     pub fn load(path: &std::path::Path) -> Result<ModelOverrides, crate::FileError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| crate::FileError::Read { path: path.to_path_buf(), detail: e.to_string() })?;
+        let text = std::fs::read_to_string(path).map_err(|e| crate::FileError::read("smoother model file", path, e))?;
         Self::from_toml_str(&text, path)
     }
 
     fn check(&self, origin: &std::path::Path) -> Result<(), crate::FileError> {
         match self.out_of_range() {
             Some((key, detail)) => {
-                Err(crate::FileError::Invalid { path: origin.to_path_buf(), detail: format!("`{key}` {detail}") })
+                Err(crate::FileError::invalid("smoother model file", origin, format!("`{key}` {detail}")))
             }
             None => Ok(()),
         }

@@ -6,6 +6,7 @@
 //! [`StudyConfig::validate`]). Must not: run anything, or default a value that changes the
 //! answer silently (the only default is the embedded LASERNAV II parameter file).
 
+use crate::FileError;
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
@@ -135,8 +136,7 @@ pub struct StudyConfig {
 impl StudyConfig {
     /// Reads, parses and validates a study file.
     pub fn load(path: &Path) -> Result<Self, StudyError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| StudyError::Io { file: path.display().to_string(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|e| FileError::read("study file", path, e))?;
         let mut c = Self::parse(&text, &path.display().to_string())?;
         c.base_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
         Ok(c)
@@ -144,18 +144,18 @@ impl StudyConfig {
 
     /// Parses and validates study text; `file` names it in errors.
     pub fn parse(text: &str, file: &str) -> Result<Self, StudyError> {
-        let c: StudyConfig =
-            toml::from_str(text).map_err(|e| StudyError::Syntax { file: file.to_string(), message: e.to_string() })?;
+        let c: StudyConfig = toml::from_str(text).map_err(|e| FileError::syntax("study file", file, e))?;
         c.validate(file)?;
         Ok(c)
     }
 
     /// Range checks, each naming its key.
     pub fn validate(&self, file: &str) -> Result<(), StudyError> {
-        let bad = |key: &str, value: f64, expected: &str| StudyError::Invalid {
-            file: file.to_string(),
-            key: key.to_string(),
-            what: format!("{value} is out of range (expected {expected})"),
+        let invalid = |key: &str, what: String| {
+            StudyError::from(FileError::invalid("study file", file, format!("`{key}` {what}")))
+        };
+        let bad = |key: &str, value: f64, expected: &str| {
+            invalid(key, format!("{value} is out of range (expected {expected})"))
         };
         let m = &self.mission;
         let a = &self.alignment;
@@ -222,11 +222,7 @@ impl StudyConfig {
             return Err(bad("report.steady_state_to_h", to, "> report.steady_state_from_h and ≤ mission.duration_h"));
         }
         if self.cases.intervals_s.is_empty() {
-            return Err(StudyError::Invalid {
-                file: file.into(),
-                key: "cases.intervals_s".into(),
-                what: "is empty".into(),
-            });
+            return Err(invalid("cases.intervals_s", "is empty".into()));
         }
         for (i, &t) in self.cases.intervals_s.iter().enumerate() {
             if !(t.is_finite() && t >= 1.0 && t.fract() == 0.0) {
@@ -237,15 +233,14 @@ impl StudyConfig {
             return Err(bad("gnss.interval_s", g.interval_s, "a whole number of seconds ≥ 1"));
         }
         if self.ins.variants.is_empty() {
-            return Err(StudyError::Invalid { file: file.into(), key: "ins.variants".into(), what: "is empty".into() });
+            return Err(invalid("ins.variants", "is empty".into()));
         }
         let (w, h) = (self.report.plot_width_px, self.report.plot_height_px);
         if !(200..=4000).contains(&w) || !(150..=4000).contains(&h) {
-            return Err(StudyError::Invalid {
-                file: file.into(),
-                key: "report.plot_width_px/plot_height_px".into(),
-                what: format!("{w}×{h} is out of range (200..4000 × 150..4000)"),
-            });
+            return Err(invalid(
+                "report.plot_width_px/plot_height_px",
+                format!("{w}×{h} is out of range (200..4000 × 150..4000)"),
+            ));
         }
         Ok(())
     }

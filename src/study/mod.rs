@@ -17,12 +17,8 @@ pub use run::{run_study, CaseResult, Navaid, StudyResults};
 /// Errors of the study.
 #[derive(Debug, thiserror::Error)]
 pub enum StudyError {
-    #[error("cannot read study file {file}: {source}")]
-    Io { file: String, source: std::io::Error },
-    #[error("study file {file}: {message}")]
-    Syntax { file: String, message: String },
-    #[error("study file {file}: `{key}` {what}")]
-    Invalid { file: String, key: String, what: String },
+    #[error(transparent)]
+    File(#[from] crate::FileError),
     #[error(transparent)]
     Ins(#[from] crate::ins::InsError),
     #[error(transparent)]
