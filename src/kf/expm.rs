@@ -63,6 +63,8 @@ pub struct ExpmInfo {
 }
 
 /// Higham (2005), Table 10.2: θ_m for m = 3, 5, 7, 9, 13 (double precision).
+// The digits as the table prints them, so the constant can be checked against the source.
+#[allow(clippy::excessive_precision)]
 const THETA: [(usize, f64); 5] = [
     (3, 1.495585217958292e-2),
     (5, 2.539398330063230e-1),

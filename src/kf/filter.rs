@@ -161,6 +161,9 @@ pub fn predict_into<T: Scalar>(
     out.p += &sys.qd;
 }
 
+/// An updated estimate and, when anything was applied, (NIS, components used).
+pub type Updated<T> = (Estimate<T>, Option<(f64, usize)>);
+
 /// One measurement update with the present components `z[i] = Some(..)`.
 /// Returns the updated estimate and (NIS, components used) when anything was present.
 pub fn update<T: Scalar>(
@@ -168,7 +171,7 @@ pub fn update<T: Scalar>(
     step: usize,
     pred: &Estimate<T>,
     z: &[Option<T>],
-) -> Result<(Estimate<T>, Option<(f64, usize)>), KfError> {
+) -> Result<Updated<T>, KfError> {
     let mut ws = UpdateWorkspace::new(pred.x.len(), z.len());
     let mut post = Estimate::zeros(pred.x.len());
     let nis = update_present(sys, step, pred, z, &mut ws, &mut post)?;
@@ -218,7 +221,7 @@ pub fn update_with<T: Scalar>(
     h: &DMatrix<T>,
     r: &DMatrix<T>,
     z: &DVector<T>,
-) -> Result<(Estimate<T>, Option<(f64, usize)>), KfError> {
+) -> Result<Updated<T>, KfError> {
     let mut ws = UpdateWorkspace::new(pred.x.len(), z.len());
     let mut post = Estimate::zeros(pred.x.len());
     let nis = update_into(step, pred, h, r, z, &mut ws, &mut post)?;

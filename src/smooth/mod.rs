@@ -169,6 +169,8 @@ pub fn chi2_quantile(dof: usize, p: f64) -> f64 {
 
 /// Standard normal quantile (Acklam's rational approximation, |ε| < 1.2e-9).
 pub fn normal_quantile(p: f64) -> f64 {
+    // Acklam's coefficients with the digits he published, to be checked against the source.
+    #[allow(clippy::excessive_precision)]
     const A: [f64; 6] = [
         -3.969683028665376e+01,
         2.209460984245205e+02,

@@ -163,7 +163,7 @@ mod tests {
 
     #[test]
     fn euler_round_trips_and_follows_the_contract() {
-        for &(r, p, h) in &[(0.1, -0.2, 0.3), (-0.5, 0.4, 5.9), (0.0, 0.0, 1.5707963267948966)] {
+        for &(r, p, h) in &[(0.1, -0.2, 0.3), (-0.5, 0.4, 5.9), (0.0, 0.0, std::f64::consts::FRAC_PI_2)] {
             let m = enu_from_flu_of_euler(r, p, h);
             let [r2, p2, h2] = euler_rad(&m);
             assert!((r - r2).abs() < 1e-12 && (p - p2).abs() < 1e-12 && (h - h2).abs() < 1e-12);

@@ -118,6 +118,100 @@ fn objective(
     Ok(if j.is_finite() { 0.5 * j + prior } else { f64::INFINITY })
 }
 
+/// The search over the noise figures within the tuning window: the configuration with the
+/// lowest objective so far, and the number of forward passes it took.
+struct Search<'a> {
+    gnss: &'a GnssSetup,
+    window: &'a [InsEpoch],
+    fixes: &'a [GnssFix],
+    /// The parameters (indices into [`PARAMETERS`]) the user did not fix.
+    free: Vec<usize>,
+    best_config: ProcessConfig,
+    best: f64,
+    passes: usize,
+}
+
+impl Search<'_> {
+    /// The objective of `trial` (one forward pass); taken when it is lower.
+    fn try_config(&mut self, trial: ProcessConfig) -> Result<bool, SmoothError> {
+        self.passes += 1;
+        let j = objective(&trial, self.gnss, self.window, self.fixes)?;
+        if j < self.best {
+            self.best = j;
+            self.best_config = trial;
+            return Ok(true);
+        }
+        Ok(false)
+    }
+
+    /// The split of the GNSS error on a coarse grid: the likelihood is nearly flat along the
+    /// ridge where a slow GNSS error trades against INS noise, so a local search from the
+    /// defaults could end anywhere on it.
+    fn gnss_split_grid(&mut self) -> Result<(), SmoothError> {
+        let (wf_free, tau_free) = (self.free.contains(&1), self.free.contains(&2));
+        let wfs: &[f64] = if wf_free { &[0.25, 0.5, 0.75, 0.95] } else { &[f64::NAN] };
+        let taus: &[f64] = if tau_free { &[30.0, 100.0, 300.0, 1000.0] } else { &[f64::NAN] };
+        let grid_start = self.best_config.clone();
+        for &wf in wfs {
+            for &tau in taus {
+                let mut trial = grid_start.clone();
+                if wf_free {
+                    set(&mut trial, 1, wf);
+                }
+                if tau_free {
+                    set(&mut trial, 2, tau);
+                }
+                if (get(&trial, 1), get(&trial, 2)) == (get(&grid_start, 1), get(&grid_start, 2)) {
+                    continue;
+                }
+                self.try_config(trial)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Every free parameter in turn, by factors 4, 2, √2: walk one way while it pays (at most
+    /// four steps), else try the other.
+    fn coordinate_descent(&mut self) -> Result<(), SmoothError> {
+        for step in [4.0f64, 2.0, std::f64::consts::SQRT_2] {
+            for k in self.free.clone() {
+                for factor in [step, 1.0 / step] {
+                    let mut moved = false;
+                    for _ in 0..4 {
+                        let here = get(&self.best_config, k);
+                        let mut trial = self.best_config.clone();
+                        set(&mut trial, k, here * factor);
+                        if get(&trial, k) == here || !self.try_config(trial)? {
+                            break;
+                        }
+                        moved = true;
+                    }
+                    if moved {
+                        break;
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The 1σ factor of parameter `k` from the curvature in ln θ at the optimum (neighbours at
+    /// h = ln √2), when the objective is curved there.
+    fn sigma_factor(&mut self, k: usize) -> Result<Option<f64>, SmoothError> {
+        let h = std::f64::consts::SQRT_2.ln();
+        let here = get(&self.best_config, k);
+        let mut up = self.best_config.clone();
+        set(&mut up, k, here * h.exp());
+        let mut down = self.best_config.clone();
+        set(&mut down, k, here / h.exp());
+        self.passes += 2;
+        let ju = objective(&up, self.gnss, self.window, self.fixes)?;
+        let jd = objective(&down, self.gnss, self.window, self.fixes)?;
+        let curvature = (ju - 2.0 * self.best + jd) / (h * h);
+        Ok((curvature > 1e-9 && curvature.is_finite()).then(|| (1.0 / curvature.sqrt()).exp()))
+    }
+}
+
 /// Tunes `config`'s noise figures on the tape's epochs and fixes; returns the tuned
 /// configuration and the report section.
 pub fn tune(
@@ -139,102 +233,29 @@ pub fn tune(
     c.propagation_interval_s = c.propagation_interval_s.max(10.0);
     let free: Vec<usize> =
         (0..PARAMETERS.len()).filter(|&k| !config.fixed.iter().any(|f| f == PARAMETERS[k])).collect();
-    let mut passes = 1;
     let j0 = objective(&c, gnss, window, &window_fixes)?;
-    let mut best = j0;
-    if window_fixes.len() >= 30 {
-        // First the split of the GNSS error, on a coarse grid (the likelihood is nearly flat
-        // along the ridge where a slow GNSS error trades against INS noise, so a local search
-        // from the defaults can end anywhere on it), then every parameter locally.
-        let (wf_free, tau_free) = (free.contains(&1), free.contains(&2));
-        let wfs: &[f64] = if wf_free { &[0.25, 0.5, 0.75, 0.95] } else { &[f64::NAN] };
-        let taus: &[f64] = if tau_free { &[30.0, 100.0, 300.0, 1000.0] } else { &[f64::NAN] };
-        let grid_start = c.clone();
-        for &wf in wfs {
-            for &tau in taus {
-                let mut trial = grid_start.clone();
-                if wf_free {
-                    set(&mut trial, 1, wf);
-                }
-                if tau_free {
-                    set(&mut trial, 2, tau);
-                }
-                if (get(&trial, 1), get(&trial, 2)) == (get(&grid_start, 1), get(&grid_start, 2)) {
-                    continue;
-                }
-                passes += 1;
-                let j = objective(&trial, gnss, window, &window_fixes)?;
-                if j < best {
-                    best = j;
-                    c = trial;
-                }
-            }
-        }
-        for step in [4.0f64, 2.0, std::f64::consts::SQRT_2] {
-            for &k in &free {
-                for factor in [step, 1.0 / step] {
-                    // Walk this way while it pays (at most four steps), else try the other.
-                    let mut moved = false;
-                    for _ in 0..4 {
-                        let here = get(&c, k);
-                        let mut trial = c.clone();
-                        set(&mut trial, k, here * factor);
-                        if get(&trial, k) == here {
-                            break;
-                        }
-                        passes += 1;
-                        let j = objective(&trial, gnss, window, &window_fixes)?;
-                        if j >= best {
-                            break;
-                        }
-                        best = j;
-                        c = trial;
-                        moved = true;
-                    }
-                    if moved {
-                        break;
-                    }
-                }
-            }
-        }
+    let mut search = Search { gnss, window, fixes: &window_fixes, free, best_config: c, best: j0, passes: 1 };
+    let enough = window_fixes.len() >= 30;
+    if enough {
+        search.gnss_split_grid()?;
+        search.coordinate_descent()?;
     }
-    // Curvature in ln θ from the last step's neighbours (h = ln √2), for each free parameter.
-    let h = std::f64::consts::SQRT_2.ln();
     let mut parameters = Vec::new();
-    for k in 0..PARAMETERS.len() {
-        let fixed = !free.contains(&k);
-        let mut sigma_factor = None;
-        if !fixed && window_fixes.len() >= 30 {
-            let here = get(&c, k);
-            let mut up = c.clone();
-            set(&mut up, k, here * h.exp());
-            let mut down = c.clone();
-            set(&mut down, k, here / h.exp());
-            passes += 2;
-            let (ju, jd) =
-                (objective(&up, gnss, window, &window_fixes)?, objective(&down, gnss, window, &window_fixes)?);
-            let curvature = (ju - 2.0 * best + jd) / (h * h);
-            if curvature > 1e-9 && curvature.is_finite() {
-                sigma_factor = Some((1.0 / curvature.sqrt()).exp());
-            }
-        }
-        parameters.push(Estimate {
-            name: PARAMETERS[k],
-            initial: get(config, k),
-            value: get(&c, k),
-            sigma_factor,
-            fixed,
-        });
+    for (k, &name) in PARAMETERS.iter().enumerate() {
+        let fixed = !search.free.contains(&k);
+        let sigma_factor = if !fixed && enough { search.sigma_factor(k)? } else { None };
+        let (initial, value) = (get(config, k), get(&search.best_config, k));
+        parameters.push(Estimate { name, initial, value, sigma_factor, fixed });
     }
     let mut tuned = config.clone();
     for k in 0..PARAMETERS.len() {
-        set(&mut tuned, k, get(&c, k));
+        set(&mut tuned, k, get(&search.best_config, k));
     }
     let tuning = Tuning {
         parameters,
-        passes,
+        passes: search.passes,
         objective_initial: j0,
-        objective_final: best,
+        objective_final: search.best,
         window_s: t1.seconds_since(t0),
         fixes_used: window_fixes.len(),
         note: "negative log-likelihood of the GNSS innovations (NIS capped at the gate); the baro error is not \

@@ -149,7 +149,7 @@ impl GapTracker {
         steps.sort_unstable();
         let nominal = steps.get(steps.len() / 2).copied().unwrap_or(i64::MAX);
         self.nominal_ns = Some(nominal);
-        self.report.nominal_period_s = (nominal != i64::MAX).then(|| nominal as f64 * 1e-9);
+        self.report.nominal_period_s = (nominal != i64::MAX).then_some(nominal as f64 * 1e-9);
         for (index, stamp) in std::mem::take(&mut self.pending) {
             self.step(index, stamp);
         }

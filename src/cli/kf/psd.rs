@@ -2,7 +2,7 @@
 //! of the sampled process (and of the continuous process when the model has F).
 //! Must not: guess the sampling step (it is given by --dt).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Result};
 use clap::Args;
@@ -56,7 +56,7 @@ struct Theory {
 }
 
 impl Theory {
-    fn load(path: &PathBuf) -> Result<Theory> {
+    fn load(path: &Path) -> Result<Theory> {
         let m = Model::load(path)?;
         let s = m.system::<C64>()?;
         let (phi, qd) = s.discretized(Method::Pade)?;
@@ -101,7 +101,7 @@ pub fn run(a: &PsdArgs) -> Result<i32> {
         bail!("--dt must be a positive number of seconds, got {}", a.dt);
     }
     let table = measurements::read::<C64>(&a.samples, None)?;
-    let theory = a.model.as_ref().map(Theory::load).transpose()?;
+    let theory = a.model.as_deref().map(Theory::load).transpose()?;
     if let Some(t) = &theory {
         if (t.dt_s - a.dt).abs() > 1e-12 * a.dt {
             bail!("--dt {} differs from the model's dt {}", a.dt, t.dt_s);

@@ -97,8 +97,8 @@ pub fn at_a_glance() -> Row {
                 prior = predict(&d, &prior);
                 let t = k as f64 * d.dt_s;
                 let want = [10.0 + 4.0 * t, 4.0];
-                for i in 0..2 {
-                    line_sigma = line_sigma.max((sf.x[k][i] - want[i]).abs() / prior.p[(i, i)].sqrt());
+                for (i, w) in want.iter().enumerate() {
+                    line_sigma = line_sigma.max((sf.x[k][i] - w).abs() / prior.p[(i, i)].sqrt());
                 }
             }
             let z: Vec<Vec<Option<f64>>> = sf.z.iter().map(|z| z.iter().map(|v| Some(*v)).collect()).collect();

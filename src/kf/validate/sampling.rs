@@ -33,8 +33,11 @@ fn covariance_z(sample: &DMatrix<f64>, want: &DMatrix<f64>, count: usize) -> f64
     worst
 }
 
+/// A case's continuous system, its discrete system and the noise factors it draws with.
+type SampledCase = (System<f64>, Discrete<f64>, NoiseFactors<f64>);
+
 /// Case `k` (real), its discrete system and the noise factors its sample functions draw with.
-fn sampled_case(k: usize) -> Result<(System<f64>, Discrete<f64>, NoiseFactors<f64>), KfError> {
+fn sampled_case(k: usize) -> Result<SampledCase, KfError> {
     let s = real(k);
     let d = s.discrete(Method::Pade)?;
     let factors = NoiseFactors::new(&d, s.p0()?)?;
