@@ -83,6 +83,30 @@ impl ModelArgs {
     pub fn emit_json(&self, value: &Value) -> Result<bool> {
         emit_json(self.json, self.out.as_deref(), value)
     }
+
+    /// [`Self::emit_json`] for a value serialized as it is written (streamed, nothing built).
+    pub fn emit_json_stream(&self, value: &impl serde::Serialize) -> Result<bool> {
+        use std::io::Write;
+        if let Some(path) = self.out.as_deref() {
+            crate::export::atomic::with_temp(path, |tmp| -> Result<()> {
+                let mut w = std::io::BufWriter::with_capacity(1 << 20, std::fs::File::create(tmp)?);
+                serde_json::to_writer_pretty(&mut w, value)?;
+                w.write_all(b"\n")?;
+                w.into_inner().map_err(|e| e.into_error())?.sync_all()?;
+                Ok(())
+            })
+            .with_context(|| format!("cannot write {}", path.display()))?;
+            return Ok(true);
+        }
+        if self.json {
+            let mut w = std::io::BufWriter::with_capacity(1 << 20, std::io::stdout().lock());
+            serde_json::to_writer(&mut w, value)?;
+            w.write_all(b"\n")?;
+            w.flush()?;
+            return Ok(true);
+        }
+        Ok(false)
+    }
 }
 
 /// Writes JSON to `out` (atomically) or stdout when `json` or `out` is set.

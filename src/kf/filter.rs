@@ -330,19 +330,32 @@ pub fn forward<T: Scalar>(
     p0: &DMatrix<T>,
     z: &[Vec<Option<T>>],
 ) -> Result<FilterRun<T>, KfError> {
+    let mut run = FilterRun::with_capacity(x0.len(), z.len());
+    forward_each(sys, x0, p0, z, |_, pred, post, nis| run.push(pred, post, nis))?;
+    Ok(run)
+}
+
+/// The forward filter without storing it: `each(k, x(k|k−1), x(k|k), NIS)` for step index
+/// k = 0..K−1 (step k + 1) as it is computed, so memory stays flat in the step count.
+pub fn forward_each<T: Scalar>(
+    sys: &Discrete<T>,
+    x0: &DVector<T>,
+    p0: &DMatrix<T>,
+    z: &[Vec<Option<T>>],
+    mut each: impl FnMut(usize, &Estimate<T>, &Estimate<T>, Option<(f64, usize)>),
+) -> Result<(), KfError> {
     let n = x0.len();
     let mut prior = Estimate { x: x0.clone(), p: p0.clone() };
     let (mut pred, mut post) = (Estimate::zeros(n), Estimate::zeros(n));
-    let mut run = FilterRun::with_capacity(n, z.len());
     let mut scratch = DMatrix::<T>::zeros(n, n);
     let mut ws = UpdateWorkspace::new(n, sys.h.nrows());
     for (k0, zk) in z.iter().enumerate() {
         predict_into(sys, &prior, &mut scratch, &mut pred);
         let nis = update_present(sys, k0 + 1, &pred, zk, &mut ws, &mut post)?;
-        run.push(&pred, &post, nis);
+        each(k0, &pred, &post, nis);
         std::mem::swap(&mut prior, &mut post);
     }
-    Ok(run)
+    Ok(())
 }
 
 /// Scratch space of the smoother's backward step, so the backward pass allocates only what it
@@ -424,25 +437,37 @@ impl<T: Scalar> RtsWorkspace<T> {
 
 /// Fixed-interval RTS smoother over a forward run: x_k|K, P_k|K for k = 1..K.
 pub fn smooth<T: Scalar>(sys: &Discrete<T>, run: &FilterRun<T>) -> Result<Vec<Estimate<T>>, KfError> {
+    let mut out: Vec<Estimate<T>> = Vec::with_capacity(run.len());
+    smooth_each(sys, run, |_, s| out.push(s.clone()))?;
+    out.reverse();
+    Ok(out)
+}
+
+/// The RTS smoother without storing it: `each(k, x(k|K))` for step index k = K−1 down to 0,
+/// as the backward pass computes them.
+pub fn smooth_each<T: Scalar>(
+    sys: &Discrete<T>,
+    run: &FilterRun<T>,
+    mut each: impl FnMut(usize, &Estimate<T>),
+) -> Result<(), KfError> {
     let kk = run.len();
-    let mut out: Vec<Estimate<T>> = Vec::with_capacity(kk);
     if kk == 0 {
-        return Ok(out);
+        return Ok(());
     }
-    out.push(run.at(Stored::Filtered, kk - 1));
+    let mut next = run.at(Stored::Filtered, kk - 1);
+    each(kk - 1, &next);
     let mut ws = RtsWorkspace::new(&sys.phi);
     let mut filtered = run.at(Stored::Filtered, 0);
     let mut predicted_next = run.at(Stored::Predicted, 0);
+    let mut s = Estimate::zeros(run.n);
     for k in (0..kk - 1).rev() {
         run.load_into(Stored::Filtered, k, &mut filtered);
         run.load_into(Stored::Predicted, k + 1, &mut predicted_next);
-        let next = out.last().expect("non-empty");
-        let mut s = Estimate::zeros(run.n);
-        ws.step_into(k + 1, &filtered, &predicted_next, next, &mut s)?;
-        out.push(s);
+        ws.step_into(k + 1, &filtered, &predicted_next, &next, &mut s)?;
+        each(k, &s);
+        std::mem::swap(&mut next, &mut s);
     }
-    out.reverse();
-    Ok(out)
+    Ok(())
 }
 
 #[cfg(test)]

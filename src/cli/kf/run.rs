@@ -8,14 +8,17 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use nalgebra::DVector;
-use serde_json::{json, Value};
+use nalgebra::DMatrix;
+use serde::ser::{SerializeMap, SerializeSeq};
+use serde::{Serialize, Serializer};
+use serde_json::json;
 
 use super::{measurements, ModelArgs};
 use crate::exit;
 use crate::export::sawtooth::Sawtooth;
-use crate::export::text::{json_matrix, json_vector, sci};
-use crate::kf::filter::{forward, smooth, Estimate};
-use crate::kf::model::Model;
+use crate::export::text::{json_matrix, sci};
+use crate::kf::filter::{forward, forward_each, smooth, Estimate};
+use crate::kf::model::{Discrete, Model};
 use crate::kf::scalar::{Scalar, C64};
 
 #[derive(Debug, Args)]
@@ -47,10 +50,6 @@ pub struct CovarianceArgs {
     /// Write sawtooth.csv and sawtooth.png into this folder.
     #[arg(long, value_name = "DIR")]
     pub sawtooth: Option<PathBuf>,
-}
-
-fn estimates_json<T: Scalar>(e: &[Estimate<T>]) -> Value {
-    json!({"x": e.iter().map(|e| json_vector(&e.x)).collect::<Vec<_>>(), "P": e.iter().map(|e| json_matrix(&e.p)).collect::<Vec<_>>()})
 }
 
 /// Writes sawtooth.csv and sawtooth.png of a run's predicted and filtered covariances.
@@ -87,40 +86,199 @@ fn run_t<T: Scalar>(a: &RunArgs, m: &Model) -> Result<i32> {
     if table.rows.is_empty() {
         bail!("{}: no measurement rows (one row per step k = 1..K)", a.measurements.display());
     }
-    let run =
-        forward(&d, &s.x0, s.p0()?, &table.rows).with_context(|| format!("filtering {}", a.measurements.display()))?;
-    let smoothed = if a.smooth { Some(smooth(&d, &run)?) } else { None };
-    let (predicted, filtered) = (run.predicted(), run.filtered());
-    if let Some(dir) = &a.sawtooth {
+    let p0 = s.p0()?;
+    let filtering = || format!("filtering {}", a.measurements.display());
+    // The run is stored only where a later pass needs it: the smoother, the sawtooth.
+    let run = if a.smooth || a.sawtooth.is_some() {
+        Some(forward(&d, &s.x0, &p0, &table.rows).with_context(filtering)?)
+    } else {
+        None
+    };
+    if let (Some(dir), Some(run)) = (&a.sawtooth, &run) {
+        let (predicted, filtered) = (run.predicted(), run.filtered());
         write_sawtooth(dir, d.dt_s, &predicted, &filtered, &format!("Sawtooth covariance: {}", m.file.display()))?;
     }
-    let mut v = json!({
-        "filtered": estimates_json(&filtered),
-        "predicted": estimates_json(&predicted),
-        "nis": run.nis.iter().map(|n| n.map(|(v, _)| v)).collect::<Vec<_>>(),
-    });
+    let smoothed = match (&run, a.smooth) {
+        (Some(run), true) => Some(smooth(&d, run)?),
+        _ => None,
+    };
+    let stream = RunJson { d: &d, x0: &s.x0, p0: &p0, z: &table.rows, smoothed: smoothed.as_deref() };
+    if a.common.emit_json_stream(&stream)? {
+        return Ok(exit::SUCCESS);
+    }
+    // The summary: one more pass (nothing stored), or the stored run.
+    let (mut k, mut updates, mut nis_sum, mut dof) = (0usize, 0usize, 0.0, 0usize);
+    let mut last = Estimate::zeros(s.x0.len());
+    forward_each(&d, &s.x0, &p0, &table.rows, |_, _, post, nis| {
+        k += 1;
+        if let Some((v, m)) = nis {
+            updates += 1;
+            nis_sum += v;
+            dof += m;
+        }
+        last.clone_from(post);
+    })
+    .with_context(filtering)?;
+    println!("model {}: {k} steps, {updates} measurement updates", m.file.display());
+    if dof > 0 {
+        println!(
+            "mean normalized innovation squared per component: {} (1 for a consistent filter)",
+            sci(nis_sum / dof as f64)
+        );
+    }
+    print_estimate("filtered x(K|K)", &last);
     if let Some(sm) = &smoothed {
-        v["smoothed"] = estimates_json(sm);
+        print_estimate("smoothed x(1|K)", &sm[0]);
     }
-    if !a.common.emit_json(&v)? {
-        let k = filtered.len();
-        let updates = run.nis.iter().filter(|n| n.is_some()).count();
-        let (nis_sum, dof) = run.nis.iter().flatten().fold((0.0, 0usize), |acc, (v, m)| (acc.0 + v, acc.1 + m));
-        println!("model {}: {k} steps, {updates} measurement updates", m.file.display());
-        if dof > 0 {
-            println!(
-                "mean normalized innovation squared per component: {} (1 for a consistent filter)",
-                sci(nis_sum / dof as f64)
-            );
-        }
-        let last = &filtered[k - 1];
-        print_estimate("filtered x(K|K)", last);
-        if let Some(sm) = &smoothed {
-            print_estimate("smoothed x(1|K)", &sm[0]);
-        }
-        println!("(per-step values: --json or --out FILE)");
-    }
+    println!("(per-step values: --json or --out FILE)");
     Ok(exit::SUCCESS)
+}
+
+/// The JSON of `kf run` (shared/contracts/kf.md), streamed: each per-step section is one more
+/// forward pass written as it is computed, so nothing per step is held but the smoothed
+/// estimates (which the backward pass produces last to first). Keys in alphabetical order.
+struct RunJson<'a, T: Scalar> {
+    d: &'a Discrete<T>,
+    x0: &'a DVector<T>,
+    p0: &'a DMatrix<T>,
+    z: &'a [Vec<Option<T>>],
+    smoothed: Option<&'a [Estimate<T>]>,
+}
+
+/// One per-step list of a stored or recomputed estimate: its means or its covariances.
+#[derive(Clone, Copy)]
+enum Part {
+    X,
+    P,
+}
+
+/// A scalar as the contract writes it: a number, or `[re, im]`.
+struct Num<T>(T);
+
+impl<T: Scalar> Serialize for Num<T> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let (re, im) = self.0.parts();
+        if T::IS_COMPLEX {
+            (re, im).serialize(s)
+        } else {
+            re.serialize(s)
+        }
+    }
+}
+
+/// A mean (a list) or a covariance (a list of rows) of one estimate.
+struct EstimatePart<'a, T: Scalar>(&'a Estimate<T>, Part);
+
+impl<T: Scalar> Serialize for EstimatePart<'_, T> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self.1 {
+            Part::X => s.collect_seq(self.0.x.iter().map(|v| Num(*v))),
+            Part::P => {
+                let p = &self.0.p;
+                s.collect_seq((0..p.nrows()).map(|i| Row(p, i)))
+            }
+        }
+    }
+}
+
+struct Row<'a, T: Scalar>(&'a DMatrix<T>, usize);
+
+impl<T: Scalar> Serialize for Row<'_, T> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq((0..self.0.ncols()).map(|j| Num(self.0[(self.1, j)])))
+    }
+}
+
+/// The per-step list of one part of the predicted or filtered estimates, recomputed.
+struct Pass<'a, T: Scalar> {
+    run: &'a RunJson<'a, T>,
+    filtered: bool,
+    part: Part,
+}
+
+impl<T: Scalar> Serialize for Pass<'_, T> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let r = self.run;
+        let mut seq = s.serialize_seq(Some(r.z.len()))?;
+        let mut failed = None;
+        let filter = forward_each(r.d, r.x0, r.p0, r.z, |_, pred, post, _| {
+            if failed.is_none() {
+                let e = if self.filtered { post } else { pred };
+                failed = seq.serialize_element(&EstimatePart(e, self.part)).err();
+            }
+        });
+        if let Some(e) = failed {
+            return Err(e);
+        }
+        filter.map_err(serde::ser::Error::custom)?;
+        seq.end()
+    }
+}
+
+/// `{"P": [...], "x": [...]}` of the predicted or filtered estimates.
+struct Estimates<'a, T: Scalar>(&'a RunJson<'a, T>, bool);
+
+impl<T: Scalar> Serialize for Estimates<'_, T> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut map = s.serialize_map(Some(2))?;
+        map.serialize_entry("P", &Pass { run: self.0, filtered: self.1, part: Part::P })?;
+        map.serialize_entry("x", &Pass { run: self.0, filtered: self.1, part: Part::X })?;
+        map.end()
+    }
+}
+
+/// `{"P": [...], "x": [...]}` of the smoothed estimates.
+struct Smoothed<'a, T: Scalar>(&'a [Estimate<T>]);
+
+impl<T: Scalar> Serialize for Smoothed<'_, T> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut map = s.serialize_map(Some(2))?;
+        map.serialize_entry("P", &Seq(self.0, Part::P))?;
+        map.serialize_entry("x", &Seq(self.0, Part::X))?;
+        map.end()
+    }
+}
+
+struct Seq<'a, T: Scalar>(&'a [Estimate<T>], Part);
+
+impl<T: Scalar> Serialize for Seq<'_, T> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq(self.0.iter().map(|e| EstimatePart(e, self.1)))
+    }
+}
+
+/// The NIS of each step (null where nothing was applied), recomputed.
+struct NisPass<'a, T: Scalar>(&'a RunJson<'a, T>);
+
+impl<T: Scalar> Serialize for NisPass<'_, T> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let r = self.0;
+        let mut seq = s.serialize_seq(Some(r.z.len()))?;
+        let mut failed = None;
+        let filter = forward_each(r.d, r.x0, r.p0, r.z, |_, _, _, nis| {
+            if failed.is_none() {
+                failed = seq.serialize_element(&nis.map(|(v, _)| v)).err();
+            }
+        });
+        if let Some(e) = failed {
+            return Err(e);
+        }
+        filter.map_err(serde::ser::Error::custom)?;
+        seq.end()
+    }
+}
+
+impl<T: Scalar> Serialize for RunJson<'_, T> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut map = s.serialize_map(None)?;
+        map.serialize_entry("filtered", &Estimates(self, true))?;
+        map.serialize_entry("nis", &NisPass(self))?;
+        map.serialize_entry("predicted", &Estimates(self, false))?;
+        if let Some(sm) = self.smoothed {
+            map.serialize_entry("smoothed", &Smoothed(sm))?;
+        }
+        map.end()
+    }
 }
 
 fn print_estimate<T: Scalar>(what: &str, e: &Estimate<T>) {
