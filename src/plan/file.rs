@@ -8,18 +8,16 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::FileError;
+
 /// Everything that can go wrong when reading, checking or writing a plan.
 #[derive(Debug, thiserror::Error)]
 pub enum PlanError {
-    /// The plan file could not be read.
-    #[error("cannot read plan file {path}: {source}")]
-    Read { path: PathBuf, source: std::io::Error },
-    /// The plan file is not valid TOML, has an unknown key, or a value of the wrong type.
-    #[error("plan file {path}: {message}")]
-    Syntax { path: PathBuf, message: String },
-    /// A value is out of range or contradicts another one.
-    #[error("plan file {path}: `{key}`: {message}")]
-    Invalid { path: PathBuf, key: String, message: String },
+    /// The plan file could not be read, is not valid TOML (an unknown key, a value of the
+    /// wrong type), or a value is out of range or contradicts another one. Rendered with the
+    /// kind ("plan file …"), not wrapped as a source, so a printed chain says it once.
+    #[error("{}", .0.with_kind("plan file"))]
+    File(crate::FileError),
     /// An output file could not be written.
     #[error("cannot write {path}: {source}")]
     Write { path: PathBuf, source: std::io::Error },
@@ -277,13 +275,13 @@ impl PlanFile {
     /// Parses plan TOML; `origin` names the file in error messages.
     pub fn from_toml_str(text: &str, origin: &Path) -> Result<Self, PlanError> {
         toml::from_str(text)
-            .map_err(|e| PlanError::Syntax { path: origin.to_path_buf(), message: syntax_message(&e, text) })
+            .map_err(|e| PlanError::File(FileError::Syntax { path: origin.to_path_buf(), detail: syntax_message(&e, text) }))
     }
 
     /// Reads and parses a plan file.
     pub fn load(path: &Path) -> Result<Self, PlanError> {
-        let text =
-            std::fs::read_to_string(path).map_err(|source| PlanError::Read { path: path.to_path_buf(), source })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| PlanError::File(FileError::Read { path: path.to_path_buf(), detail: e.to_string() }))?;
         Self::from_toml_str(&text, path)
     }
 }

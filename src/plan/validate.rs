@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 use super::file::{Compat, FixSource, PlanError, PlanFile, TurnCount};
 use super::waypoints::LASERNAV;
 use crate::geo::Geodetic;
+use crate::FileError;
 
 /// Balloon colours the outputs know how to draw, with their KML colour (aabbggrr).
 pub const BALLOON_COLOURS: [(&str, &str); 9] = [
@@ -71,7 +72,7 @@ struct Checker {
 
 impl Checker {
     fn invalid(&self, key: &str, message: impl Into<String>) -> PlanError {
-        PlanError::Invalid { path: self.path.clone(), key: key.to_string(), message: message.into() }
+        PlanError::File(FileError::invalid(&self.path, key, message.into()))
     }
 
     fn finite(&self, key: &str, v: f64) -> Result<f64, PlanError> {
@@ -283,7 +284,7 @@ fix_source = "retroreflector"
 
     fn invalid_key(text: &str) -> String {
         match check(text) {
-            Err(PlanError::Invalid { key, .. }) => key,
+            Err(PlanError::File(FileError::Invalid { detail, .. })) => detail.split('`').nth(1).unwrap_or("").to_string(),
             other => panic!("expected an invalid key, got {other:?}"),
         }
     }

@@ -41,15 +41,11 @@ pub use scenario::Scenario;
 /// Everything that can go wrong while simulating.
 #[derive(Debug, thiserror::Error)]
 pub enum SimError {
-    /// The scenario file could not be read.
-    #[error("cannot read scenario file {path}: {source}")]
-    Read { path: PathBuf, source: std::io::Error },
-    /// Not valid TOML, an unknown key, or a value of the wrong type.
-    #[error("scenario file {path}: {message}")]
-    Syntax { path: PathBuf, message: String },
-    /// A value is out of range or contradicts the plan.
-    #[error("scenario file {path}: `{key}`: {message}")]
-    Invalid { path: PathBuf, key: String, message: String },
+    /// The scenario file could not be read, is not valid TOML (an unknown key, a value of the
+    /// wrong type), or a value is out of range or contradicts the plan. Rendered with the kind
+    /// ("scenario file …"), not wrapped as a source, so a printed chain says it once.
+    #[error("{}", .0.with_kind("scenario file"))]
+    File(crate::FileError),
     /// The plan the scenario references is invalid.
     #[error(transparent)]
     Plan(#[from] crate::plan::PlanError),

@@ -13,6 +13,7 @@ use super::SimError;
 use crate::ins::LasernavParams;
 use crate::plan::{Plan, PlanFile};
 use crate::time::UtcNs;
+use crate::FileError;
 
 pub use super::sections::*;
 
@@ -52,13 +53,14 @@ fn syntax(path: &Path, e: &toml::de::Error, text: &str) -> SimError {
         let line = text.lines().nth(line_no - 1).unwrap_or("").trim();
         message = format!("line {line_no} (`{line}`): {message}");
     }
-    SimError::Syntax { path: path.to_path_buf(), message }
+    SimError::File(FileError::Syntax { path: path.to_path_buf(), detail: message })
 }
 
 impl Scenario {
     /// Reads a scenario file, or a plan file (flown with every default).
     pub fn load(path: &Path) -> Result<Scenario, SimError> {
-        let text = std::fs::read_to_string(path).map_err(|source| SimError::Read { path: path.into(), source })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| SimError::File(FileError::Read { path: path.into(), detail: e.to_string() }))?;
         Self::from_toml_str(&text, path)
     }
 
@@ -69,10 +71,9 @@ impl Scenario {
         let (file, plan_path, plan_text) = if table.contains_key("plan") {
             let file: ScenarioFile = toml::from_str(text).map_err(|e| syntax(origin, &e, text))?;
             let plan_path = dir.join(&file.plan);
-            let plan_text = std::fs::read_to_string(&plan_path).map_err(|source| SimError::Invalid {
-                path: origin.into(),
-                key: "plan".into(),
-                message: format!("cannot read plan file {}: {source}", plan_path.display()),
+            let plan_text = std::fs::read_to_string(&plan_path).map_err(|e| {
+                let message = format!("cannot read plan file {}: {e}", plan_path.display());
+                SimError::File(FileError::invalid(origin, "plan", message))
             })?;
             (file, plan_path, plan_text)
         } else if table.contains_key("patch") {
@@ -90,13 +91,9 @@ impl Scenario {
             };
             (file, origin.to_path_buf(), text.to_string())
         } else {
-            return Err(SimError::Invalid {
-                path: origin.into(),
-                key: "plan".into(),
-                message: "missing: a scenario names the plan it flies (`plan = \"plan.toml\"`), \
-                          or give a plan file (with a [patch] table) to fly it with every default"
-                    .into(),
-            });
+            let message = "missing: a scenario names the plan it flies (`plan = \"plan.toml\"`), \
+                           or give a plan file (with a [patch] table) to fly it with every default";
+            return Err(SimError::File(FileError::invalid(origin, "plan", message)));
         };
         resolve(file, origin, dir, &plan_path, &plan_text)
     }
@@ -108,7 +105,7 @@ struct Check<'a> {
 
 impl Check<'_> {
     fn fail(&self, key: &str, message: String) -> SimError {
-        SimError::Invalid { path: self.path.to_path_buf(), key: key.to_string(), message }
+        SimError::File(FileError::invalid(self.path, key, message))
     }
 
     fn positive(&self, key: &str, v: f64) -> Result<f64, SimError> {
