@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 
 use crate::exit;
-use crate::smooth::truth::{compare, Table, COMPONENTS};
+use crate::smooth::truth::{compare, read, COMPONENTS};
 
 #[derive(Debug, clap::Args)]
 #[command(after_help = "Both tables are trajectory tables (parquet, or CSV by extension) with the \
@@ -22,8 +22,8 @@ pub struct CompareArgs {
 }
 
 pub fn run(a: &CompareArgs) -> anyhow::Result<i32> {
-    let traj = Table::read(&a.trajectory)?;
-    let truth = Table::read(&a.truth)?;
+    let traj = read(&a.trajectory)?;
+    let truth = read(&a.truth)?;
     let c = compare(&traj, &truth);
     if c.matched == 0 {
         anyhow::bail!("no row of {} matches a row of {} by time_s", a.trajectory.display(), a.truth.display());

@@ -11,10 +11,10 @@
 use std::path::Path;
 
 use nalgebra::UnitQuaternion;
-use polars::prelude::*;
 
 use super::attitude::enu_from_body_of_euler;
 use super::GeorefError;
+use crate::export::trajectory::{self, TableError};
 use crate::geo::Geodetic;
 
 /// The pose of the IMU reference point at one stamp.
@@ -47,9 +47,6 @@ pub struct TrajectoryTable {
     pub sigma_up_m: Vec<f64>,
     pub sigma_tilt_rad: Vec<f64>,
 }
-
-/// The columns read from a trajectory table.
-const NEEDED: [&str; 7] = ["time_s", "lat_deg", "lon_deg", "height_m", "roll_deg", "pitch_deg", "heading_deg"];
 
 impl TrajectoryTable {
     /// Builds a table from epochs of (time, position, roll/pitch/heading in degrees) with zero
@@ -86,70 +83,16 @@ impl TrajectoryTable {
         Ok(())
     }
 
-    /// Reads trajectory.parquet / truth.parquet, or the CSV twin (by extension `.csv`).
+    /// Reads trajectory.parquet / truth.parquet, or the CSV twin (by extension `.csv`), with
+    /// the one reader of the table (`export::trajectory`); absent sigma columns are 0.
     pub fn read(path: &Path) -> Result<Self, GeorefError> {
-        let is_csv = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv"));
-        let read_err = |detail: String| GeorefError::Read { path: path.to_path_buf(), detail };
-        let cols: Vec<Vec<f64>>;
-        let sigmas: [Vec<f64>; 3];
-        if is_csv {
-            let mut rdr = csv::Reader::from_path(path).map_err(|e| read_err(e.to_string()))?;
-            let header = rdr.headers().map_err(|e| read_err(e.to_string()))?.clone();
-            let index = |name: &str| header.iter().position(|h| h.trim() == name);
-            let idx: Vec<usize> = NEEDED
-                .iter()
-                .map(|c| {
-                    index(c).ok_or_else(|| GeorefError::Column { path: path.to_path_buf(), column: c.to_string() })
-                })
-                .collect::<Result<_, _>>()?;
-            let sig: Vec<Option<usize>> =
-                ["sigma_u_m", "sigma_roll_deg", "sigma_pitch_deg"].iter().map(|c| index(c)).collect();
-            let mut c: Vec<Vec<f64>> = vec![Vec::new(); NEEDED.len()];
-            let mut s: [Vec<f64>; 3] = Default::default();
-            for (n, rec) in rdr.records().enumerate() {
-                let rec = rec.map_err(|e| read_err(e.to_string()))?;
-                let num = |i: usize| -> Result<f64, GeorefError> {
-                    rec.get(i)
-                        .and_then(|v| v.trim().parse::<f64>().ok())
-                        .ok_or_else(|| read_err(format!("row {}: column {} is not a number", n + 1, i + 1)))
-                };
-                for (k, &i) in idx.iter().enumerate() {
-                    c[k].push(num(i)?);
-                }
-                for (k, i) in sig.iter().enumerate() {
-                    s[k].push(match i {
-                        Some(i) => num(*i)?,
-                        None => 0.0,
-                    });
-                }
-            }
-            cols = c;
-            sigmas = s;
-        } else {
-            let file = std::fs::File::open(path).map_err(|e| read_err(e.to_string()))?;
-            let df = ParquetReader::new(file).finish().map_err(|e| read_err(e.to_string()))?;
-            let column = |name: &str| -> Result<Vec<f64>, GeorefError> {
-                let miss = || GeorefError::Column { path: path.to_path_buf(), column: name.to_string() };
-                let c = df.column(name).map_err(|_| miss())?;
-                let c = c.cast(&DataType::Float64).map_err(|_| miss())?;
-                let ca = c.f64().map_err(|_| miss())?;
-                if ca.null_count() > 0 {
-                    return Err(miss());
-                }
-                Ok(ca.into_no_null_iter().collect())
-            };
-            cols = NEEDED.iter().map(|c| column(c)).collect::<Result<_, _>>()?;
-            let n = cols[0].len();
-            let opt = |name: &str| column(name).unwrap_or_else(|_| vec![0.0; n]);
-            sigmas = [opt("sigma_u_m"), opt("sigma_roll_deg"), opt("sigma_pitch_deg")];
-        }
-        let n = cols[0].len();
+        let rows = trajectory::read(path).map_err(|e| read_error(path, e))?.rows;
         let table = TrajectoryTable {
-            time_s: cols[0].clone(),
-            position: (0..n).map(|i| Geodetic::new(cols[1][i], cols[2][i], cols[3][i])).collect(),
-            enu_from_body: (0..n).map(|i| enu_from_body_of_euler(cols[4][i], cols[5][i], cols[6][i])).collect(),
-            sigma_up_m: sigmas[0].clone(),
-            sigma_tilt_rad: (0..n).map(|i| sigmas[1][i].hypot(sigmas[2][i]).to_radians()).collect(),
+            time_s: rows.iter().map(|r| r.time_s).collect(),
+            position: rows.iter().map(|r| Geodetic::new(r.lat_deg, r.lon_deg, r.height_m)).collect(),
+            enu_from_body: rows.iter().map(|r| enu_from_body_of_euler(r.roll_deg, r.pitch_deg, r.heading_deg)).collect(),
+            sigma_up_m: rows.iter().map(|r| r.sigma_enu_m[2]).collect(),
+            sigma_tilt_rad: rows.iter().map(|r| r.sigma_rph_deg[0].hypot(r.sigma_rph_deg[1]).to_radians()).collect(),
         };
         table.check(path)?;
         Ok(table)
@@ -164,6 +107,20 @@ impl TrajectoryTable {
         let k = self.time_s.partition_point(|&t| t <= time_s).saturating_sub(1).min(self.time_s.len() - 2);
         let f = (time_s - self.time_s[k]) / (self.time_s[k + 1] - self.time_s[k]);
         Ok((k, f.clamp(0.0, 1.0)))
+    }
+}
+
+/// The table reader's error as georeferencing has always reported it.
+fn read_error(path: &Path, e: TableError) -> GeorefError {
+    match e {
+        TableError::Column { column, .. } => GeorefError::Column { path: path.to_path_buf(), column },
+        TableError::NotANumber { line, field, .. } => GeorefError::Read {
+            path: path.to_path_buf(),
+            detail: format!("row {}: column {} is not a number", line - 1, field + 1),
+        },
+        TableError::Read { detail, .. } | TableError::Write { detail, .. } => {
+            GeorefError::Read { path: path.to_path_buf(), detail }
+        }
     }
 }
 

@@ -10,7 +10,8 @@
 //! default), while `ins_error.rs` propagates the linear LASERNAV II error model instead
 //! (`[ins] errors = "linear"`); `gnss.rs` makes the 1 Hz antenna fixes;
 //! `scene.rs` is the procedural ground with its retroreflectors and `scanner.rs` ray-casts the
-//! scan lines onto it; `truth.rs` holds the truth table and `run.rs` writes everything.
+//! scan lines onto it; `run.rs` flies the steps in order and writes everything (the truth
+//! through the one trajectory table of `export::trajectory`).
 //!
 //! Every random number comes from `rand_pcg::Pcg64` (the generator `kf::simulate` documents),
 //! seeded through [`substream`] from the user's seed, a domain and an index, so results do not
@@ -28,7 +29,6 @@ pub mod scenario;
 pub mod scene;
 pub mod sections;
 pub mod strapdown;
-pub mod truth;
 
 use std::path::PathBuf;
 
@@ -61,6 +61,9 @@ pub enum SimError {
     /// Writing the tape failed.
     #[error(transparent)]
     Tape(#[from] crate::tape::TapeError),
+    /// Writing the truth table failed.
+    #[error(transparent)]
+    Table(#[from] crate::export::trajectory::TableError),
     /// Writing another output failed.
     #[error("cannot write {path}: {detail}")]
     Write { path: PathBuf, detail: String },

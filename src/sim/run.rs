@@ -22,10 +22,10 @@ use super::scanner::Scanner;
 use super::scenario::{CompressionKey, InsErrorsKey, Scenario};
 use super::scene::Scene;
 use super::strapdown::{StrapdownConfig, StrapdownIns};
-use super::truth::{TruthRow, TruthTable};
 use super::{domain, SimError};
 use crate::export::atomic::write_atomic;
-use crate::geo::Geodetic;
+use crate::export::trajectory::{self, CsvNumbers, ParquetStatistics, Row};
+use crate::geo::{Geodetic, LocalFrame};
 use crate::ins::extended::NavPoint3;
 use crate::ins::state::*;
 use crate::tape::{
@@ -138,19 +138,24 @@ pub struct InsOutput {
 }
 
 /// The source of the recorded INS solution (`[ins] errors`).
-#[allow(clippy::large_enum_variant)]
 pub enum InsSource<'a> {
-    /// Truth + a sample function of the linear error model.
-    Linear {
-        model: InsErrorModel,
-        errors: ErrorSample,
-        motion: &'a Motion,
-        seed: u64,
-        before: Option<TruthState>,
-        noise_cache: (usize, Vec<[f64; 6]>),
-    },
+    /// Truth + a sample function of the linear error model (boxed: it is the larger by far, and
+    /// the strapdown navigator is the default).
+    Linear(Box<LinearIns<'a>>),
     /// A strapdown navigator mechanizing an erroneous IMU.
     Strapdown(StrapdownIns<'a>),
+}
+
+/// The linear LASERNAV II error model's INS: the truth plus one sample function of its errors.
+pub struct LinearIns<'a> {
+    model: InsErrorModel,
+    errors: ErrorSample,
+    motion: &'a Motion,
+    seed: u64,
+    /// The true state half an interval after the previous epoch (the start of this one's).
+    before: Option<TruthState>,
+    /// The white noise of one propagation step: (step, one entry per epoch).
+    noise_cache: (usize, Vec<[f64; 6]>),
 }
 
 impl<'a> InsSource<'a> {
@@ -163,7 +168,8 @@ impl<'a> InsSource<'a> {
                 let knot_points = knots(motion, &model, epochs);
                 let propagation = Propagation::new(&model, &knot_points)?;
                 let errors = sample(&model, &propagation, &nav_point(&motion.state(0.0)), seed)?;
-                InsSource::Linear { model, errors, motion, seed, before: None, noise_cache: (usize::MAX, Vec::new()) }
+                let noise_cache = (usize::MAX, Vec::new());
+                InsSource::Linear(Box::new(LinearIns { model, errors, motion, seed, before: None, noise_cache }))
             }
         })
     }
@@ -185,48 +191,54 @@ impl<'a> InsSource<'a> {
                     vel_enu_mps: e.nav.vel_enu_mps,
                 }
             }
-            InsSource::Linear { model, errors, motion, seed, before, noise_cache } => {
-                let half_dt_s = dt_ns as f64 * 0.5e-9;
-                let m = epoch as usize;
-                let t_s = t_ns as f64 * 1e-9;
-                let start = match before.take() {
-                    Some(b) => b,
-                    None => motion.state(-half_dt_s),
-                };
-                let mid = motion.state(t_s);
-                let after = motion.state(t_s + half_dt_s);
-                let (rate_body, force_body) = imu_means(&start, &mid, &after);
-                *before = Some(after);
-                let x = errors.at_epoch(model, m);
-                let k = m / model.epochs_per_step;
-                if noise_cache.0 != k {
-                    *noise_cache = (k, model.step_noise(*seed, k));
-                }
-                let n = noise_cache.1[m % model.epochs_per_step];
-                let body_from_enu = mid.enu_from_body.transpose();
-                // Strapdown: drifts and biases in body axes, the white noise drawn in E, N, U.
-                let gyro = rate_body
-                    + Vector3::new(x[DRIFT_E], x[DRIFT_N], x[DRIFT_A])
-                    + body_from_enu * Vector3::new(n[0], n[1], n[2]);
-                let accel = force_body
-                    + Vector3::new(x[ACC_E], x[ACC_N], x[ACC_U])
-                    + body_from_enu * Vector3::new(n[3], n[4], n[5]);
-                let psi = Vector3::new(x[PSI_E], x[PSI_N], x[PSI_A]);
-                let reported: Matrix3<f64> = Rotation3::new(-psi).matrix() * mid.enu_from_body;
-                let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(reported));
-                let g = mid.geodetic;
-                let v = mid.velocity_enu_mps;
-                InsOutput {
-                    truth: mid,
-                    rate_body_radps: gyro,
-                    force_body_mps2: accel,
-                    enu_from_body: q,
-                    lat_deg: g.lat_deg + x[LAT].to_degrees(),
-                    lon_deg: g.lon_deg + x[LON].to_degrees(),
-                    height_m: g.height_m + x[HEIGHT],
-                    vel_enu_mps: Vector3::new(v.x + x[VE], v.y + x[VN], v.z + x[VU]),
-                }
-            }
+            InsSource::Linear(ins) => ins.epoch(epoch, t_ns, dt_ns),
+        }
+    }
+}
+
+impl LinearIns<'_> {
+    /// The output of epoch `epoch` at `t_ns`: the true IMU means and state with the sample
+    /// function's errors added.
+    fn epoch(&mut self, epoch: u64, t_ns: i64, dt_ns: i64) -> InsOutput {
+        let half_dt_s = dt_ns as f64 * 0.5e-9;
+        let m = epoch as usize;
+        let t_s = t_ns as f64 * 1e-9;
+        let start = match self.before.take() {
+            Some(b) => b,
+            None => self.motion.state(-half_dt_s),
+        };
+        let mid = self.motion.state(t_s);
+        let after = self.motion.state(t_s + half_dt_s);
+        let (rate_body, force_body) = imu_means(&start, &mid, &after);
+        self.before = Some(after);
+        let model = &self.model;
+        let x = self.errors.at_epoch(model, m);
+        let k = m / model.epochs_per_step;
+        if self.noise_cache.0 != k {
+            self.noise_cache = (k, model.step_noise(self.seed, k));
+        }
+        let n = self.noise_cache.1[m % model.epochs_per_step];
+        let body_from_enu = mid.enu_from_body.transpose();
+        // Strapdown: drifts and biases in body axes, the white noise drawn in E, N, U.
+        let gyro = rate_body
+            + Vector3::new(x[DRIFT_E], x[DRIFT_N], x[DRIFT_A])
+            + body_from_enu * Vector3::new(n[0], n[1], n[2]);
+        let accel =
+            force_body + Vector3::new(x[ACC_E], x[ACC_N], x[ACC_U]) + body_from_enu * Vector3::new(n[3], n[4], n[5]);
+        let psi = Vector3::new(x[PSI_E], x[PSI_N], x[PSI_A]);
+        let reported: Matrix3<f64> = Rotation3::new(-psi).matrix() * mid.enu_from_body;
+        let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(reported));
+        let g = mid.geodetic;
+        let v = mid.velocity_enu_mps;
+        InsOutput {
+            truth: mid,
+            rate_body_radps: gyro,
+            force_body_mps2: accel,
+            enu_from_body: q,
+            lat_deg: g.lat_deg + x[LAT].to_degrees(),
+            lon_deg: g.lon_deg + x[LON].to_degrees(),
+            height_m: g.height_m + x[HEIGHT],
+            vel_enu_mps: Vector3::new(v.x + x[VE], v.y + x[VN], v.z + x[VU]),
         }
     }
 }
@@ -239,114 +251,199 @@ fn compression(c: CompressionKey) -> Compression {
     }
 }
 
-/// Simulates scenario `s` with `seed` into `out_dir` (created if missing).
-pub fn simulate(s: &Scenario, seed: u64, out_dir: &Path) -> Result<SimReport, SimError> {
-    let clock = Instant::now();
-    let write_err =
-        |path: &Path, e: std::io::Error| SimError::Write { path: path.to_path_buf(), detail: e.to_string() };
-    std::fs::create_dir_all(out_dir).map_err(|e| write_err(out_dir, e))?;
-    let motion = motion(s, seed)?;
-    let duration_s = duration_s(s, &motion);
-    let dt_ns = (1e9 / s.ins.rate_hz).round() as i64;
-    let end_ns = (duration_s * 1e9).round() as i64;
-    let epochs = (end_ns / dt_ns) as u64 + 1;
+/// The clock of a simulation: the flown duration and the INS output epochs.
+#[derive(Debug, Clone, Copy)]
+struct Epochs {
+    duration_s: f64,
+    /// INS output interval and the last stamp, ns from the start.
+    dt_ns: i64,
+    end_ns: i64,
+    count: u64,
+}
 
-    let mut ins = InsSource::new(s, &motion, seed, epochs)?;
+impl Epochs {
+    fn new(s: &Scenario, motion: &Motion) -> Epochs {
+        let duration_s = duration_s(s, motion);
+        let dt_ns = (1e9 / s.ins.rate_hz).round() as i64;
+        let end_ns = (duration_s * 1e9).round() as i64;
+        Epochs { duration_s, dt_ns, end_ns, count: (end_ns / dt_ns) as u64 + 1 }
+    }
+}
 
-    let mut receiver = Receiver::new(s, seed);
-    let scanner = Scanner::new(s);
-    let survey: Vec<Geodetic> = s.plan.survey.iter().map(|p| Geodetic::new(p.lat_deg, p.lon_deg, p.height_m)).collect();
-    let scene = Scene::new(
-        &s.plan.local_frame(),
-        s.plan.terrain_height_m,
-        &survey,
-        s.scanner.retro_diameter_m,
-        super::mix64(seed ^ domain::SCENE),
-    );
+/// The scan lines to render — along the rows only, at the line rate from each row's start —
+/// and each path segment's entry of flight.json (with its first line and line count).
+struct LinePlan {
+    lines: Vec<LineJob>,
+    segments_json: Vec<serde_json::Value>,
+}
 
-    // Scan lines: along the rows only, at the line rate from each row's start.
-    let mut lines = Vec::new();
-    let mut segments_json = Vec::new();
-    for seg in &motion.path.segments {
-        let first_line = lines.len();
-        if let SegmentKind::Row(_) = seg.kind {
-            let (t0_ns, t1_ns) = ((seg.t0_s * 1e9).round() as i64, (seg.t1_s.min(duration_s) * 1e9).round() as i64);
-            let mut j = 0i64;
-            loop {
-                let offset_ns = t0_ns + ((j as f64) * 1e9 / s.scanner.line_rate_hz).round() as i64;
-                if offset_ns > t1_ns {
-                    break;
+impl LinePlan {
+    fn new(s: &Scenario, motion: &Motion, duration_s: f64) -> LinePlan {
+        let mut lines = Vec::new();
+        let mut segments_json = Vec::new();
+        for seg in &motion.path.segments {
+            let first_line = lines.len();
+            if let SegmentKind::Row(_) = seg.kind {
+                let (t0_ns, t1_ns) =
+                    ((seg.t0_s * 1e9).round() as i64, (seg.t1_s.min(duration_s) * 1e9).round() as i64);
+                let mut j = 0i64;
+                loop {
+                    let offset_ns = t0_ns + ((j as f64) * 1e9 / s.scanner.line_rate_hz).round() as i64;
+                    if offset_ns > t1_ns {
+                        break;
+                    }
+                    lines.push(LineJob { index: lines.len() as u64, offset_ns });
+                    j += 1;
                 }
-                lines.push(LineJob { index: lines.len() as u64, offset_ns });
-                j += 1;
             }
+            segments_json.push(serde_json::json!({
+                "segment": seg.kind, "t0_s": seg.t0_s, "t1_s": seg.t1_s,
+                "first_line": first_line, "lines": lines.len() - first_line,
+            }));
         }
-        segments_json.push(serde_json::json!({
-            "segment": seg.kind, "t0_s": seg.t0_s, "t1_s": seg.t1_s,
-            "first_line": first_line, "lines": lines.len() - first_line,
-        }));
+        LinePlan { lines, segments_json }
+    }
+}
+
+/// What the GNSS receiver recorded.
+#[derive(Debug, Default)]
+struct GnssCounts {
+    fixes: u64,
+    no_fix: u64,
+    outliers: u64,
+    outliers_s: Vec<f64>,
+}
+
+/// A message of a block: its stamp (ns from the start), its order among messages of the same
+/// stamp (IMU, INS fix, INS velocity, GNSS fix, scan line) and the message.
+type Message = (i64, u8, Body);
+
+/// The flight in progress: the sensors, how far each stream has got, and what it recorded —
+/// the truth table and the GNSS counts. Streamed in blocks of [`BLOCK_NS`].
+struct Flight<'a> {
+    s: &'a Scenario,
+    seed: u64,
+    motion: &'a Motion,
+    epochs: Epochs,
+    ins: InsSource<'a>,
+    receiver: Receiver,
+    /// The receiver's σ horizontal and vertical, m.
+    sigma_m: (f64, f64),
+    frame: LocalFrame,
+    scanner: Scanner,
+    scene: Scene,
+    lines: &'a [LineJob],
+    next_epoch: u64,
+    next_fix_ns: i64,
+    next_line: usize,
+    /// The valid fixes of the current block (an epoch's `gnss_used`).
+    valid_fixes_ns: Vec<i64>,
+    truth: Vec<Row>,
+    gnss: GnssCounts,
+}
+
+impl<'a> Flight<'a> {
+    /// Makes the INS, the GNSS receiver, the scanner and its scene.
+    fn new(
+        s: &'a Scenario,
+        motion: &'a Motion,
+        seed: u64,
+        epochs: Epochs,
+        lines: &'a [LineJob],
+    ) -> Result<Self, SimError> {
+        let ins = InsSource::new(s, motion, seed, epochs.count)?;
+        let receiver = Receiver::new(s, seed);
+        let scanner = Scanner::new(s);
+        let survey: Vec<Geodetic> =
+            s.plan.survey.iter().map(|p| Geodetic::new(p.lat_deg, p.lon_deg, p.height_m)).collect();
+        let scene = Scene::new(
+            &s.plan.local_frame(),
+            s.plan.terrain_height_m,
+            &survey,
+            s.scanner.retro_diameter_m,
+            super::mix64(seed ^ domain::SCENE),
+        );
+        Ok(Flight {
+            s,
+            seed,
+            motion,
+            epochs,
+            ins,
+            sigma_m: receiver.sigma_m(),
+            receiver,
+            frame: s.plan.local_frame(),
+            scanner,
+            scene,
+            lines,
+            next_epoch: 0,
+            next_fix_ns: 0,
+            next_line: 0,
+            valid_fixes_ns: Vec::new(),
+            truth: Vec::new(),
+            gnss: GnssCounts::default(),
+        })
     }
 
-    let (sigma_h, sigma_v) = receiver.sigma_m();
-    let metadata = TapeMetadata {
-        scanner: Some(scanner.config.clone()),
-        gnss: Some(GnssConfig {
-            lever_arm_m: s.gnss.lever_arm_m,
-            sigma_horizontal_m: sigma_h,
-            sigma_vertical_m: sigma_v,
-        }),
-        mission: Some(MissionConfig {
-            name: s.name.clone(),
-            terrain_height_m: s.plan.terrain_height_m,
-            utm_epsg: s.plan.utm_epsg,
-        }),
-        records: Default::default(),
-    };
-    let options = WriterOptions {
-        compression: compression(s.tape.compression),
-        chunk_size: s.tape.chunk_size_bytes,
-        ..WriterOptions::default()
-    };
-    let tape_path = out_dir.join(OUTPUT_FILES[0]);
-    let mut tape = TapeWriter::create(&tape_path, &options, &metadata)?;
+    /// The tape's metadata: scanner, GNSS and mission configuration.
+    fn metadata(&self) -> TapeMetadata {
+        let s = self.s;
+        TapeMetadata {
+            scanner: Some(self.scanner.config.clone()),
+            gnss: Some(GnssConfig {
+                lever_arm_m: s.gnss.lever_arm_m,
+                sigma_horizontal_m: self.sigma_m.0,
+                sigma_vertical_m: self.sigma_m.1,
+            }),
+            mission: Some(MissionConfig {
+                name: s.name.clone(),
+                terrain_height_m: s.plan.terrain_height_m,
+                utm_epsg: s.plan.utm_epsg,
+            }),
+            records: Default::default(),
+        }
+    }
 
-    let gnss_dt_ns = (1e9 / s.gnss.rate_hz).round() as i64;
-    let frame = s.plan.local_frame();
-    let mut truth = TruthTable::default();
-    let mut report = SimReport {
-        files: Vec::new(),
-        duration_s,
-        ins_epochs: epochs,
-        gnss_fixes: 0,
-        gnss_no_fix: 0,
-        gnss_outliers: 0,
-        scan_lines: lines.len() as u64,
-        rows_flown: s.rows.len(),
-        elapsed_s: 0.0,
-    };
-    let mut outliers_s = Vec::new();
-    let (mut next_epoch, mut next_fix_ns, mut next_line) = (0u64, 0i64, 0usize);
-    let mut valid_fixes_ns: Vec<i64> = Vec::new();
-    let mut block_start = 0i64;
-    while block_start <= end_ns {
-        let block_end = (block_start + BLOCK_NS).min(end_ns + 1);
-        let mut messages: Vec<(i64, u8, Body)> = Vec::new();
-        valid_fixes_ns.clear();
-        // GNSS fixes of the block.
-        while next_fix_ns < block_end && !receiver.silent() {
-            let st = motion.state(next_fix_ns as f64 * 1e-9);
-            if let Some(fix) = receiver.fix(&st, &frame) {
-                let header = Header::at(UtcNs(s.start.0 + next_fix_ns), "gnss_antenna");
+    /// Flies the whole flight onto `tape`, block by block, each block's messages in stamp order.
+    fn fly<W: std::io::Write + std::io::Seek>(&mut self, tape: &mut TapeWriter<W>) -> Result<(), SimError> {
+        let mut block_start = 0i64;
+        while block_start <= self.epochs.end_ns {
+            let block_end = (block_start + BLOCK_NS).min(self.epochs.end_ns + 1);
+            let mut messages: Vec<Message> = Vec::new();
+            self.gnss_fixes(block_end, &mut messages);
+            self.ins_epochs(block_end, &mut messages);
+            self.scan_lines(block_end, &mut messages);
+            messages.sort_by_key(|(t, order, _)| (*t, *order));
+            for (_, _, body) in &messages {
+                tape.write(body)?;
+            }
+            if block_start % 600_000_000_000 == 0 && block_start > 0 {
+                tracing::info!("simulated {:.0} of {:.0} s", block_start as f64 * 1e-9, self.epochs.duration_s);
+            }
+            block_start = block_end;
+        }
+        Ok(())
+    }
+
+    /// The GNSS fixes stamped before `block_end` (the block's valid ones noted for the truth).
+    fn gnss_fixes(&mut self, block_end: i64, messages: &mut Vec<Message>) {
+        let (sigma_h, sigma_v) = self.sigma_m;
+        let gnss_dt_ns = (1e9 / self.s.gnss.rate_hz).round() as i64;
+        self.valid_fixes_ns.clear();
+        while self.next_fix_ns < block_end && !self.receiver.silent() {
+            let t_ns = self.next_fix_ns;
+            let st = self.motion.state(t_ns as f64 * 1e-9);
+            if let Some(fix) = self.receiver.fix(&st, &self.frame) {
+                let header = Header::at(UtcNs(self.s.start.0 + t_ns), "gnss_antenna");
                 let valid = fix.status >= 0;
                 if valid {
-                    valid_fixes_ns.push(next_fix_ns);
-                    report.gnss_fixes += 1;
+                    self.valid_fixes_ns.push(t_ns);
+                    self.gnss.fixes += 1;
                 } else {
-                    report.gnss_no_fix += 1;
+                    self.gnss.no_fix += 1;
                 }
                 if fix.outlier {
-                    report.gnss_outliers += 1;
-                    outliers_s.push(next_fix_ns as f64 * 1e-9);
+                    self.gnss.outliers += 1;
+                    self.gnss.outliers_s.push(t_ns as f64 * 1e-9);
                 }
                 let (cov, ty) = if valid {
                     ([sigma_h * sigma_h, 0.0, 0.0, 0.0, sigma_h * sigma_h, 0.0, 0.0, 0.0, sigma_v * sigma_v], 2)
@@ -362,19 +459,22 @@ pub fn simulate(s: &Scenario, seed: u64, out_dir: &Path) -> Result<SimReport, Si
                     position_covariance: cov,
                     position_covariance_type: ty,
                 };
-                messages.push((next_fix_ns, 3, Body::GnssFix(msg.into())));
+                messages.push((t_ns, 3, Body::GnssFix(msg)));
             }
-            next_fix_ns += gnss_dt_ns;
+            self.next_fix_ns += gnss_dt_ns;
         }
-        // INS epochs of the block.
-        while next_epoch < epochs && (next_epoch as i64) * dt_ns < block_end {
-            let t_ns = next_epoch as i64 * dt_ns;
-            let out = ins.epoch(next_epoch, t_ns, dt_ns);
-            let mid = out.truth;
-            let q = out.enu_from_body;
-            let stamp = UtcNs(s.start.0 + t_ns);
+    }
+
+    /// The INS epochs stamped before `block_end`: IMU, INS fix and velocity, and a truth row each.
+    fn ins_epochs(&mut self, block_end: i64, messages: &mut Vec<Message>) {
+        let dt_ns = self.epochs.dt_ns;
+        while self.next_epoch < self.epochs.count && (self.next_epoch as i64) * dt_ns < block_end {
+            let t_ns = self.next_epoch as i64 * dt_ns;
+            let out = self.ins.epoch(self.next_epoch, t_ns, dt_ns);
+            let stamp = UtcNs(self.s.start.0 + t_ns);
             let mut unknown = [0.0; 9];
             unknown[0] = -1.0;
+            let q = out.enu_from_body;
             let imu = Imu {
                 header: Header::at(stamp, "imu"),
                 orientation: Quaternion { x: q.i, y: q.j, z: q.k, w: q.w },
@@ -384,7 +484,6 @@ pub fn simulate(s: &Scenario, seed: u64, out_dir: &Path) -> Result<SimReport, Si
                 linear_acceleration: msg_vec(&out.force_body_mps2),
                 linear_acceleration_covariance: unknown,
             };
-            let g = mid.geodetic;
             let fix = NavSatFix {
                 header: Header::at(stamp, "imu"),
                 status: NavSatStatus { status: NavSatStatus::STATUS_FIX, service: NavSatStatus::SERVICE_GPS },
@@ -394,86 +493,124 @@ pub fn simulate(s: &Scenario, seed: u64, out_dir: &Path) -> Result<SimReport, Si
                 position_covariance: [0.0; 9],
                 position_covariance_type: 0,
             };
-            let v = mid.velocity_enu_mps;
-            let w = out.vel_enu_mps;
             let vel = TwistStamped {
                 header: Header::at(stamp, "enu"),
-                twist: Twist { linear: MsgVector3 { x: w.x, y: w.y, z: w.z }, angular: MsgVector3::default() },
+                twist: Twist { linear: msg_vec(&out.vel_enu_mps), angular: MsgVector3::default() },
             };
-            messages.push((t_ns, 0, Body::Imu(imu.into())));
-            messages.push((t_ns, 1, Body::InsFix(fix.into())));
-            messages.push((t_ns, 2, Body::InsVelocity(vel.into())));
-            let (roll_deg, pitch_deg, heading_deg) = euler_deg(&mid.enu_from_body);
+            messages.push((t_ns, 0, Body::Imu(imu)));
+            messages.push((t_ns, 1, Body::InsFix(fix)));
+            messages.push((t_ns, 2, Body::InsVelocity(vel)));
             let prev_ns = t_ns - dt_ns;
-            truth.push(&TruthRow {
-                time_s: stamp.as_secs_f64(),
-                lat_deg: g.lat_deg,
-                lon_deg: g.lon_deg,
-                height_m: g.height_m,
-                vel_enu_mps: [v.x, v.y, v.z],
-                roll_deg,
-                pitch_deg,
-                heading_deg,
-                gnss_used: valid_fixes_ns.iter().any(|&f| f > prev_ns && f <= t_ns),
-            });
-            next_epoch += 1;
+            let gnss_used = self.valid_fixes_ns.iter().any(|&f| f > prev_ns && f <= t_ns);
+            self.truth.push(truth_row(&out.truth, stamp, gnss_used));
+            self.next_epoch += 1;
         }
-        // Scan lines of the block, rendered in parallel.
-        // Each line is exposed at its offset and stamped `stamp_delay_s` later (blocks by stamp,
-        // so the tape stays in time order).
-        let delay_ns = (s.scanner.stamp_delay_s * 1e9).round() as i64;
-        let first = next_line;
-        while next_line < lines.len() && lines[next_line].offset_ns + delay_ns < block_end {
-            next_line += 1;
+    }
+
+    /// The scan lines stamped before `block_end`, rendered in parallel. Each line is exposed at
+    /// its offset and stamped `stamp_delay_s` later (blocks by stamp, so the tape stays in time
+    /// order).
+    fn scan_lines(&mut self, block_end: i64, messages: &mut Vec<Message>) {
+        let delay_ns = (self.s.scanner.stamp_delay_s * 1e9).round() as i64;
+        let first = self.next_line;
+        while self.next_line < self.lines.len() && self.lines[self.next_line].offset_ns + delay_ns < block_end {
+            self.next_line += 1;
         }
-        let rendered: Vec<(i64, Body)> = lines[first..next_line]
+        let (motion, scanner, scene, seed, start) = (self.motion, &self.scanner, &self.scene, self.seed, self.s.start);
+        let rendered: Vec<(i64, Body)> = self.lines[first..self.next_line]
             .par_iter()
             .map(|job| {
                 let st = motion.state(job.offset_ns as f64 * 1e-9);
-                let pixels = scanner.render(&scene, &st.position_tan_m, &st.tan_from_body(), seed, job.index);
-                let header = Header::at(UtcNs(s.start.0 + job.offset_ns + delay_ns), "scanner");
-                (job.offset_ns + delay_ns, Body::ScannerLine(ScanLine { header, pixels }.into()))
+                let pixels = scanner.render(scene, &st.position_tan_m, &st.tan_from_body(), seed, job.index);
+                let header = Header::at(UtcNs(start.0 + job.offset_ns + delay_ns), "scanner");
+                (job.offset_ns + delay_ns, Body::ScannerLine(ScanLine { header, pixels }))
             })
             .collect();
         messages.extend(rendered.into_iter().map(|(t, b)| (t, 4, b)));
-        messages.sort_by_key(|(t, order, _)| (*t, *order));
-        for (_, _, body) in &messages {
-            tape.write(body)?;
-        }
-        if block_start % 600_000_000_000 == 0 && block_start > 0 {
-            tracing::info!("simulated {:.0} of {:.0} s", block_start as f64 * 1e-9, duration_s);
-        }
-        block_start = block_end;
     }
-    tape.finish()?;
-    report.files.push(tape_path);
+}
 
+/// The truth table's row of a true state at `stamp` (sigmas 0).
+fn truth_row(truth: &TruthState, stamp: UtcNs, gnss_used: bool) -> Row {
+    let (roll_deg, pitch_deg, heading_deg) = euler_deg(&truth.enu_from_body);
+    let (g, v) = (truth.geodetic, truth.velocity_enu_mps);
+    Row {
+        time_s: stamp.as_secs_f64(),
+        lat_deg: g.lat_deg,
+        lon_deg: g.lon_deg,
+        height_m: g.height_m,
+        vel_enu_mps: [v.x, v.y, v.z],
+        roll_deg,
+        pitch_deg,
+        heading_deg,
+        gnss_used,
+        ..Row::default()
+    }
+}
+
+/// Writes every output after the tape — truth table, survey, plan flown, flight summary — into
+/// `out_dir`; returns their paths in [`OUTPUT_FILES`] order.
+fn write_outputs(flight: &Flight, plan: &LinePlan, out_dir: &Path) -> Result<Vec<PathBuf>, SimError> {
+    let (s, seed) = (flight.s, flight.seed);
     let dir = |name: &str| out_dir.join(name);
-    truth.write_parquet(&dir(OUTPUT_FILES[1]))?;
-    truth.write_csv(&dir(OUTPUT_FILES[2]))?;
+    trajectory::write_parquet(&dir(OUTPUT_FILES[1]), &flight.truth, ParquetStatistics::Full)?;
+    trajectory::write_csv(&dir(OUTPUT_FILES[2]), &flight.truth, CsvNumbers::Shortest)?;
+    let (sigma_h, sigma_v) = flight.sigma_m;
+    let turn = flight.motion.path.turn_figures();
+    let summary = serde_json::json!({
+        "scenario": s.name, "seed": seed, "start_time_s": s.start.as_secs_f64(), "duration_s": flight.epochs.duration_s,
+        "ins_rate_hz": s.ins.rate_hz, "ins_errors": s.ins.errors, "line_rate_hz": s.scanner.line_rate_hz, "ifov_rad": s.ifov_rad,
+        "rows": s.rows.clone().collect::<Vec<_>>(), "segments": plan.segments_json,
+        "turn_rate_deg_s": turn.map(|t| t.0.to_degrees()), "turn_away_s": turn.map(|t| t.1),
+        "gnss": { "mode": s.gnss.mode, "sigma_horizontal_m": sigma_h, "sigma_vertical_m": sigma_v,
+                  "correlation_time_s": s.gnss_tau_s, "white_fraction": s.gnss_white_fraction, "fixes": flight.gnss.fixes, "no_fix": flight.gnss.no_fix,
+                  "outliers_at_s": flight.gnss.outliers_s },
+        "ins_epochs": flight.epochs.count, "scan_lines": plan.lines.len(),
+    });
     let text_files = [
         (OUTPUT_FILES[3], crate::plan::output::survey_csv(&s.plan)),
         (OUTPUT_FILES[4], toml::to_string(&s.plan_file).unwrap_or_default()),
+        (OUTPUT_FILES[5], serde_json::to_string_pretty(&summary).unwrap_or_default() + "\n"),
     ];
     for (name, text) in text_files {
         write_atomic(&dir(name), text.as_bytes()).map_err(|e| write_err(&dir(name), e))?;
     }
-    let turn = motion.path.turn_figures();
-    let summary = serde_json::json!({
-        "scenario": s.name, "seed": seed, "start_time_s": s.start.as_secs_f64(), "duration_s": duration_s,
-        "ins_rate_hz": s.ins.rate_hz, "ins_errors": s.ins.errors, "line_rate_hz": s.scanner.line_rate_hz, "ifov_rad": s.ifov_rad,
-        "rows": s.rows.clone().collect::<Vec<_>>(), "segments": segments_json,
-        "turn_rate_deg_s": turn.map(|t| t.0.to_degrees()), "turn_away_s": turn.map(|t| t.1),
-        "gnss": { "mode": s.gnss.mode, "sigma_horizontal_m": sigma_h, "sigma_vertical_m": sigma_v,
-                  "correlation_time_s": s.gnss_tau_s, "white_fraction": s.gnss_white_fraction, "fixes": report.gnss_fixes, "no_fix": report.gnss_no_fix,
-                  "outliers_at_s": outliers_s },
-        "ins_epochs": epochs, "scan_lines": lines.len(),
-    });
-    let json = serde_json::to_string_pretty(&summary).unwrap_or_default() + "\n";
-    write_atomic(&dir(OUTPUT_FILES[5]), json.as_bytes()).map_err(|e| write_err(&dir(OUTPUT_FILES[5]), e))?;
-    for name in &OUTPUT_FILES[1..] {
-        report.files.push(dir(name));
-    }
-    report.elapsed_s = clock.elapsed().as_secs_f64();
-    Ok(report)
+    Ok(OUTPUT_FILES[1..].iter().map(|name| dir(name)).collect())
+}
+
+fn write_err(path: &Path, e: std::io::Error) -> SimError {
+    SimError::Write { path: path.to_path_buf(), detail: e.to_string() }
+}
+
+/// Simulates scenario `s` with `seed` into `out_dir` (created if missing): flies the truth,
+/// makes the INS, GNSS and scanner records of it onto the tape, then writes the other outputs.
+pub fn simulate(s: &Scenario, seed: u64, out_dir: &Path) -> Result<SimReport, SimError> {
+    let clock = Instant::now();
+    std::fs::create_dir_all(out_dir).map_err(|e| write_err(out_dir, e))?;
+    let motion = motion(s, seed)?;
+    let epochs = Epochs::new(s, &motion);
+    let plan = LinePlan::new(s, &motion, epochs.duration_s);
+    let mut flight = Flight::new(s, &motion, seed, epochs, &plan.lines)?;
+    let options = WriterOptions {
+        compression: compression(s.tape.compression),
+        chunk_size: s.tape.chunk_size_bytes,
+        ..WriterOptions::default()
+    };
+    let tape_path = out_dir.join(OUTPUT_FILES[0]);
+    let mut tape = TapeWriter::create(&tape_path, &options, &flight.metadata())?;
+    flight.fly(&mut tape)?;
+    tape.finish()?;
+    let mut files = vec![tape_path];
+    files.extend(write_outputs(&flight, &plan, out_dir)?);
+    Ok(SimReport {
+        files,
+        duration_s: epochs.duration_s,
+        ins_epochs: epochs.count,
+        gnss_fixes: flight.gnss.fixes,
+        gnss_no_fix: flight.gnss.no_fix,
+        gnss_outliers: flight.gnss.outliers,
+        scan_lines: plan.lines.len() as u64,
+        rows_flown: s.rows.len(),
+        elapsed_s: clock.elapsed().as_secs_f64(),
+    })
 }

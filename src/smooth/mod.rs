@@ -53,6 +53,9 @@ pub enum SmoothError {
     Write { path: PathBuf, detail: String },
     #[error("cannot read {path}: {detail}")]
     Read { path: PathBuf, detail: String },
+    /// A trajectory table that cannot be read or written (the message names the file).
+    #[error(transparent)]
+    Table(#[from] crate::export::trajectory::TableError),
     #[error("retroreflector aiding: {0}")]
     Retro(String),
 }

@@ -9,19 +9,14 @@
 //!
 //! Must not: compute anything the solution does not already hold.
 
-use std::fmt::Write as _;
 use std::path::Path;
 
-use polars::prelude::*;
-
-use crate::export::atomic::{with_temp, write_atomic};
+use crate::export::atomic::write_atomic;
+use crate::export::trajectory;
 use crate::time::UtcNs;
 
 use super::solution::Pose;
 use super::SmoothError;
-
-/// The trajectory table's columns, in order (outputs.md), shared with every other writer.
-pub use crate::export::trajectory::COLUMNS;
 
 /// GPS − UTC, s, from each UTC date (year, month, day) on: the IERS leap seconds since the GPS
 /// epoch 1980-01-06.
@@ -81,68 +76,33 @@ fn write_err(path: &Path) -> impl Fn(String) -> SmoothError + '_ {
     move |detail| SmoothError::Write { path: path.to_path_buf(), detail }
 }
 
-/// The table's numeric columns of a pose, in [`COLUMNS`] order (without `gnss_used`).
-fn row(p: &Pose) -> [f64; 16] {
-    [
-        p.t.as_secs_f64(),
-        p.lat_rad.to_degrees(),
-        p.lon_rad.to_degrees(),
-        p.height_m,
-        p.vel_enu_mps[0],
-        p.vel_enu_mps[1],
-        p.vel_enu_mps[2],
-        p.roll_rad.to_degrees(),
-        p.pitch_rad.to_degrees(),
-        p.heading_rad.to_degrees(),
-        p.sigma_enu_m[0],
-        p.sigma_enu_m[1],
-        p.sigma_enu_m[2],
-        p.sigma_rph_rad[0].to_degrees(),
-        p.sigma_rph_rad[1].to_degrees(),
-        p.sigma_rph_rad[2].to_degrees(),
-    ]
+/// The trajectory table's row of a pose.
+pub fn row(p: &Pose) -> trajectory::Row {
+    trajectory::Row {
+        time_s: p.t.as_secs_f64(),
+        lat_deg: p.lat_rad.to_degrees(),
+        lon_deg: p.lon_rad.to_degrees(),
+        height_m: p.height_m,
+        vel_enu_mps: p.vel_enu_mps,
+        roll_deg: p.roll_rad.to_degrees(),
+        pitch_deg: p.pitch_rad.to_degrees(),
+        heading_deg: p.heading_rad.to_degrees(),
+        sigma_enu_m: p.sigma_enu_m,
+        sigma_rph_deg: p.sigma_rph_rad.map(f64::to_degrees),
+        gnss_used: p.gnss_used,
+    }
 }
 
 /// Writes `trajectory.parquet`.
 pub fn write_parquet(path: &Path, poses: &[Pose]) -> Result<(), SmoothError> {
-    let n = poses.len();
-    let mut cols: Vec<Vec<f64>> = (0..16).map(|_| Vec::with_capacity(n)).collect();
-    for p in poses {
-        for (c, v) in cols.iter_mut().zip(row(p)) {
-            c.push(v);
-        }
-    }
-    let mut columns: Vec<Column> = COLUMNS.iter().zip(&cols).map(|(name, c)| Column::new((*name).into(), c)).collect();
-    drop(cols);
-    let used: Vec<bool> = poses.iter().map(|p| p.gnss_used).collect();
-    columns.push(Column::new(COLUMNS[16].into(), used));
-    let fail = write_err(path);
-    let mut df = DataFrame::new(n, columns).map_err(|e| fail(e.to_string()))?;
-    with_temp(path, |tmp| -> std::io::Result<()> {
-        let file = std::fs::File::create(tmp)?;
-        ParquetWriter::new(file)
-            .with_compression(ParquetCompression::Zstd(None))
-            .finish(&mut df)
-            .map_err(std::io::Error::other)?;
-        Ok(())
-    })
-    .map_err(|e| fail(e.to_string()))
+    let rows: Vec<trajectory::Row> = poses.iter().map(row).collect();
+    Ok(trajectory::write_parquet(path, &rows, trajectory::ParquetStatistics::MinMaxNulls)?)
 }
 
-/// Writes `trajectory.csv` (header = [`COLUMNS`]).
+/// Writes `trajectory.csv` (header = [`trajectory::COLUMNS`], fixed digits).
 pub fn write_csv(path: &Path, poses: &[Pose]) -> Result<(), SmoothError> {
-    let mut out = String::with_capacity(poses.len() * 260 + 256);
-    out.push_str(&COLUMNS.join(","));
-    out.push('\n');
-    for p in poses {
-        let r = row(p);
-        let _ = write!(out, "{:.9}", r[0]);
-        for (k, v) in r.iter().enumerate().skip(1) {
-            let _ = if (1..3).contains(&k) { write!(out, ",{v:.11}") } else { write!(out, ",{v:.9e}") };
-        }
-        let _ = writeln!(out, ",{}", p.gnss_used);
-    }
-    write_atomic(path, out.as_bytes()).map_err(|e| write_err(path)(e.to_string()))
+    let rows: Vec<trajectory::Row> = poses.iter().map(row).collect();
+    Ok(trajectory::write_csv(path, &rows, trajectory::CsvNumbers::Fixed)?)
 }
 
 /// Writes `trajectory.sbet`, `trajectory.smrmsg` and `trajectory.sbet.json` into `dir`.

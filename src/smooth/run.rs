@@ -274,7 +274,7 @@ pub fn process(options: &ProcessOptions) -> Result<Outcome, SmoothError> {
     });
     let mut figures = plots(&sm, t0);
     if let Some(truth_path) = &options.truth {
-        let truth = Table::read(truth_path)?;
+        let truth = super::truth::read(truth_path)?;
         let traj = table_of(&sm.solution);
         let cmp = compare(&traj, &truth);
         let ne = nees(&traj, &truth, &cmp, &sm.estimates);
@@ -472,19 +472,7 @@ fn retro_passes(
 
 /// The solution as a comparison table.
 pub fn table_of(s: &Solution) -> Table {
-    let p = &s.poses;
-    Table {
-        cols: vec![
-            p.iter().map(|x| x.t.as_secs_f64()).collect(),
-            p.iter().map(|x| x.lat_rad.to_degrees()).collect(),
-            p.iter().map(|x| x.lon_rad.to_degrees()).collect(),
-            p.iter().map(|x| x.height_m).collect(),
-            p.iter().map(|x| x.roll_rad.to_degrees()).collect(),
-            p.iter().map(|x| x.pitch_rad.to_degrees()).collect(),
-            p.iter().map(|x| x.heading_rad.to_degrees()).collect(),
-        ],
-        velocity: Some([0, 1, 2].map(|k| p.iter().map(|x| x.vel_enu_mps[k]).collect())),
-    }
+    Table { rows: s.poses.iter().map(super::output::row).collect(), has_velocity: true }
 }
 
 fn plots(sm: &Smoothed, t0: f64) -> Vec<Figure> {

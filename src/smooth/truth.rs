@@ -9,76 +9,25 @@
 use std::path::Path;
 
 use nalgebra::{DMatrix, Rotation3};
-use polars::prelude::*;
 use serde::Serialize;
 
 use super::backward::{packed, EpochEstimate};
 use super::model::wgs84_metres_per_rad;
 use super::solution::enu_from_flu_of_euler;
 use super::SmoothError;
+use crate::export::trajectory::Row;
 
-/// The columns a comparison reads.
-pub const NEEDED: [&str; 7] = ["time_s", "lat_deg", "lon_deg", "height_m", "roll_deg", "pitch_deg", "heading_deg"];
-/// The velocity columns, compared when both tables have them.
-pub const VELOCITY: [&str; 3] = ["vel_e_mps", "vel_n_mps", "vel_u_mps"];
+pub use crate::export::trajectory::Table;
 
-/// A trajectory as the columns of [`NEEDED`] (and of [`VELOCITY`], when present).
-#[derive(Debug, Clone, Default)]
-pub struct Table {
-    pub cols: Vec<Vec<f64>>,
-    pub velocity: Option<[Vec<f64>; 3]>,
-}
-
-impl Table {
-    pub fn len(&self) -> usize {
-        self.cols.first().map_or(0, |c| c.len())
+/// Reads a trajectory or truth table to compare (Parquet, or CSV by extension) with the one
+/// reader of the table. The velocity of a CSV table is not compared, as the comparison has
+/// never compared it (only a Parquet table's); kept so that outputs do not change.
+pub fn read(path: &Path) -> Result<Table, SmoothError> {
+    let mut table = crate::export::trajectory::read(path)?;
+    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv")) {
+        table.has_velocity = false;
     }
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-
-    /// Reads a parquet (by extension `.parquet`) or CSV table.
-    pub fn read(path: &Path) -> Result<Table, SmoothError> {
-        let fail = |detail: String| SmoothError::Read { path: path.to_path_buf(), detail };
-        let csv = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv"));
-        if csv {
-            return Self::read_csv(path);
-        }
-        let file = std::fs::File::open(path).map_err(|e| fail(e.to_string()))?;
-        let df = ParquetReader::new(file).finish().map_err(|e| fail(e.to_string()))?;
-        let column = |name: &str| -> Result<Vec<f64>, SmoothError> {
-            let miss = |d: String| fail(format!("column `{name}`: {d}"));
-            let c = df.column(name).map_err(|e| miss(e.to_string()))?;
-            let c = c.cast(&DataType::Float64).map_err(|e| miss(e.to_string()))?;
-            let ca = c.f64().map_err(|e| miss(e.to_string()))?;
-            Ok(ca.rechunk().cont_slice().map_err(|e| miss(e.to_string()))?.to_vec())
-        };
-        let cols = NEEDED.iter().map(|n| column(n)).collect::<Result<Vec<_>, _>>()?;
-        let velocity = match VELOCITY.map(|n| df.column(n).is_ok()) {
-            [true, true, true] => Some([column(VELOCITY[0])?, column(VELOCITY[1])?, column(VELOCITY[2])?]),
-            _ => None,
-        };
-        Ok(Table { cols, velocity })
-    }
-
-    fn read_csv(path: &Path) -> Result<Table, SmoothError> {
-        let fail = |detail: String| SmoothError::Read { path: path.to_path_buf(), detail };
-        let mut r = csv::Reader::from_path(path).map_err(|e| fail(e.to_string()))?;
-        let header = r.headers().map_err(|e| fail(e.to_string()))?.clone();
-        let idx: Vec<usize> = NEEDED
-            .iter()
-            .map(|n| header.iter().position(|h| h.trim() == *n).ok_or_else(|| fail(format!("no column `{n}`"))))
-            .collect::<Result<_, _>>()?;
-        let mut cols = vec![Vec::new(); NEEDED.len()];
-        for (line, rec) in r.records().enumerate() {
-            let rec = rec.map_err(|e| fail(e.to_string()))?;
-            for (c, &j) in cols.iter_mut().zip(&idx) {
-                let v = rec.get(j).and_then(|s| s.trim().parse::<f64>().ok());
-                c.push(v.ok_or_else(|| fail(format!("row {}: column {j} is not a number", line + 2)))?);
-            }
-        }
-        Ok(Table { cols, velocity: None })
-    }
+    Ok(table)
 }
 
 /// Component names of the errors, in order.
@@ -113,17 +62,18 @@ pub fn compare(traj: &Table, truth: &Table) -> Comparison {
     let mut sum = [0.0; 6];
     let mut vel_sum = [0.0; 3];
     let mut vel_max = [0.0f64; 3];
-    let both_velocity = traj.velocity.as_ref().zip(truth.velocity.as_ref());
-    let tt = &truth.cols[0];
-    for i in 0..traj.len() {
-        let t = traj.cols[0][i];
-        let k = tt.partition_point(|&x| x < t - 1e-3);
-        if k >= tt.len() || (tt[k] - t).abs() > 1e-3 {
+    let both_velocity = traj.has_velocity && truth.has_velocity;
+    let tt = &truth.rows;
+    for (i, ra) in traj.rows.iter().enumerate() {
+        let t = ra.time_s;
+        let k = tt.partition_point(|x| x.time_s < t - 1e-3);
+        if k >= tt.len() || (tt[k].time_s - t).abs() > 1e-3 {
             c.unmatched += 1;
             continue;
         }
-        let g = |tab: &Table, r: usize| [1, 2, 3, 4, 5, 6].map(|j| tab.cols[j][r]);
-        let (a, b) = (g(traj, i), g(truth, k));
+        let rb = &tt[k];
+        let g = |r: &Row| [r.lat_deg, r.lon_deg, r.height_m, r.roll_deg, r.pitch_deg, r.heading_deg];
+        let (a, b) = (g(ra), g(rb));
         let (m_lat, m_lon) = wgs84_metres_per_rad(b[0].to_radians(), b[2]);
         let e = [
             wrap_deg(a[1] - b[1]).to_radians() * m_lon,
@@ -141,9 +91,9 @@ pub fn compare(traj: &Table, truth: &Table) -> Comparison {
             sum[j] += e[j] * e[j];
             c.max_abs[j] = c.max_abs[j].max(e[j].abs());
         }
-        if let Some((va, vb)) = both_velocity {
+        if both_velocity {
             for j in 0..3 {
-                let d = va[j][i] - vb[j][k];
+                let d = ra.vel_enu_mps[j] - rb.vel_enu_mps[j];
                 vel_sum[j] += d * d;
                 vel_max[j] = vel_max[j].max(d.abs());
             }
@@ -153,7 +103,7 @@ pub fn compare(traj: &Table, truth: &Table) -> Comparison {
         c.matched += 1;
     }
     let n = c.matched.max(1) as f64;
-    if both_velocity.is_some() {
+    if both_velocity {
         c.velocity_rms_mps = Some(vel_sum.map(|s| (s / n).sqrt()));
         c.velocity_max_abs_mps = Some(vel_max);
     }
@@ -166,18 +116,16 @@ pub fn compare(traj: &Table, truth: &Table) -> Comparison {
 /// row `k` and trajectory row `i` of the comparison. The attitude error is the rotation
 /// vector of enu_from_body_smoothed · body_from_enu_true.
 pub fn nees(traj: &Table, truth: &Table, cmp: &Comparison, est: &[EpochEstimate]) -> Vec<(f64, f64)> {
-    let tt = &truth.cols[0];
+    let tt = &truth.rows;
     let mut out = Vec::with_capacity(cmp.rows.len());
     for (&i, (t, e)) in cmp.rows.iter().zip(&cmp.errors) {
-        let k = tt.partition_point(|&x| x < t - 1e-3);
-        let r = |tab: &Table, r: usize| {
-            enu_from_flu_of_euler(tab.cols[4][r].to_radians(), tab.cols[5][r].to_radians(), tab.cols[6][r].to_radians())
-        };
-        let rot = Rotation3::from_matrix(&(r(traj, i) * r(truth, k).transpose()));
+        let k = tt.partition_point(|x| x.time_s < t - 1e-3);
+        let r = |r: &Row| enu_from_flu_of_euler(r.roll_deg.to_radians(), r.pitch_deg.to_radians(), r.heading_deg.to_radians());
+        let rot = Rotation3::from_matrix(&(r(&traj.rows[i]) * r(&tt[k]).transpose()));
         let att = rot.scaled_axis();
         let s = &est[i];
-        let lat = truth.cols[1][k].to_radians();
-        let (m_lat, m_lon) = wgs84_metres_per_rad(lat, truth.cols[3][k]);
+        let lat = tt[k].lat_deg.to_radians();
+        let (m_lat, m_lon) = wgs84_metres_per_rad(lat, tt[k].height_m);
         // Error in the covariance's units: δlat, δlon rad, δh m, ψ rad.
         let v = DMatrix::from_column_slice(6, 1, &[e[1] / m_lat, e[0] / m_lon, e[2], att.x, att.y, att.z]);
         let p = DMatrix::from_fn(6, 6, |a, b| s.cov6[packed(a, b)]);

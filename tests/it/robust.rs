@@ -159,8 +159,8 @@ pub fn check(name: &str, tape: &Path, truth: &Path, known: Option<Known>) {
     }
     assert!(nees_in_band >= 0.9, "{name}: NEES in its band on {:.1} % of epochs < 90 %", 100.0 * nees_in_band);
     // Every GNSS gap longer than a minute: the error within the reported 3σ at every epoch.
-    let traj = dovetail::smooth::truth::Table::read(&out.join("trajectory.parquet")).unwrap();
-    let truth_t = dovetail::smooth::truth::Table::read(truth).unwrap();
+    let traj = dovetail::smooth::truth::read(&out.join("trajectory.parquet")).unwrap();
+    let truth_t = dovetail::smooth::truth::read(truth).unwrap();
     let cmp = dovetail::smooth::truth::compare(&traj, &truth_t);
     let sig = sigmas(&out.join("trajectory.parquet"));
     for g in r["gaps"].as_array().unwrap().iter().filter(|g| f(&g["duration_s"]) > 50.0) {
@@ -365,8 +365,8 @@ fn a_tactical_ins_at_1_hz_is_smoothed_to_the_fixes_own_accuracy_with_honest_sigm
     // The fixes' own horizontal error: 2 m per axis.
     let fixes_own = 2.0 * std::f64::consts::SQRT_2;
     assert!(hor <= fixes_own + 0.5, "smoothed horizontal RMS {hor} m against the fixes' {fixes_own} m");
-    let traj = dovetail::smooth::truth::Table::read(&dir.path().join("smoothed/trajectory.parquet")).unwrap();
-    let truth_t = dovetail::smooth::truth::Table::read(&truth).unwrap();
+    let traj = dovetail::smooth::truth::read(&dir.path().join("smoothed/trajectory.parquet")).unwrap();
+    let truth_t = dovetail::smooth::truth::read(&truth).unwrap();
     let cmp = dovetail::smooth::truth::compare(&traj, &truth_t);
     let sig = sigmas(&dir.path().join("smoothed/trajectory.parquet"));
     let within =

@@ -76,7 +76,7 @@ fn read_truth_csv(path: &Path) -> Truth {
     let text = std::fs::read_to_string(path).unwrap();
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    assert_eq!(header, dovetail::sim::truth::COLUMNS);
+    assert_eq!(header, dovetail::export::trajectory::COLUMNS);
     let (mut time_s, mut rows) = (Vec::new(), Vec::new());
     for l in lines {
         let v: Vec<f64> = l.split(',').take(10).map(|x| x.parse().unwrap()).collect();
@@ -117,7 +117,7 @@ fn the_tape_reads_back_and_the_truth_has_the_contract_columns() {
     let file = std::fs::File::open(dir.path().join("truth.parquet")).unwrap();
     let df = polars::prelude::ParquetReader::new(file).finish().unwrap();
     let names: Vec<String> = df.get_column_names().iter().map(|n| n.to_string()).collect();
-    assert_eq!(names, dovetail::sim::truth::COLUMNS);
+    assert_eq!(names, dovetail::export::trajectory::COLUMNS);
     assert_eq!(df.height() as u64, report.ins_epochs);
 
     // /ins/fix − truth is exactly the error model's sample function (no conversion slips).

@@ -332,8 +332,8 @@ fn a_30_minute_survey_is_smoothed_to_centimetres_and_honest_sigmas() {
         assert!((ts - t.round()).abs() < 0.5, "rejected at {ts}, outlier at {t}");
     }
     // Inside the gap: |error| ≤ 3σ for every position component (from the CSV table).
-    let traj = dovetail::smooth::truth::Table::read(&out.join("trajectory.parquet")).unwrap();
-    let truth_t = dovetail::smooth::truth::Table::read(&truth).unwrap();
+    let traj = dovetail::smooth::truth::read(&out.join("trajectory.parquet")).unwrap();
+    let truth_t = dovetail::smooth::truth::read(&truth).unwrap();
     let cmp = dovetail::smooth::truth::compare(&traj, &truth_t);
     let sig = super::robust::sigmas(&out.join("trajectory.parquet"));
     let mut inside = 0;
@@ -446,14 +446,16 @@ fn a_tape_without_gnss_processes_with_a_warning_growing_sigmas_and_exit_3() {
 /// epoch by epoch (the simulator writes one truth row per INS epoch).
 fn unaided_attitude_rms(tape: &Path, truth: &Path) -> [f64; 3] {
     let ing = dovetail::smooth::ingest::Ingested::read(tape).unwrap();
-    let t = dovetail::smooth::truth::Table::read(truth).unwrap();
+    let t = dovetail::smooth::truth::read(truth).unwrap();
     assert_eq!(ing.epochs.len(), t.len());
     let mut sum = [0.0; 3];
     for (k, e) in ing.epochs.iter().enumerate() {
-        assert!((e.t.as_secs_f64() - t.cols[0][k]).abs() < 1e-6);
+        let row = &t.rows[k];
+        assert!((e.t.as_secs_f64() - row.time_s).abs() < 1e-6);
         let got = euler_rad(&dovetail::smooth::model::enu_from_flu(e));
         for j in 0..3 {
-            let d = (got[j].to_degrees() - t.cols[4 + j][k] + 180.0).rem_euclid(360.0) - 180.0;
+            let want = [row.roll_deg, row.pitch_deg, row.heading_deg][j];
+            let d = (got[j].to_degrees() - want + 180.0).rem_euclid(360.0) - 180.0;
             sum[j] += d * d;
         }
     }
