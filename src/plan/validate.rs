@@ -8,7 +8,10 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use super::file::{Compat, FixSource, PlanError, PlanFile, TurnCount};
+use super::file::{
+    Compat, FixSource, MarkerSection, NavaidSection, PatchSection, PlanError, PlanFile, ScannerSection, TurnCount,
+    WaypointSection,
+};
 use super::waypoints::LASERNAV;
 use crate::geo::Geodetic;
 use crate::FileError;
@@ -108,105 +111,153 @@ impl Checker {
     }
 }
 
-/// Validates `file` (read from `origin`); `compat` overrides the file's `compat` key.
+/// `[patch]`, checked: centre on the terrain, sides, first row's heading in [0, 360).
+struct Patch {
+    centre: Geodetic,
+    along_m: f64,
+    across_m: f64,
+    row_heading_deg: f64,
+}
+
+/// `[scanner]`, checked and resolved: the row width from the field of view, or the reverse.
+struct Swath {
+    altitude_agl_m: f64,
+    overlap_m: f64,
+    effective_row_width_m: f64,
+    swath_width_m: f64,
+}
+
+/// `[navaid]`, checked, with the fix interval's default of its source.
+struct Fixes {
+    fix_interval_s: f64,
+    supplementary_waypoint_capacity: usize,
+    min_manual_fix_interval_s: f64,
+}
+
+impl Checker {
+    fn patch(&self, p: &PatchSection) -> Result<Patch, PlanError> {
+        let lat_deg = self.within("patch.centre_lat_deg", p.centre_lat_deg, -89.0, 89.0)?;
+        let lon_deg = self.within("patch.centre_lon_deg", p.centre_lon_deg, -180.0, 180.0)?;
+        let terrain_m = self.within("patch.terrain_height_m", p.terrain_height_m, -500.0, 9000.0)?;
+        let along_m = self.positive("patch.along_m", p.along_m)?;
+        let across_m = self.positive("patch.across_m", p.across_m)?;
+        for (key, v) in [("patch.along_m", along_m), ("patch.across_m", across_m)] {
+            if v > MAX_PATCH_SIDE_M {
+                let message = format!("{v} m is more than the {MAX_PATCH_SIDE_M} m a flat layout allows");
+                return Err(self.invalid(key, message));
+            }
+        }
+        let row_heading_deg = self.finite("patch.row_heading_deg", p.row_heading_deg)?.rem_euclid(360.0);
+        Ok(Patch { centre: Geodetic::new(lat_deg, lon_deg, terrain_m), along_m, across_m, row_heading_deg })
+    }
+
+    fn swath(&self, s: &ScannerSection) -> Result<Swath, PlanError> {
+        let altitude_agl_m = self.positive("scanner.altitude_agl_m", s.altitude_agl_m)?;
+        let overlap_m = self.non_negative("scanner.overlap_m", s.overlap_m)?;
+        let (effective_row_width_m, swath_width_m) = match (s.effective_row_width_m, s.fov_deg) {
+            (Some(w), None) => {
+                let w = self.positive("scanner.effective_row_width_m", w)?;
+                (w, w + 2.0 * overlap_m)
+            }
+            (None, Some(fov)) => {
+                let fov = self.positive("scanner.fov_deg", fov)?;
+                if fov >= 180.0 {
+                    return Err(self.invalid("scanner.fov_deg", format!("must be less than 180 degrees, not {fov}")));
+                }
+                let swath = 2.0 * altitude_agl_m * (fov.to_radians() / 2.0).tan();
+                (swath - 2.0 * overlap_m, swath)
+            }
+            (Some(_), Some(_)) => {
+                let message = "give either scanner.effective_row_width_m or scanner.fov_deg, not both";
+                return Err(self.invalid("scanner.fov_deg", message));
+            }
+            (None, None) => {
+                return Err(self.invalid("scanner.effective_row_width_m", "missing: give it or scanner.fov_deg"));
+            }
+        };
+        if overlap_m >= effective_row_width_m {
+            return Err(self.invalid(
+                "scanner.overlap_m",
+                format!(
+                    "{overlap_m} m must be less than the effective row width ({:.1} m; swath {:.1} m)",
+                    effective_row_width_m.max(0.0),
+                    swath_width_m
+                ),
+            ));
+        }
+        Ok(Swath { altitude_agl_m, overlap_m, effective_row_width_m, swath_width_m })
+    }
+
+    /// `[waypoints] per_flight_plan`, within what a LASERNAV II flight plan holds.
+    fn per_flight_plan(&self, w: &WaypointSection) -> Result<usize, PlanError> {
+        let (lo, hi) = (LASERNAV.min_waypoints_per_flight_plan, LASERNAV.max_waypoints_per_flight_plan);
+        if w.per_flight_plan < lo as i64 || w.per_flight_plan > hi as i64 {
+            let why = if w.per_flight_plan > hi as i64 { format!("more than {hi}") } else { format!("fewer than {lo}") };
+            return Err(self.invalid(
+                "waypoints.per_flight_plan",
+                format!("a LASERNAV II flight plan holds {lo} to {hi} waypoints; {} is {why}", w.per_flight_plan),
+            ));
+        }
+        Ok(w.per_flight_plan as usize)
+    }
+
+    /// `[navaid]`; a retroreflector fix comes every `fiducial_spacing_m` of flight.
+    fn fixes(&self, n: &NavaidSection, fiducial_spacing_m: f64, ground_speed_mps: f64) -> Result<Fixes, PlanError> {
+        let fix_interval_s = match n.fix_interval_s {
+            Some(v) => self.positive("navaid.fix_interval_s", v)?,
+            None => match n.fix_source {
+                FixSource::Gps => 1.0,
+                FixSource::Retroreflector => fiducial_spacing_m / ground_speed_mps,
+                FixSource::VorDme => 180.0,
+            },
+        };
+        if n.supplementary_waypoint_capacity < 0 {
+            return Err(self.invalid("navaid.supplementary_waypoint_capacity", "must not be negative"));
+        }
+        let min_manual_fix_interval_s =
+            self.positive("navaid.min_manual_fix_interval_s", n.min_manual_fix_interval_s)?;
+        let supplementary_waypoint_capacity = n.supplementary_waypoint_capacity as usize;
+        Ok(Fixes { fix_interval_s, supplementary_waypoint_capacity, min_manual_fix_interval_s })
+    }
+
+    /// `[markers] balloon_colours`: at least one, each a colour the outputs can draw, lower case.
+    fn balloon_colours(&self, m: &MarkerSection) -> Result<Vec<String>, PlanError> {
+        if m.balloon_colours.is_empty() {
+            return Err(self.invalid("markers.balloon_colours", "give at least one colour, e.g. [\"red\", \"yellow\"]"));
+        }
+        let mut balloon_colours = Vec::with_capacity(m.balloon_colours.len());
+        for colour in &m.balloon_colours {
+            let lower = colour.trim().to_ascii_lowercase();
+            if !BALLOON_COLOURS.iter().any(|(name, _)| *name == lower) {
+                let known: Vec<&str> = BALLOON_COLOURS.iter().map(|(n, _)| *n).collect();
+                let message = format!("unknown colour {colour:?}; use one of {known:?}");
+                return Err(self.invalid("markers.balloon_colours", message));
+            }
+            balloon_colours.push(lower);
+        }
+        Ok(balloon_colours)
+    }
+}
+
+/// Validates `file` (read from `origin`) section by section, in the file's order (so the first
+/// error reported is always the same); `compat` overrides the file's `compat` key.
 pub fn validate(file: &PlanFile, origin: &Path, compat: Option<Compat>) -> Result<Spec, PlanError> {
     let c = Checker { path: origin.to_path_buf() };
-    let p = &file.patch;
-    let lat_deg = c.within("patch.centre_lat_deg", p.centre_lat_deg, -89.0, 89.0)?;
-    let lon_deg = c.within("patch.centre_lon_deg", p.centre_lon_deg, -180.0, 180.0)?;
-    let terrain_m = c.within("patch.terrain_height_m", p.terrain_height_m, -500.0, 9000.0)?;
-    let along_m = c.positive("patch.along_m", p.along_m)?;
-    let across_m = c.positive("patch.across_m", p.across_m)?;
-    for (key, v) in [("patch.along_m", along_m), ("patch.across_m", across_m)] {
-        if v > MAX_PATCH_SIDE_M {
-            return Err(c.invalid(key, format!("{v} m is more than the {MAX_PATCH_SIDE_M} m a flat layout allows")));
-        }
-    }
-    let row_heading_deg = c.finite("patch.row_heading_deg", p.row_heading_deg)?.rem_euclid(360.0);
-
-    let s = &file.scanner;
-    let altitude_agl_m = c.positive("scanner.altitude_agl_m", s.altitude_agl_m)?;
-    let overlap_m = c.non_negative("scanner.overlap_m", s.overlap_m)?;
-    let (effective_row_width_m, swath_width_m) = match (s.effective_row_width_m, s.fov_deg) {
-        (Some(w), None) => {
-            let w = c.positive("scanner.effective_row_width_m", w)?;
-            (w, w + 2.0 * overlap_m)
-        }
-        (None, Some(fov)) => {
-            let fov = c.positive("scanner.fov_deg", fov)?;
-            if fov >= 180.0 {
-                return Err(c.invalid("scanner.fov_deg", format!("must be less than 180 degrees, not {fov}")));
-            }
-            let swath = 2.0 * altitude_agl_m * (fov.to_radians() / 2.0).tan();
-            (swath - 2.0 * overlap_m, swath)
-        }
-        (Some(_), Some(_)) => {
-            return Err(
-                c.invalid("scanner.fov_deg", "give either scanner.effective_row_width_m or scanner.fov_deg, not both")
-            )
-        }
-        (None, None) => {
-            return Err(c.invalid("scanner.effective_row_width_m", "missing: give it or scanner.fov_deg"));
-        }
-    };
-    if overlap_m >= effective_row_width_m {
-        return Err(c.invalid(
-            "scanner.overlap_m",
-            format!(
-                "{overlap_m} m must be less than the effective row width ({:.1} m; swath {:.1} m)",
-                effective_row_width_m.max(0.0),
-                swath_width_m
-            ),
-        ));
-    }
+    let patch = c.patch(&file.patch)?;
+    let swath = c.swath(&file.scanner)?;
 
     let f = &file.flight;
     let ground_speed_mps = c.positive("flight.ground_speed_mps", f.ground_speed_mps)?;
     let turn_time_s = c.non_negative("flight.turn_time_s", f.turn_time_s)?;
     let transit_time_h = c.non_negative("flight.transit_time_h", f.transit_time_h)?;
 
-    let w = &file.waypoints;
-    let waypoint_spacing_m = c.positive("waypoints.spacing_m", w.spacing_m)?;
-    let (lo, hi) = (LASERNAV.min_waypoints_per_flight_plan, LASERNAV.max_waypoints_per_flight_plan);
-    if w.per_flight_plan < lo as i64 || w.per_flight_plan > hi as i64 {
-        let why = if w.per_flight_plan > hi as i64 { format!("more than {hi}") } else { format!("fewer than {lo}") };
-        return Err(c.invalid(
-            "waypoints.per_flight_plan",
-            format!("a LASERNAV II flight plan holds {lo} to {hi} waypoints; {} is {why}", w.per_flight_plan),
-        ));
-    }
+    let waypoint_spacing_m = c.positive("waypoints.spacing_m", file.waypoints.spacing_m)?;
+    let waypoints_per_flight_plan = c.per_flight_plan(&file.waypoints)?;
 
-    let n = &file.navaid;
     let fiducial_spacing_m = c.positive("markers.fiducial_spacing_m", file.markers.fiducial_spacing_m)?;
-    let fix_interval_s = match n.fix_interval_s {
-        Some(v) => c.positive("navaid.fix_interval_s", v)?,
-        None => match n.fix_source {
-            FixSource::Gps => 1.0,
-            FixSource::Retroreflector => fiducial_spacing_m / ground_speed_mps,
-            FixSource::VorDme => 180.0,
-        },
-    };
-    if n.supplementary_waypoint_capacity < 0 {
-        return Err(c.invalid("navaid.supplementary_waypoint_capacity", "must not be negative"));
-    }
-    let min_manual_fix_interval_s = c.positive("navaid.min_manual_fix_interval_s", n.min_manual_fix_interval_s)?;
-
-    let m = &file.markers;
-    let end_marker_offset_m = c.non_negative("markers.end_marker_offset_m", m.end_marker_offset_m)?;
-    if m.balloon_colours.is_empty() {
-        return Err(c.invalid("markers.balloon_colours", "give at least one colour, e.g. [\"red\", \"yellow\"]"));
-    }
-    let mut balloon_colours = Vec::with_capacity(m.balloon_colours.len());
-    for colour in &m.balloon_colours {
-        let lower = colour.trim().to_ascii_lowercase();
-        if !BALLOON_COLOURS.iter().any(|(name, _)| *name == lower) {
-            let known: Vec<&str> = BALLOON_COLOURS.iter().map(|(n, _)| *n).collect();
-            return Err(
-                c.invalid("markers.balloon_colours", format!("unknown colour {colour:?}; use one of {known:?}"))
-            );
-        }
-        balloon_colours.push(lower);
-    }
+    let fixes = c.fixes(&file.navaid, fiducial_spacing_m, ground_speed_mps)?;
+    let end_marker_offset_m = c.non_negative("markers.end_marker_offset_m", file.markers.end_marker_offset_m)?;
+    let balloon_colours = c.balloon_colours(&file.markers)?;
 
     let v = &file.survey;
     let sigma_horizontal_m = c.non_negative("survey.sigma_horizontal_m", v.sigma_horizontal_m)?;
@@ -223,23 +274,23 @@ pub fn validate(file: &PlanFile, origin: &Path, compat: Option<Compat>) -> Resul
         name: file.name.clone(),
         compat: compat.unwrap_or(file.compat),
         briefing_turns: file.briefing.turns,
-        centre: Geodetic::new(lat_deg, lon_deg, terrain_m),
-        along_m,
-        across_m,
-        row_heading_deg,
-        altitude_agl_m,
-        effective_row_width_m,
-        swath_width_m,
-        overlap_m,
+        centre: patch.centre,
+        along_m: patch.along_m,
+        across_m: patch.across_m,
+        row_heading_deg: patch.row_heading_deg,
+        altitude_agl_m: swath.altitude_agl_m,
+        effective_row_width_m: swath.effective_row_width_m,
+        swath_width_m: swath.swath_width_m,
+        overlap_m: swath.overlap_m,
         ground_speed_mps,
         turn_time_s,
         transit_time_h,
         waypoint_spacing_m,
-        waypoints_per_flight_plan: w.per_flight_plan as usize,
-        fix_source: n.fix_source,
-        fix_interval_s,
-        supplementary_waypoint_capacity: n.supplementary_waypoint_capacity as usize,
-        min_manual_fix_interval_s,
+        waypoints_per_flight_plan,
+        fix_source: file.navaid.fix_source,
+        fix_interval_s: fixes.fix_interval_s,
+        supplementary_waypoint_capacity: fixes.supplementary_waypoint_capacity,
+        min_manual_fix_interval_s: fixes.min_manual_fix_interval_s,
         fiducial_spacing_m,
         end_marker_offset_m,
         balloon_colours,

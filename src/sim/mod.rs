@@ -8,7 +8,8 @@
 //! crab, roll and pitch, specific force and body rates); `imu.rs` corrupts the true IMU with
 //! seeded sensor errors and `strapdown.rs` mechanizes it into the recorded INS solution (the
 //! default), while `ins_error.rs` propagates the linear LASERNAV II error model instead
-//! (`[ins] errors = "linear"`); `gnss.rs` makes the 1 Hz antenna fixes;
+//! (`[ins] errors = "linear"`), `ins_source.rs` giving either one's output epoch by epoch;
+//! `gnss.rs` makes the 1 Hz antenna fixes;
 //! `scene.rs` is the procedural ground with its retroreflectors and `scanner.rs` ray-casts the
 //! scan lines onto it; `run.rs` flies the steps in order and writes everything (the truth
 //! through the one trajectory table of `export::trajectory`).
@@ -21,6 +22,7 @@
 pub mod gnss;
 pub mod imu;
 pub mod ins_error;
+pub mod ins_source;
 pub mod motion;
 pub mod path;
 pub mod run;
