@@ -73,7 +73,7 @@ mod tests {
     #[test]
     fn briefing_notation() {
         assert_eq!(sci(1.0), "+1.0000000E+00");
-        assert_eq!(sci(-0.066368401897595156), "-6.6368402E-02");
+        assert_eq!(sci(-0.066_368_401_897_595_16), "-6.6368402E-02");
         assert_eq!(sci(1.5e-8), "+1.5000000E-08");
         assert_eq!(sci(0.0), "+0.0000000E+00");
         assert_eq!(sci(6.02e123), "+6.0200000E+123");

@@ -50,6 +50,15 @@ pub struct InsErrorModel {
 /// Gyro (rad/s, E, N, A) and accelerometer (m/s², E, N, U) white noise of one INS epoch.
 pub type EpochNoise = [f64; 6];
 
+/// The continuous-time error system at one trajectory point: ẋ = F x + G w, with white noise w
+/// of spectral density Qc.
+#[derive(Debug, Clone)]
+pub struct ContinuousSystem {
+    pub f: DMatrix<f64>,
+    pub g: DMatrix<f64>,
+    pub qc: DMatrix<f64>,
+}
+
 impl InsErrorModel {
     /// The model of a scenario.
     pub fn new(s: &Scenario) -> InsErrorModel {
@@ -84,14 +93,14 @@ impl InsErrorModel {
     }
 
     /// F (with the baro loop), G and Qc at a trajectory point.
-    pub fn system(&self, p: &NavPoint3) -> Result<(DMatrix<f64>, DMatrix<f64>, DMatrix<f64>), SimError> {
+    pub fn system(&self, p: &NavPoint3) -> Result<ContinuousSystem, SimError> {
         let mut f = self.model.f(p)?;
         f[(HEIGHT, HEIGHT)] -= self.k1_per_s;
         f[(HEIGHT, BARO_BIAS)] += self.k1_per_s;
         f[(VU, HEIGHT)] -= self.k2_per_s2;
         f[(VU, BARO_BIAS)] += self.k2_per_s2;
         let (g, qc) = self.model.noise();
-        Ok((f, g, qc))
+        Ok(ContinuousSystem { f, g, qc })
     }
 
     /// The initial covariance at the first trajectory point, after a levelling alignment
@@ -136,7 +145,7 @@ impl Propagation {
         let mut phi = Vec::with_capacity(knots.len());
         let mut gamma = Vec::with_capacity(knots.len());
         for (k, p) in knots.iter().enumerate() {
-            let (f, g, _) = model.system(p)?;
+            let ContinuousSystem { f, g, .. } = model.system(p)?;
             let t = crate::kf::discretize::transition(&f, dt, Method::Pade)
                 .map_err(|source| SimError::Kf { time_s: k as f64 * dt, source })?;
             let half = DMatrix::identity(N16, N16) + &f * (dt / 2.0);
@@ -211,7 +220,7 @@ pub fn predicted_covariance(
     let mut out = Vec::with_capacity(knots.len() + 1);
     out.push(p.clone());
     for (k, pt) in knots.iter().enumerate() {
-        let (f, g, qc) = model.system(pt)?;
+        let ContinuousSystem { f, g, qc } = model.system(pt)?;
         let d = crate::kf::discretize::discretize(&f, &g, &qc, model.step_s, Method::Pade)
             .map_err(|source| SimError::Kf { time_s: k as f64 * model.step_s, source })?;
         p = &d.phi * &p * d.phi.transpose() + d.qd;

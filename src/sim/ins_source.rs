@@ -53,13 +53,14 @@ pub struct InsOutput {
     pub vel_enu_mps: Vector3<f64>,
 }
 
-/// The source of the recorded INS solution (`[ins] errors`).
+/// The source of the recorded INS solution (`[ins] errors`). Both boxed: each holds several
+/// hundred bytes of state and they differ by hundreds (one per simulation, so the indirection
+/// costs nothing).
 pub enum InsSource<'a> {
-    /// Truth + a sample function of the linear error model (boxed: it is the larger by far, and
-    /// the strapdown navigator is the default).
+    /// Truth + a sample function of the linear error model.
     Linear(Box<LinearIns<'a>>),
     /// A strapdown navigator mechanizing an erroneous IMU.
-    Strapdown(StrapdownIns<'a>),
+    Strapdown(Box<StrapdownIns<'a>>),
 }
 
 /// The linear LASERNAV II error model's INS: the truth plus one sample function of its errors.
@@ -78,7 +79,7 @@ impl<'a> InsSource<'a> {
     /// The INS of scenario `s` over `epochs` output epochs.
     pub fn new(s: &Scenario, motion: &'a Motion, seed: u64, epochs: u64) -> Result<InsSource<'a>, SimError> {
         Ok(match s.ins.errors {
-            InsErrorsKey::Strapdown => InsSource::Strapdown(StrapdownIns::new(motion, &StrapdownConfig::new(s), seed)),
+            InsErrorsKey::Strapdown => InsSource::Strapdown(Box::new(StrapdownIns::new(motion, &StrapdownConfig::new(s), seed))),
             InsErrorsKey::Linear => {
                 let model = InsErrorModel::new(s);
                 let knot_points = knots(motion, &model, epochs);
