@@ -105,7 +105,10 @@ fn main() {
     let model_path = dir.join("model.toml");
     std::fs::write(&model_path, model()).expect("model written");
     println!("dovetail kf run, {STATES} states, 2 measurements, binary {}", binary().display());
-    println!("{:>8}  {:>28}  {:>34}  {:>28}", "steps", "--smooth (summary)", "--smooth --out (JSON)", "--out, no smoother");
+    println!(
+        "{:>8}  {:>28}  {:>34}  {:>28}",
+        "steps", "--smooth (summary)", "--smooth --out (JSON)", "--out, no smoother"
+    );
     let mut rates = Vec::new();
     for k in [20_000usize, 100_000] {
         let z = dir.join(format!("z{k}.csv"));

@@ -8,9 +8,11 @@
 //! crab, roll and pitch, specific force and body rates); `imu.rs` corrupts the true IMU with
 //! seeded sensor errors and `strapdown.rs` mechanizes it into the recorded INS solution (the
 //! default), while `ins_error.rs` propagates the linear LASERNAV II error model instead
-//! (`[ins] errors = "linear"`); `gnss.rs` makes the 1 Hz antenna fixes;
+//! (`[ins] errors = "linear"`), `ins_source.rs` giving either one's output epoch by epoch;
+//! `gnss.rs` makes the 1 Hz antenna fixes;
 //! `scene.rs` is the procedural ground with its retroreflectors and `scanner.rs` ray-casts the
-//! scan lines onto it; `truth.rs` holds the truth table and `run.rs` writes everything.
+//! scan lines onto it; `run.rs` flies the steps in order and writes everything (the truth
+//! through the one trajectory table of `export::trajectory`).
 //!
 //! Every random number comes from `rand_pcg::Pcg64` (the generator `kf::simulate` documents),
 //! seeded through [`substream`] from the user's seed, a domain and an index, so results do not
@@ -20,6 +22,7 @@
 pub mod gnss;
 pub mod imu;
 pub mod ins_error;
+pub mod ins_source;
 pub mod motion;
 pub mod path;
 pub mod run;
@@ -28,7 +31,6 @@ pub mod scenario;
 pub mod scene;
 pub mod sections;
 pub mod strapdown;
-pub mod truth;
 
 use std::path::PathBuf;
 
@@ -41,15 +43,11 @@ pub use scenario::Scenario;
 /// Everything that can go wrong while simulating.
 #[derive(Debug, thiserror::Error)]
 pub enum SimError {
-    /// The scenario file could not be read.
-    #[error("cannot read scenario file {path}: {source}")]
-    Read { path: PathBuf, source: std::io::Error },
-    /// Not valid TOML, an unknown key, or a value of the wrong type.
-    #[error("scenario file {path}: {message}")]
-    Syntax { path: PathBuf, message: String },
-    /// A value is out of range or contradicts the plan.
-    #[error("scenario file {path}: `{key}`: {message}")]
-    Invalid { path: PathBuf, key: String, message: String },
+    /// The scenario file could not be read, is not valid TOML (an unknown key, a value of the
+    /// wrong type), or a value is out of range or contradicts the plan. Rendered with the kind
+    /// ("scenario file …"), not wrapped as a source, so a printed chain says it once.
+    #[error(transparent)]
+    File(#[from] crate::FileError),
     /// The plan the scenario references is invalid.
     #[error(transparent)]
     Plan(#[from] crate::plan::PlanError),
@@ -65,6 +63,9 @@ pub enum SimError {
     /// Writing the tape failed.
     #[error(transparent)]
     Tape(#[from] crate::tape::TapeError),
+    /// Writing the truth table failed.
+    #[error(transparent)]
+    Table(#[from] crate::export::trajectory::TableError),
     /// Writing another output failed.
     #[error("cannot write {path}: {detail}")]
     Write { path: PathBuf, detail: String },

@@ -355,7 +355,7 @@ fn counts(sm: &Smoothed, ing: &Ingested, rejected: usize) -> Counts {
 
 /// The comparison against the truth table at `path`, and its plots.
 fn against_truth(path: &Path, sm: &Smoothed, t0: f64) -> Result<(TruthReport, Vec<Figure>), SmoothError> {
-    let truth = Table::read(path)?;
+    let truth = super::truth::read(path)?;
     let traj = table_of(&sm.solution);
     let cmp = compare(&traj, &truth);
     let ne = nees(&traj, &truth, &cmp, &sm.estimates);
@@ -405,17 +405,5 @@ fn inputs(options: &ProcessOptions) -> Result<Inputs, SmoothError> {
 
 /// The solution as a comparison table.
 pub fn table_of(s: &Solution) -> Table {
-    let p = &s.poses;
-    Table {
-        cols: vec![
-            p.iter().map(|x| x.t.as_secs_f64()).collect(),
-            p.iter().map(|x| x.lat_rad.to_degrees()).collect(),
-            p.iter().map(|x| x.lon_rad.to_degrees()).collect(),
-            p.iter().map(|x| x.height_m).collect(),
-            p.iter().map(|x| x.roll_rad.to_degrees()).collect(),
-            p.iter().map(|x| x.pitch_rad.to_degrees()).collect(),
-            p.iter().map(|x| x.heading_rad.to_degrees()).collect(),
-        ],
-        velocity: Some([0, 1, 2].map(|k| p.iter().map(|x| x.vel_enu_mps[k]).collect())),
-    }
+    Table { rows: s.poses.iter().map(super::output::row).collect(), has_velocity: true }
 }
