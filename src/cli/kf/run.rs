@@ -17,7 +17,7 @@ use super::{measurements, ModelArgs};
 use crate::exit;
 use crate::export::sawtooth::Sawtooth;
 use crate::export::text::{json_matrix, sci};
-use crate::kf::filter::{forward, forward_each, smooth, Estimate};
+use crate::kf::filter::{forward, forward_each, smooth, smooth_each, Estimate, Stored};
 use crate::kf::model::{Discrete, Model};
 use crate::kf::scalar::{Scalar, C64};
 
@@ -98,7 +98,10 @@ fn run_t<T: Scalar>(a: &RunArgs, m: &Model) -> Result<i32> {
         let (predicted, filtered) = (run.predicted(), run.filtered());
         write_sawtooth(dir, d.dt_s, &predicted, &filtered, &format!("Sawtooth covariance: {}", m.file.display()))?;
     }
-    let smoothed = match (&run, a.smooth) {
+    let emits = a.common.json || a.common.out.is_some();
+    // The smoothed estimates are held for the JSON only (the backward pass gives them last to
+    // first); the summary needs x(1|K) alone.
+    let smoothed = match (&run, a.smooth && emits) {
         (Some(run), true) => Some(smooth(&d, run)?),
         _ => None,
     };
@@ -106,19 +109,23 @@ fn run_t<T: Scalar>(a: &RunArgs, m: &Model) -> Result<i32> {
     if a.common.emit_json_stream(&stream)? {
         return Ok(exit::SUCCESS);
     }
-    // The summary: one more pass (nothing stored), or the stored run.
-    let (mut k, mut updates, mut nis_sum, mut dof) = (0usize, 0usize, 0.0, 0usize);
+    // The summary, from the stored run, or from one pass that stores nothing.
     let mut last = Estimate::zeros(s.x0.len());
-    forward_each(&d, &s.x0, &p0, &table.rows, |_, _, post, nis| {
-        k += 1;
-        if let Some((v, m)) = nis {
-            updates += 1;
-            nis_sum += v;
-            dof += m;
+    let mut nis: Vec<Option<(f64, usize)>> = Vec::new();
+    match &run {
+        Some(run) => {
+            run.load_into(Stored::Filtered, run.len() - 1, &mut last);
+            nis.extend_from_slice(&run.nis);
         }
-        last.clone_from(post);
-    })
-    .with_context(filtering)?;
+        None => forward_each(&d, &s.x0, &p0, &table.rows, |_, _, post, n| {
+            nis.push(n);
+            last.clone_from(post);
+        })
+        .with_context(filtering)?,
+    }
+    let k = nis.len();
+    let updates = nis.iter().filter(|n| n.is_some()).count();
+    let (nis_sum, dof) = nis.iter().flatten().fold((0.0, 0usize), |acc, (v, m)| (acc.0 + v, acc.1 + m));
     println!("model {}: {k} steps, {updates} measurement updates", m.file.display());
     if dof > 0 {
         println!(
@@ -127,8 +134,16 @@ fn run_t<T: Scalar>(a: &RunArgs, m: &Model) -> Result<i32> {
         );
     }
     print_estimate("filtered x(K|K)", &last);
-    if let Some(sm) = &smoothed {
-        print_estimate("smoothed x(1|K)", &sm[0]);
+    if let (Some(run), true) = (&run, a.smooth) {
+        let mut first = None;
+        smooth_each(&d, run, |k, e| {
+            if k == 0 {
+                first = Some(e.clone());
+            }
+        })?;
+        if let Some(first) = first {
+            print_estimate("smoothed x(1|K)", &first);
+        }
     }
     println!("(per-step values: --json or --out FILE)");
     Ok(exit::SUCCESS)
