@@ -36,18 +36,29 @@ pub fn read<T: Scalar>(path: &Path, expect_cols: Option<usize>) -> Result<Table<
         }
     }
     let mut rows = Vec::new();
-    for (i, rec) in rdr.records().enumerate() {
-        let line = i + 2;
-        let rec = rec.with_context(|| format!("{}: line {line}", path.display()))?;
+    let mut rec = csv::ByteRecord::new();
+    let mut line = 1;
+    // One record buffer for the whole file; a plain decimal cell is parsed directly, anything
+    // else (a complex literal, a ratio) by the model file's entry parser.
+    while rdr.read_byte_record(&mut rec).with_context(|| format!("{}: line {}", path.display(), line + 1))? {
+        line += 1;
         if rec.len() != header.len() {
             bail!("{}: line {line} has {} cells, the header has {}", path.display(), rec.len(), header.len());
         }
         let row = rec
             .iter()
             .enumerate()
-            .map(|(c, cell)| {
+            .map(|(c, bytes)| {
+                let cell = std::str::from_utf8(bytes).map_err(|_| {
+                    anyhow!("{}: line {line}, column {}: the cell is not UTF-8 text", path.display(), c + 1)
+                })?;
                 if cell.is_empty() {
                     return Ok(None);
+                }
+                if let Ok(v) = cell.parse::<f64>() {
+                    if v.is_finite() {
+                        return Ok(T::from_parts(v, 0.0));
+                    }
                 }
                 let v = parse_entry(cell).ok_or_else(|| {
                     anyhow!(
