@@ -17,7 +17,8 @@ use std::path::Path;
 use std::process::Command;
 use std::time::Instant;
 
-use dovetail::georef::{FlatTerrain, LineGeoreferencer, ScannerGeometry, TrajectoryTable, Utm};
+use dovetail::geo::Utm;
+use dovetail::georef::{FlatTerrain, LineGeoreferencer, ScannerGeometry, TrajectoryTable};
 use dovetail::sim::{simulate, Scenario};
 use dovetail::strips::align::RowCorrection;
 use dovetail::strips::run::{geolocation_vrt, rasterize_row};

@@ -1,18 +1,17 @@
-//! WGS-84 geodesy: geodetic ↔ ECEF ↔ local east/north/up about a reference point, and the
-//! UTM zone (EPSG code) of a point.
+//! WGS-84 geodesy: geodetic ↔ ECEF ↔ local east/north/up about a reference point, and UTM
+//! (the zone and EPSG code of a point, and the projection of a zone: [`utm`]).
 //!
 //! The planner lays rows out in a local tangent plane about the patch centre and reports them
 //! in latitude/longitude; georeferencing and the tape simulator will use the same frames. The
 //! conversions themselves are the `map_3d` crate's (a port of pymap3d); this module gives them
 //! names that carry frames and units, and checks them against PROJ (see the tests).
-//! Must not: project onto a map grid (UTM coordinates belong to georeferencing), know about
-//! survey plans, or take angles in radians at its public boundary without saying so.
+//! Must not: project onto a map grid other than UTM, know about survey plans, or take angles in radians at its public boundary without saying so.
 
 pub mod utm;
 
 use serde::{Deserialize, Serialize};
 
-pub use utm::{utm_epsg, utm_zone, UtmZone};
+pub use utm::{utm_epsg, utm_zone, Utm, UtmError, UtmZone};
 
 /// WGS-84 semi-major axis, m.
 pub const WGS84_A_M: f64 = 6_378_137.0;

@@ -21,7 +21,7 @@
 use nalgebra::{Matrix3, Vector3};
 
 use super::ground::ecef_from_enu;
-use super::utm::Utm;
+use crate::geo::Utm;
 use crate::geo::{Ecef, Geodetic, WGS84_A_M, WGS84_F};
 
 /// Half-spacing of the six points the UTM polynomial is fitted to, m.

@@ -15,7 +15,7 @@ use super::flat::FlatPatch;
 use super::pose::{Pose, PoseSource};
 use super::scanner::ScannerGeometry;
 use super::terrain::{intersect, intersect_from, up_in_ecef, FlatTerrain, Hit, RayOrigin, Terrain};
-use super::utm::Utm;
+use crate::geo::Utm;
 use super::GeorefError;
 
 /// The ground point of one raw sample in the output grid's CRS.

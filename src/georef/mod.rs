@@ -7,7 +7,7 @@
 //! local ENU, from the scanner origin at the lever arm ([`scanner`]); the ray meets the
 //! terrain ([`terrain`]: flat at an ellipsoidal height or a DEM GeoTIFF, by ray marching in
 //! ECEF with a convergence bound; over flat terrain a closed-form local model per line,
-//! [`flat`]); the ground point is projected to UTM ([`utm`], a Krüger
+//! [`flat`]); the ground point is projected to UTM (`geo::utm`, a Krüger
 //! series checked against PROJ). [`ground`] ties these together per line; [`retro`] finds
 //! the retroreflectors in the lines and turns each sighting into a range and its σ.
 //! Must not: rasterize (that is `strips/`), read the tape's navigation streams (the trajectory
@@ -21,7 +21,6 @@ pub mod pose;
 pub mod retro;
 pub mod scanner;
 pub mod terrain;
-pub mod utm;
 
 use std::path::PathBuf;
 
@@ -30,7 +29,6 @@ pub use ground::{GroundPoint, LineGeoreferencer};
 pub use pose::{Pose, PoseSource, TrajectoryTable};
 pub use scanner::ScannerGeometry;
 pub use terrain::{DemTerrain, FlatTerrain, Terrain};
-pub use utm::Utm;
 
 /// What can go wrong while georeferencing.
 #[derive(Debug, thiserror::Error)]
@@ -43,10 +41,8 @@ pub enum GeorefError {
     Trajectory { path: PathBuf, detail: String },
     #[error("time {time_s:.6} s is outside the trajectory ({start_s:.3} s to {end_s:.3} s); give a trajectory covering the scan lines")]
     OutsideTrajectory { time_s: f64, start_s: f64, end_s: f64 },
-    #[error("EPSG:{epsg} is not a WGS 84 / UTM zone (326zz or 327zz)")]
-    NotUtm { epsg: u32 },
-    #[error("the point ({lat_deg:.6}, {lon_deg:.6}) has no UTM zone (polar caps use UPS)")]
-    NoZone { lat_deg: f64, lon_deg: f64 },
+    #[error(transparent)]
+    Utm(#[from] crate::geo::UtmError),
     #[error("{path}: DEM GeoTIFF not usable: {detail}")]
     Dem { path: PathBuf, detail: String },
     #[error("{path}: survey CSV line {line}: {detail}")]

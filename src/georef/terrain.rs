@@ -12,7 +12,7 @@ use std::path::Path;
 
 use nalgebra::Vector3;
 
-use super::utm::Utm;
+use crate::geo::Utm;
 use super::GeorefError;
 use crate::geo::{Ecef, Geodetic};
 

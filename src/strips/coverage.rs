@@ -8,7 +8,7 @@
 //! overlap and gap as polygons with their area and widths.
 //! Must not: fill a gap, or read pixels (it works on the edge tracks).
 
-use crate::georef::Utm;
+use crate::geo::Utm;
 
 /// Along-track spacing of the comparison stations, m.
 const STATION_M: f64 = 5.0;

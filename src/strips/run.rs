@@ -25,7 +25,8 @@ use super::tiled::{Tiled, TILE};
 use super::StripsError;
 use crate::export::atomic::write_atomic;
 use crate::georef::retro::{retro_csv, Blob, BlobTracker, Sighting, SightingContext, SurveyPoint};
-use crate::georef::{GroundPoint, LineGeoreferencer, PoseSource, ScannerGeometry, Terrain, Utm};
+use crate::geo::Utm;
+use crate::georef::{GeorefError, GroundPoint, LineGeoreferencer, PoseSource, ScannerGeometry, Terrain};
 use crate::tape::{Body, ReadOptions, Stream, Tape};
 
 /// Times at most a global calibration is refined on the blobs measured again with it.
@@ -198,8 +199,8 @@ fn pass_one(
         }
     }
     let utm = match opts.epsg.or(mission_epsg) {
-        Some(e) => Utm::from_epsg(e)?,
-        None => Utm::of_point(lat / k, lon / k)?,
+        Some(e) => Utm::from_epsg(e).map_err(GeorefError::from)?,
+        None => Utm::of_point(lat / k, lon / k).map_err(GeorefError::from)?,
     };
     Ok((stamps_s, blobs, rows, utm))
 }

@@ -93,7 +93,7 @@ fn retroreflectors_land_on_the_survey_with_consistent_sigma() {
 #[test]
 fn utm_matches_gdaltransform() {
     let Some(gt) = support::external_tool("gdaltransform") else { return };
-    let utm = dovetail::georef::Utm::from_epsg(32613).unwrap();
+    let utm = dovetail::geo::Utm::from_epsg(32613).unwrap();
     let pts: Vec<(f64, f64)> = (0..25).map(|k| (31.0 + (k % 5) as f64 * 0.9, -110.5 + (k / 5) as f64 * 2.6)).collect();
     let input: String = pts.iter().map(|(lat, lon)| format!("{lon} {lat}\n")).collect();
     let mut child = Command::new(gt)
@@ -174,7 +174,8 @@ fn four_rows() -> &'static FourRows {
 
 #[test]
 fn smoothed_four_rows_retroreflectors_meet_the_issue_targets_against_the_true_range() {
-    use dovetail::georef::{FlatTerrain, LineGeoreferencer, PoseSource, ScannerGeometry, TrajectoryTable, Utm};
+    use dovetail::geo::Utm;
+    use dovetail::georef::{FlatTerrain, LineGeoreferencer, PoseSource, ScannerGeometry, TrajectoryTable};
     let f = four_rows();
     let s = &f.summary;
     let n = s["retro_count"].as_u64().unwrap();

@@ -5,8 +5,9 @@
 //! Must not: choose a zone by itself for a point far outside it without saying so (the
 //! caller picks the zone of the patch centre; the outputs contract puts every row in it).
 
-use super::GeorefError;
-use crate::geo::{utm_zone, UtmZone, WGS84_A_M, WGS84_F};
+use super::zone::{utm_zone, UtmZone};
+use super::UtmError;
+use crate::geo::{WGS84_A_M, WGS84_F};
 
 const K0: f64 = 0.9996;
 const FALSE_EASTING_M: f64 = 500_000.0;
@@ -59,11 +60,11 @@ impl Utm {
     }
 
     /// The projection of an EPSG code 326zz / 327zz.
-    pub fn from_epsg(epsg: u32) -> Result<Self, GeorefError> {
+    pub fn from_epsg(epsg: u32) -> Result<Self, UtmError> {
         let (north, number) = match epsg {
             32601..=32660 => (true, epsg - 32600),
             32701..=32760 => (false, epsg - 32700),
-            _ => return Err(GeorefError::NotUtm { epsg }),
+            _ => return Err(UtmError::NotUtm { epsg }),
         };
         Ok(Utm::new(UtmZone { number: number as u8, north }))
     }
@@ -72,8 +73,8 @@ impl Utm {
     ///
     /// # Units
     /// Degrees.
-    pub fn of_point(lat_deg: f64, lon_deg: f64) -> Result<Self, GeorefError> {
-        utm_zone(lat_deg, lon_deg).map(Utm::new).ok_or(GeorefError::NoZone { lat_deg, lon_deg })
+    pub fn of_point(lat_deg: f64, lon_deg: f64) -> Result<Self, UtmError> {
+        utm_zone(lat_deg, lon_deg).map(Utm::new).ok_or(UtmError::NoZone { lat_deg, lon_deg })
     }
 
     /// The EPSG code of the grid.
@@ -175,6 +176,6 @@ mod tests {
         let (lat, lon) = utm.inverse(e, n);
         assert!((lat + 33.9).abs() < 1e-11 && (lon - 18.4).abs() < 1e-11);
         assert!(n > 6e6 && n < 1e7);
-        assert!(matches!(Utm::from_epsg(4326), Err(GeorefError::NotUtm { .. })));
+        assert!(matches!(Utm::from_epsg(4326), Err(UtmError::NotUtm { .. })));
     }
 }

@@ -1,7 +1,7 @@
 //! The UTM zone of a point and its EPSG code (WGS 84 / UTM zone NNN/S: EPSG 326NN / 327NN),
 //! with the Norway and Svalbard exceptions, so that georeferenced outputs can name their grid.
-//! Must not: project coordinates (a projection crate or PROJ does that), or pretend that a
-//! point in the polar caps (south of 80°S, north of 84°N) has a UTM zone: those use UPS.
+//! Must not: project coordinates (that is [`super::projection`]), or pretend that a point in
+//! the polar caps (south of 80°S, north of 84°N) has a UTM zone: those use UPS.
 
 use serde::{Deserialize, Serialize};
 
