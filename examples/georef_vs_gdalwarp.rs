@@ -21,7 +21,8 @@ use dovetail::geo::Utm;
 use dovetail::georef::{FlatTerrain, LineGeoreferencer, ScannerGeometry, TrajectoryTable};
 use dovetail::sim::{simulate, Scenario};
 use dovetail::strips::align::RowCorrection;
-use dovetail::strips::run::{geolocation_vrt, rasterize_row};
+use dovetail::strips::outputs::geolocation_vrt;
+use dovetail::strips::writer::{rasterize_row, RowRays};
 use dovetail::strips::{georeference_tape, GeorefOptions, Grid};
 use dovetail::tape::{Body, ReadOptions, Stream, Tape};
 
@@ -127,7 +128,14 @@ fn main() -> anyhow::Result<()> {
         // dovetail: rays of every sample, inverse mapping, resampling, strip GeoTIFF.
         let lines = dn.clone();
         let (cpu0, started) = (cpu_s(), Instant::now());
-        (_, peak_bytes) = rasterize_row(&georef, &poses, &correction, &stamps, lines, window, &opts, &strip)?;
+        (_, peak_bytes) = rasterize_row(
+            &RowRays { georef: &georef, poses: &poses, correction: &correction },
+            &stamps,
+            lines,
+            window,
+            &opts,
+            &strip,
+        )?;
         ours_s = ours_s.min(started.elapsed().as_secs_f64());
         ours_cpu_s += (cpu_s().0 - cpu0.0) / REPEATS as f64;
         // gdalwarp: the raw lines and the IGM to the same grid.

@@ -15,8 +15,8 @@ use super::flat::FlatPatch;
 use super::pose::{Pose, PoseSource};
 use super::scanner::ScannerGeometry;
 use super::terrain::{intersect, intersect_from, up_in_ecef, FlatTerrain, Hit, RayOrigin, Terrain};
-use crate::geo::Utm;
 use super::GeorefError;
+use crate::geo::Utm;
 
 /// The ground point of one raw sample in the output grid's CRS.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -8,8 +8,11 @@
 //! terrain ([`terrain`]: flat at an ellipsoidal height or a DEM GeoTIFF, by ray marching in
 //! ECEF with a convergence bound; over flat terrain a closed-form local model per line,
 //! [`flat`]); the ground point is projected to UTM (`geo::utm`, a Krüger
-//! series checked against PROJ). [`ground`] ties these together per line; [`retro`] finds
-//! the retroreflectors in the lines and turns each sighting into a range and its σ.
+//! series checked against PROJ). [`ground`] ties these together per line. [`layout`] is the one pass over a
+//! tape's lines that finds their stamps, the flight rows ([`rows`]) and the saturated blobs;
+//! [`retro`] turns the blobs into retroreflector sightings, each with a range and its σ
+//! ([`disc`]: the disc fitted to the coverages), and finds the sightings of a tape for the
+//! smoother.
 //! Must not: rasterize (that is `strips/`), read the tape's navigation streams (the trajectory
 //! comes from the smoother or the simulator's truth), or panic on data.
 
@@ -17,8 +20,10 @@ pub mod attitude;
 pub mod disc;
 pub mod flat;
 pub mod ground;
+pub mod layout;
 pub mod pose;
 pub mod retro;
+pub mod rows;
 pub mod scanner;
 pub mod terrain;
 
@@ -26,7 +31,10 @@ use std::path::PathBuf;
 
 pub use attitude::{enu_from_body_of_euler, euler_of_enu_from_body};
 pub use ground::{GroundPoint, LineGeoreferencer};
+pub use layout::{LayoutOptions, TapeLayout};
 pub use pose::{Pose, PoseSource, TrajectoryTable};
+pub use retro::{find_sightings, SightingOptions};
+pub use rows::{find_rows, RowSpan};
 pub use scanner::ScannerGeometry;
 pub use terrain::{DemTerrain, FlatTerrain, Terrain};
 
@@ -47,6 +55,10 @@ pub enum GeorefError {
     Dem { path: PathBuf, detail: String },
     #[error("{path}: survey CSV line {line}: {detail}")]
     Survey { path: PathBuf, line: usize, detail: String },
+    #[error(transparent)]
+    Tape(#[from] crate::tape::TapeError),
+    #[error("{path}: no flight row found among {lines} lines")]
+    NoRows { path: PathBuf, lines: usize },
     #[error("{what}: {detail}")]
     Invalid { what: &'static str, detail: String },
 }

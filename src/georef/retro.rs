@@ -15,12 +15,18 @@
 //! the disc fit's own error RSS'd with `centroid_resolution_ifov` × ifov) and the smoothed
 //! tilt σ. The circle through the chord ends is only the first guess: the sighting is the disc
 //! fitted to the coverages of every sample around the blob ([`super::disc`]).
+//! [`find_sightings`] runs the detection over a whole tape (pass one of [`super::layout`], then
+//! every blob inside a row measured) for the smoother's retroreflector aiding.
 //! Must not: accept a blob narrower than 2 samples, or associate outside the gate.
 
 use std::path::Path;
 
+use super::disc::{DiscFit, FootprintObs};
 use super::ground::LineGeoreferencer;
+use super::layout::{open_lines, LayoutOptions, TapeLayout};
 use super::pose::PoseSource;
+use super::scanner::ScannerGeometry;
+use super::terrain::Terrain;
 use super::GeorefError;
 use crate::geo::Geodetic;
 
@@ -339,8 +345,20 @@ impl SightingContext<'_> {
 
     /// Measures a blob; `None` if it cannot be georeferenced or lies outside the gate.
     pub fn measure(&self, blob: &Blob, row: usize) -> Result<Option<Sighting>, GeorefError> {
+        let Some(((e0, n0), r0)) = self.chord_circle(blob)? else { return Ok(None) };
+        let (obs, prints) = self.coverages(blob, (e0, n0))?;
+        let Some(fit) = super::disc::fit_disc(&obs, [0.0, 0.0], r0) else { return Ok(None) };
+        let (east_m, north_m) = (e0 + fit.centre_m[0], n0 + fit.centre_m[1]);
+        let Some(sp) = self.associate(east_m, north_m) else { return Ok(None) };
+        let Some((line, sample)) = image_coordinate(&prints, east_m, north_m) else { return Ok(None) };
+        let centre = Centre { east_m, north_m, line, sample, fit };
+        self.sighting(&centre, sp, row).map(Some)
+    }
+
+    /// The first guess of a blob's disc: the circle through its georeferenced chord ends
+    /// (centre east/north, radius, m).
+    fn chord_circle(&self, blob: &Blob) -> Result<Option<((f64, f64), f64)>, GeorefError> {
         let g = self.georef;
-        // First guess: a circle through the georeferenced chord ends.
         let mut pts = Vec::new();
         for c in &blob.chords {
             let pose = self.poses.pose_at(self.stamps_s[c.line])?;
@@ -351,9 +369,18 @@ impl SightingContext<'_> {
                 }
             }
         }
-        let Some(((e0, n0), r0, _)) = fit_circle(&pts) else { return Ok(None) };
-        // The disc fitted to the coverages of every sample around the blob.
-        let sat = f64::from(g.scanner.saturation_dn);
+        Ok(fit_circle(&pts).map(|(centre, r, _)| (centre, r)))
+    }
+
+    /// The coverage of every sample around a blob as the disc fit sees it (footprint centres
+    /// relative to `origin`), and where each footprint is (line, sample, ground geometry).
+    #[allow(clippy::type_complexity)] // two parallel lists, named in the doc; used once
+    fn coverages(
+        &self,
+        blob: &Blob,
+        origin: (f64, f64),
+    ) -> Result<(Vec<FootprintObs>, Vec<(usize, usize, Footprint)>), GeorefError> {
+        let sat = f64::from(self.georef.scanner.saturation_dn);
         let bright = self.retro_brightness * sat;
         let mut obs = Vec::new();
         let mut prints = Vec::new();
@@ -376,8 +403,8 @@ impl SightingContext<'_> {
                 let span = (bright - bg).max(1.0);
                 let saturated = dn >= sat;
                 let coverage = if saturated { (sat - bg) / span } else { ((dn - bg) / span).max(0.0) };
-                obs.push(crate::georef::disc::FootprintObs {
-                    centre_m: [fp.centre[0] - e0, fp.centre[1] - n0],
+                obs.push(FootprintObs {
+                    centre_m: [fp.centre[0] - origin.0, fp.centre[1] - origin.1],
                     across_m: fp.across,
                     along_m: fp.along,
                     coverage,
@@ -386,10 +413,13 @@ impl SightingContext<'_> {
                 prints.push((w.line, w.first_sample + k, fp));
             }
         }
-        let Some(fit) = crate::georef::disc::fit_disc(&obs, [0.0, 0.0], r0) else { return Ok(None) };
-        let (east_m, north_m) = (e0 + fit.centre_m[0], n0 + fit.centre_m[1]);
-        let Some(sp) = self
-            .survey
+        Ok((obs, prints))
+    }
+
+    /// The surveyed point nearest a fitted centre, with its grid position, if within the gate.
+    fn associate(&self, east_m: f64, north_m: f64) -> Option<(&SurveyPoint, f64, f64)> {
+        let g = self.georef;
+        self.survey
             .iter()
             .map(|sp| {
                 let (e, n) = g.utm.forward(sp.position.lat_deg, sp.position.lon_deg);
@@ -397,29 +427,16 @@ impl SightingContext<'_> {
             })
             .min_by(|a, b| (a.1 - east_m).hypot(a.2 - north_m).total_cmp(&(b.1 - east_m).hypot(b.2 - north_m)))
             .filter(|(_, e, n)| (e - east_m).hypot(n - north_m) <= self.gate_m)
-        else {
-            return Ok(None);
-        };
-        // Image coordinates of the centre: from the nearest footprint, solving
-        // across·ds + along·dl = centre − footprint centre.
-        let Some((l0, s0, fp)) = prints
-            .iter()
-            .min_by(|a, b| {
-                (a.2.centre[0] - east_m)
-                    .hypot(a.2.centre[1] - north_m)
-                    .total_cmp(&(b.2.centre[0] - east_m).hypot(b.2.centre[1] - north_m))
-            })
-            .map(|(l, s, f)| (*l, *s, f))
-        else {
-            return Ok(None);
-        };
-        let basis = nalgebra::Matrix2::new(fp.across[0], fp.along[0], fp.across[1], fp.along[1]);
-        let d = nalgebra::Vector2::new(east_m - fp.centre[0], north_m - fp.centre[1]);
-        let Some(ds_dl) = basis.lu().solve(&d) else { return Ok(None) };
-        let (line, sample) = (l0 as f64 + ds_dl[1], s0 as f64 + 0.5 + ds_dl[0]);
-        let time_s = self.stamp_at(line);
+    }
+
+    /// The sighting of a fitted centre associated with survey point `sp` (and its grid
+    /// position): the depression angle, the csc/cot range and the σ.
+    fn sighting(&self, c: &Centre, sp: (&SurveyPoint, f64, f64), row: usize) -> Result<Sighting, GeorefError> {
+        let g = self.georef;
+        let (east_m, north_m) = (c.east_m, c.north_m);
+        let time_s = self.stamp_at(c.line);
         let pose = self.poses.pose_at(time_s)?;
-        let ray = g.ray(&pose, sample);
+        let ray = g.ray(&pose, c.sample);
         let (lat, lon) = g.utm.inverse(east_m, north_m);
         let terrain_m = g.terrain.height_m(lat, lon).unwrap_or(sp.0.position.height_m);
         // Depression angle of the fitted centre seen from the scanner origin.
@@ -434,8 +451,8 @@ impl SightingContext<'_> {
         // The centroid's standard error towards the nadir point, as an angle at the scanner
         // (dφ/dρ = −sin²φ / h for ground distance ρ from nadir).
         let (oe, on) = g.utm.forward(o.lat_deg, o.lon_deg);
-        let u = crate::georef::disc::unit([east_m - oe, north_m - on]);
-        let sigma_fit_rad = fit.sigma_along_m(u) * phi.sin().powi(2) / h.max(1e-6);
+        let u = super::disc::unit([east_m - oe, north_m - on]);
+        let sigma_fit_rad = c.fit.sigma_along_m(u) * phi.sin().powi(2) / h.max(1e-6);
         let sigma_centroid_rad = sigma_fit_rad.hypot(self.centroid_resolution_ifov * g.scanner.ifov_rad);
         let sigma_phi = sigma_centroid_rad.hypot(pose.sigma_tilt_rad);
         // The resolution floor as a ground distance, for the centre's east/north σ.
@@ -445,12 +462,12 @@ impl SightingContext<'_> {
             .map_err(|e| GeorefError::Invalid { what: "retroreflector range sigma", detail: e.to_string() })?;
         let s_ecef = sp.0.position.to_ecef();
         let survey_range_m = (nalgebra::Vector3::new(s_ecef.x_m, s_ecef.y_m, s_ecef.z_m) - ray.origin_ecef_m).norm();
-        Ok(Some(Sighting {
+        Ok(Sighting {
             id: sp.0.id,
             row,
             time_s,
-            line,
-            sample,
+            line: c.line,
+            sample: c.sample,
             depression_deg: phi.to_degrees(),
             range_m,
             sigma_range_m,
@@ -459,12 +476,130 @@ impl SightingContext<'_> {
             residual_e_m: east_m - sp.1,
             residual_n_m: north_m - sp.2,
             survey_range_m,
-            sigma_e_m: fit.sigma_along_m([1.0, 0.0]).hypot(floor_m),
-            sigma_n_m: fit.sigma_along_m([0.0, 1.0]).hypot(floor_m),
+            sigma_e_m: c.fit.sigma_along_m([1.0, 0.0]).hypot(floor_m),
+            sigma_n_m: c.fit.sigma_along_m([0.0, 1.0]).hypot(floor_m),
             survey_east_m: sp.1,
             survey_north_m: sp.2,
-        }))
+        })
     }
+
+    /// The sightings of the blobs of `layout` that start inside a row, in row and line order.
+    pub fn measure_blobs(&self, layout: &TapeLayout) -> Result<Vec<Sighting>, GeorefError> {
+        let mut sightings: Vec<Sighting> = Vec::new();
+        for b in &layout.blobs {
+            let Some(k) = layout.row_of(b.first_line()) else { continue };
+            if let Some(s) = self.measure(b, layout.rows[k].number)? {
+                sightings.push(s);
+            }
+        }
+        sightings.sort_by(|a, b| a.row.cmp(&b.row).then(a.line.total_cmp(&b.line)));
+        Ok(sightings)
+    }
+}
+
+/// A blob's fitted disc and where its centre is in the grid and the image.
+struct Centre {
+    east_m: f64,
+    north_m: f64,
+    /// Fractional tape line and sample of the centre.
+    line: f64,
+    sample: f64,
+    fit: DiscFit,
+}
+
+/// The image coordinates (line, sample) of a ground point from the nearest footprint, solving
+/// across·ds + along·dl = point − footprint centre.
+fn image_coordinate(prints: &[(usize, usize, Footprint)], east_m: f64, north_m: f64) -> Option<(f64, f64)> {
+    let (l0, s0, fp) = prints
+        .iter()
+        .min_by(|a, b| {
+            (a.2.centre[0] - east_m)
+                .hypot(a.2.centre[1] - north_m)
+                .total_cmp(&(b.2.centre[0] - east_m).hypot(b.2.centre[1] - north_m))
+        })
+        .map(|(l, s, f)| (*l, *s, f))?;
+    let basis = nalgebra::Matrix2::new(fp.across[0], fp.along[0], fp.across[1], fp.along[1]);
+    let d = nalgebra::Vector2::new(east_m - fp.centre[0], north_m - fp.centre[1]);
+    let ds_dl = basis.lu().solve(&d)?;
+    Some((l0 as f64 + ds_dl[1], s0 as f64 + 0.5 + ds_dl[0]))
+}
+
+/// What finding a tape's sightings needs besides the tape, trajectory, terrain and survey
+/// (the defaults are `dovetail georef`'s).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SightingOptions {
+    /// Rows shorter than this many lines are turn fragments, dropped.
+    pub min_row_lines: usize,
+    /// The EPSG code of the grid (before the mission's).
+    pub epsg: Option<u32>,
+    /// Association gate (horizontal distance to the survey point), m.
+    pub gate_m: f64,
+    /// The trajectory carries vertical and tilt sigmas.
+    pub has_sigmas: bool,
+    /// Radiance of a retroreflector disc as a multiple of the saturation DN.
+    pub retro_brightness: f64,
+    /// Angular resolution of a disc centroid in IFOVs.
+    pub centroid_resolution_ifov: f64,
+}
+
+impl Default for SightingOptions {
+    fn default() -> Self {
+        SightingOptions {
+            min_row_lines: 200,
+            epsg: None,
+            gate_m: 10.0,
+            has_sigmas: true,
+            retro_brightness: 3.0,
+            centroid_resolution_ifov: 1.0 / 40.0,
+        }
+    }
+}
+
+impl SightingOptions {
+    /// What pass one over the tape needs of these.
+    pub fn layout(&self) -> LayoutOptions {
+        LayoutOptions { min_row_lines: self.min_row_lines, epsg: self.epsg }
+    }
+}
+
+impl<'a> SightingContext<'a> {
+    /// The context of the lines stamped `stamps_s` seen through `georef` on `poses`.
+    pub fn new(
+        georef: &'a LineGeoreferencer<'a>,
+        poses: &'a dyn PoseSource,
+        stamps_s: &'a [f64],
+        survey: &'a [SurveyPoint],
+        opts: &SightingOptions,
+    ) -> Self {
+        SightingContext {
+            georef,
+            poses,
+            stamps_s,
+            survey,
+            gate_m: opts.gate_m,
+            has_sigmas: opts.has_sigmas,
+            retro_brightness: opts.retro_brightness,
+            centroid_resolution_ifov: opts.centroid_resolution_ifov,
+        }
+    }
+}
+
+/// The retroreflector sightings of a tape seen with `poses`, without writing anything (the
+/// detection of `strips::georeference_tape`: same rows, blobs, gate and σ), and the tape's
+/// scanner.
+pub fn find_sightings(
+    tape_path: &Path,
+    poses: &dyn PoseSource,
+    terrain: &dyn Terrain,
+    survey: &[SurveyPoint],
+    opts: &SightingOptions,
+) -> Result<(Vec<Sighting>, ScannerGeometry), GeorefError> {
+    let tape = open_lines(tape_path)?;
+    let scanner = ScannerGeometry::new(tape.scanner_config()?);
+    let layout = TapeLayout::read(tape_path, &tape, &scanner, poses, &opts.layout())?;
+    let georef = LineGeoreferencer { scanner: &scanner, terrain, utm: layout.utm };
+    let sightings = SightingContext::new(&georef, poses, &layout.stamps_s, survey, opts).measure_blobs(&layout)?;
+    Ok((sightings, scanner))
 }
 
 /// retro.csv per outputs.md.

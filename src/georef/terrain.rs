@@ -12,8 +12,8 @@ use std::path::Path;
 
 use nalgebra::Vector3;
 
-use crate::geo::Utm;
 use super::GeorefError;
+use crate::geo::Utm;
 use crate::geo::{Ecef, Geodetic};
 
 /// Maximum refinement steps of an intersection (the convergence bound).

@@ -20,7 +20,7 @@
 //! survey's σ moved by the same M (a vertical survey error moves g by cot φ).
 //! Frames: local ENU at S (a flat-Earth patch: over the ≤ 200 m from nadir to a sighting the
 //! curvature is a few mm), errors computed minus true as everywhere in the smoother.
-//! Must not: read a tape or detect sightings (that is `georef::retro` through `strips`).
+//! Must not: read a tape or detect sightings (that is `georef::retro`).
 
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 

@@ -10,7 +10,7 @@
 //! checkpoints so memory stays per epoch a few dozen numbers; [`solution`] subtracts the
 //! smoothed error from the INS (position, velocity, and attitude through the ψ angles) and
 //! answers pose queries at any stamp; [`aid`] turns a retroreflector sighting into a fix
-//! (`--aid retro`: `run` detects the sightings through `strips::find_sightings` with the
+//! (`--aid retro`: `run` detects the sightings through `georef::find_sightings` with the
 //! previous pass's trajectory and smooths again); [`output`] writes the trajectory table and SBET/smrmsg;
 //! [`report`] and [`truth`] write the QA report and compare against a truth table.
 //! Must not: parse command lines (that is `cli/process.rs`) or feed corrections back into the

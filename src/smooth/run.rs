@@ -401,7 +401,7 @@ pub fn retro_fixes(
 }
 
 /// The retroreflector aiding: `config.retro_passes` times, detect the sightings with the
-/// current trajectory (`strips::find_sightings`), then smooth again with them as fixes. Returns
+/// current trajectory (`georef::find_sightings`), then smooth again with them as fixes. Returns
 /// the last smoothing, the report section, and a warning when no sighting could be applied.
 fn retro_passes(
     options: &ProcessOptions,
@@ -422,9 +422,9 @@ fn retro_passes(
     for pass in 1..=config.retro_passes.max(1) {
         let table = trajectory_table(&sm.solution);
         let gate_m = retro_gate_m(&sm.solution, survey);
-        let opts = crate::strips::GeorefOptions { gate_m, has_sigmas: true, ..Default::default() };
+        let opts = crate::georef::SightingOptions { gate_m, has_sigmas: true, ..Default::default() };
         let (sightings, scanner) =
-            crate::strips::find_sightings(&options.tape, &table, terrain.as_ref(), survey, &opts)
+            crate::georef::find_sightings(&options.tape, &table, terrain.as_ref(), survey, &opts)
                 .map_err(|e| err(format!("finding the sightings: {e}")))?;
         let fixes = retro_fixes(&sightings, survey, &scanner);
         passes.push(json!({"pass": pass, "association_gate_m": gate_m, "sightings": fixes.len()}));

@@ -231,129 +231,178 @@ fn jacobians(
         .collect()
 }
 
-/// Fits the global calibration to the sightings and compares it with the per-row
-/// `corrections` (of rows numbered as the sightings' rows; `rows_unknowns` of them estimated).
-#[allow(clippy::too_many_arguments)]
+/// The evidence of a fit: sightings, the survey's horizontal σ (m) and the output pixel (m,
+/// for the tie figures in pixels).
+pub struct Evidence<'a> {
+    pub sightings: &'a [Sighting],
+    pub sigma_survey_m: f64,
+    pub pixel_m: f64,
+}
+
+/// The per-row model the calibration is compared with: its corrections (of rows numbered as
+/// the sightings' rows) and how many unknowns it estimated.
+pub struct RowModel<'a> {
+    pub corrections: &'a [RowCorrection],
+    pub unknowns: usize,
+}
+
+/// Fits the global calibration to the evidence and compares it with the per-row model.
 pub fn choose(
     georef: &LineGeoreferencer,
     recorded: &ScannerConfig,
     poses: &dyn PoseSource,
-    sightings: &[Sighting],
-    sigma_survey_m: f64,
-    corrections: &[RowCorrection],
-    rows_unknowns: usize,
-    pixel_m: f64,
+    evidence: &Evidence,
+    rows: &RowModel,
 ) -> Result<Option<CalibrationFit>, GeorefError> {
+    let sightings = evidence.sightings;
     let jac = jacobians(georef, recorded, poses, sightings)?;
-    let obs: Vec<Obs> = observations(sightings, sigma_survey_m)
+    let obs: Vec<Obs> = observations(sightings, evidence.sigma_survey_m)
         .into_iter()
         .filter(|o| jac[o.a].is_some() && o.b.is_none_or(|b| jac[b].is_some()))
         .collect();
     if obs.is_empty() {
         return Ok(None);
     }
-    let point = |i: usize| (sightings[i].east_m, sightings[i].north_m);
-    // Residual and its Jacobian rows (east, north) of an observation, at c = 0.
-    let linear = |o: &Obs| -> ((f64, f64), [[f64; 4]; 2]) {
-        let (pa, ja) = (point(o.a), jac[o.a].unwrap_or_default());
+    let model = Linearized { sightings, jac: &jac, obs: &obs };
+    Ok(model.fit().map(|fit| model.compare(&fit, evidence, rows)))
+}
+
+/// The calibration model linearized at c = 0 about the sightings (their Jacobians), on the
+/// observations whose sightings all have one.
+struct Linearized<'a> {
+    sightings: &'a [Sighting],
+    jac: &'a [Option<[[f64; 4]; 2]>],
+    obs: &'a [Obs],
+}
+
+/// The least-squares solution: calibration, its covariance, and which observations were kept.
+struct Solution {
+    x: Vector4<f64>,
+    covariance: Matrix4<f64>,
+    keep: Vec<bool>,
+}
+
+impl Linearized<'_> {
+    fn point(&self, i: usize) -> (f64, f64) {
+        (self.sightings[i].east_m, self.sightings[i].north_m)
+    }
+
+    /// Residual and its Jacobian rows (east, north) of an observation, at c = 0.
+    fn linear(&self, o: &Obs) -> ((f64, f64), [[f64; 4]; 2]) {
+        let (pa, ja) = (self.point(o.a), self.jac[o.a].unwrap_or_default());
         match o.b {
             Some(b) => {
-                let (pb, jb) = (point(b), jac[b].unwrap_or_default());
+                let (pb, jb) = (self.point(b), self.jac[b].unwrap_or_default());
                 let j = [0, 1].map(|r| [0, 1, 2, 3].map(|c| ja[r][c] - jb[r][c]));
                 ((pa.0 - pb.0, pa.1 - pb.1), j)
             }
             None => {
-                let s = &sightings[o.a];
+                let s = &self.sightings[o.a];
                 ((pa.0 - s.survey_east_m, pa.1 - s.survey_north_m), ja)
             }
         }
-    };
-    let residual = |o: &Obs, x: &Vector4<f64>| -> (f64, f64) {
-        let (r0, j) = linear(o);
+    }
+
+    /// The residual of an observation with the calibration `x`.
+    fn residual(&self, o: &Obs, x: &Vector4<f64>) -> (f64, f64) {
+        let (r0, j) = self.linear(o);
         let jx = |r: usize| (0..4).map(|c| j[r][c] * x[c]).sum::<f64>();
         (r0.0 + jx(0), r0.1 + jx(1))
-    };
-    let mut keep = vec![true; obs.len()];
-    let mut x = Vector4::zeros();
-    let mut covariance = Matrix4::zeros();
-    for _round in 0..4 {
-        let mut ntn = Matrix4::from_diagonal(&Vector4::new(
-            PRIOR_ANGLE_RAD.powi(-2),
-            PRIOR_ANGLE_RAD.powi(-2),
-            PRIOR_ANGLE_RAD.powi(-2),
-            PRIOR_DELAY_S.powi(-2),
-        ));
-        let mut ntr = Vector4::zeros();
-        for (o, _) in obs.iter().zip(&keep).filter(|(_, k)| **k) {
-            let (r0, j) = linear(o);
-            let w = o.sigma_m.powi(-2);
-            for (row, r) in [(j[0], r0.0), (j[1], r0.1)] {
-                let jr = Vector4::from(row);
-                ntn += w * jr * jr.transpose();
-                ntr -= w * r * jr;
+    }
+
+    /// The weighted least-squares fit with the priors, outliers rejected and the fit repeated
+    /// (at most four rounds); `None` if the normal equations are not positive definite.
+    fn fit(&self) -> Option<Solution> {
+        let mut keep = vec![true; self.obs.len()];
+        let mut x = Vector4::zeros();
+        let mut covariance = Matrix4::zeros();
+        for _round in 0..4 {
+            let mut ntn = Matrix4::from_diagonal(&Vector4::new(
+                PRIOR_ANGLE_RAD.powi(-2),
+                PRIOR_ANGLE_RAD.powi(-2),
+                PRIOR_ANGLE_RAD.powi(-2),
+                PRIOR_DELAY_S.powi(-2),
+            ));
+            let mut ntr = Vector4::zeros();
+            for (o, _) in self.obs.iter().zip(&keep).filter(|(_, k)| **k) {
+                let (r0, j) = self.linear(o);
+                let w = o.sigma_m.powi(-2);
+                for (row, r) in [(j[0], r0.0), (j[1], r0.1)] {
+                    let jr = Vector4::from(row);
+                    ntn += w * jr * jr.transpose();
+                    ntr -= w * r * jr;
+                }
+            }
+            let ch = ntn.cholesky()?;
+            x = ch.solve(&ntr);
+            covariance = ch.solve(&Matrix4::identity());
+            let distances: Vec<f64> = self
+                .obs
+                .iter()
+                .map(|o| {
+                    let r = self.residual(o, &x);
+                    r.0.hypot(r.1)
+                })
+                .collect();
+            let changed = reject_outliers(&distances, &mut keep);
+            if !changed {
+                break;
             }
         }
-        let Some(ch) = ntn.cholesky() else { return Ok(None) };
-        x = ch.solve(&ntr);
-        covariance = ch.solve(&Matrix4::identity());
-        let distances: Vec<f64> = obs
-            .iter()
-            .map(|o| {
-                let r = residual(o, &x);
-                r.0.hypot(r.1)
-            })
-            .collect();
-        let changed = reject_outliers(&distances, &mut keep);
-        if !changed {
-            break;
-        }
+        Some(Solution { x, covariance, keep })
     }
-    let calibration = Calibration::from_vector(&x);
-    let sigma = [0, 1, 2, 3].map(|i| covariance[(i, i)].max(0.0).sqrt());
-    // The per-row alignment's residuals on the same observations.
-    let row_residual = |o: &Obs| -> (f64, f64) {
-        let moved = |i: usize| {
-            let s = &sightings[i];
-            corrections.iter().find(|c| c.row == s.row).map_or((s.east_m, s.north_m), |c| c.apply(s.east_m, s.north_m))
+
+    /// The fit's figures, and the information criteria of it and of the per-row model.
+    fn compare(&self, fit: &Solution, evidence: &Evidence, rows: &RowModel) -> CalibrationFit {
+        let (x, obs) = (&fit.x, self.obs);
+        let sigma = [0, 1, 2, 3].map(|i| fit.covariance[(i, i)].max(0.0).sqrt());
+        let n = 2.0 * obs.len() as f64;
+        let capped = |r: (f64, f64), sigma: f64| {
+            (r.0 / sigma).powi(2).min(CAP_SIGMA.powi(2)) + (r.1 / sigma).powi(2).min(CAP_SIGMA.powi(2))
         };
-        let pa = moved(o.a);
-        match o.b {
-            Some(b) => {
-                let pb = moved(b);
-                (pa.0 - pb.0, pa.1 - pb.1)
+        let chi2_global: f64 = obs.iter().map(|o| capped(self.residual(o, x), o.sigma_m)).sum();
+        let chi2_rows: f64 =
+            obs.iter().map(|o| capped(row_residual(self.sightings, rows.corrections, o), o.sigma_m)).sum();
+        let bic_global = chi2_global + 4.0 * n.ln();
+        let bic_rows = chi2_rows + rows.unknowns as f64 * n.ln();
+        let significant = (0..4).any(|i| x[i].abs() > 3.0 * sigma[i]);
+        // The accepted residual distances: ties (in pixels) and anchors (m).
+        let (mut ties, mut anchors) = (Vec::new(), Vec::new());
+        for (o, _) in obs.iter().zip(&fit.keep).filter(|(_, k)| **k) {
+            let r = self.residual(o, x);
+            match o.b {
+                Some(_) => ties.push(r.0.hypot(r.1) / evidence.pixel_m),
+                None => anchors.push(r.0.hypot(r.1)),
             }
-            None => (pa.0 - sightings[o.a].survey_east_m, pa.1 - sightings[o.a].survey_north_m),
         }
-    };
-    let n = 2.0 * obs.len() as f64;
-    let capped = |r: (f64, f64), sigma: f64| {
-        (r.0 / sigma).powi(2).min(CAP_SIGMA.powi(2)) + (r.1 / sigma).powi(2).min(CAP_SIGMA.powi(2))
-    };
-    let chi2_global: f64 = obs.iter().map(|o| capped(residual(o, &x), o.sigma_m)).sum();
-    let chi2_rows: f64 = obs.iter().map(|o| capped(row_residual(o), o.sigma_m)).sum();
-    let bic_global = chi2_global + 4.0 * n.ln();
-    let bic_rows = chi2_rows + rows_unknowns as f64 * n.ln();
-    let significant = (0..4).any(|i| x[i].abs() > 3.0 * sigma[i]);
-    // The accepted residual distances: ties (in pixels) and anchors (m).
-    let (mut ties, mut anchors) = (Vec::new(), Vec::new());
-    for (o, _) in obs.iter().zip(&keep).filter(|(_, k)| **k) {
-        let r = residual(o, &x);
-        match o.b {
-            Some(_) => ties.push(r.0.hypot(r.1) / pixel_m),
-            None => anchors.push(r.0.hypot(r.1)),
+        CalibrationFit {
+            calibration: Calibration::from_vector(x),
+            sigma,
+            tie_rms_after_px: rms(&ties),
+            tie_max_after_px: ties.iter().copied().reduce(f64::max),
+            anchor_rms_after_m: rms(&anchors),
+            rejected: fit.keep.iter().filter(|k| !**k).count(),
+            bic_global,
+            bic_rows,
+            chosen: significant && bic_global <= bic_rows,
+            refinements: 0,
+            remeasured: None,
         }
     }
-    Ok(Some(CalibrationFit {
-        calibration,
-        sigma,
-        tie_rms_after_px: rms(&ties),
-        tie_max_after_px: ties.iter().copied().reduce(f64::max),
-        anchor_rms_after_m: rms(&anchors),
-        rejected: keep.iter().filter(|k| !**k).count(),
-        bic_global,
-        bic_rows,
-        chosen: significant && bic_global <= bic_rows,
-        refinements: 0,
-        remeasured: None,
-    }))
+}
+
+/// The per-row alignment's residual of an observation.
+fn row_residual(sightings: &[Sighting], corrections: &[RowCorrection], o: &Obs) -> (f64, f64) {
+    let moved = |i: usize| {
+        let s = &sightings[i];
+        corrections.iter().find(|c| c.row == s.row).map_or((s.east_m, s.north_m), |c| c.apply(s.east_m, s.north_m))
+    };
+    let pa = moved(o.a);
+    match o.b {
+        Some(b) => {
+            let pb = moved(b);
+            (pa.0 - pb.0, pa.1 - pb.1)
+        }
+        None => (pa.0 - sightings[o.a].survey_east_m, pa.1 - sightings[o.a].survey_north_m),
+    }
 }

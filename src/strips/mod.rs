@@ -2,28 +2,34 @@
 //! grid, the per-row IGM and GLT for tools that resample themselves, retroreflector sightings,
 //! and the mosaic of all rows (the nadir-most sample wins in overlaps).
 //!
-//! [`rows`] cuts the lines into rows, [`grid`] is the shared grid, [`raster`] the inverse
-//! mapping and resampling of one strip, [`geotiff`] the streaming GeoTIFF writer, [`run`] the
-//! two passes over a tape that tie it together. Must not: fill holes, resample a sample twice,
-//! or hold a whole row of raw lines in memory.
+//! In the order of a run ([`run`] ties the steps together; pass one over the lines and the
+//! rows are `georef::layout`): [`footprints`] of the rows, their [`correct`]ion ([`align`],
+//! [`calibrate`]), the [`coverage`] analysis, the shared [`grid`]; pass two ([`writer`]) feeds
+//! each row's lines through the inverse mapping and resampling of one strip ([`raster`], on
+//! [`tiled`] cells) into its files and the mosaic ([`files`], with the [`correlate`] check,
+//! written by the streaming [`geotiff`] writer); then the [`outputs`].
+//! Must not: fill holes, resample a sample twice, or hold a whole row of raw lines in memory.
 
 pub mod align;
 pub mod calibrate;
+pub mod correct;
 pub mod correlate;
 pub mod coverage;
+pub mod files;
+pub mod footprints;
 pub mod geotiff;
 pub mod grid;
+pub mod outputs;
 pub mod raster;
-pub mod rows;
 pub mod run;
 pub mod tiled;
+pub mod writer;
 
 use std::path::PathBuf;
 
 pub use grid::Grid;
 pub use raster::{Resampling, StripRaster};
-pub use rows::{find_rows, RowSpan};
-pub use run::{find_sightings, georeference_tape, GeorefOptions, GeorefSummary};
+pub use run::{georeference_tape, GeorefOptions, GeorefSummary, RowSummary};
 
 /// What can go wrong while making strips.
 #[derive(Debug, thiserror::Error)]

@@ -25,6 +25,7 @@ use rayon::prelude::*;
 
 use super::grid::Grid;
 use super::tiled::{Slot, Tiled, TILE};
+use super::StripsError;
 use crate::georef::GroundPoint;
 
 /// The resampling kernel.
@@ -206,13 +207,17 @@ fn cubic_weights(t: f64) -> [f64; 4] {
 }
 
 impl StripRaster {
-    /// An empty strip on `grid` for a scanner of `pixels` samples.
-    pub fn new(grid: Grid, pixels: usize, ifov_rad: f64, resampling: Resampling) -> Self {
+    /// An empty strip on `grid` for a scanner of `pixels` samples (1 to 65535: a candidate
+    /// holds its sample in 16 bits).
+    pub fn new(grid: Grid, pixels: usize, ifov_rad: f64, resampling: Resampling) -> Result<Self, StripsError> {
         let (c, r) = (grid.cols, grid.rows);
-        // An invariant, not an input check: `tape::metadata` refuses a scanner record of more
-        // than 65535 samples per line (naming the record), so no tape reaches this.
-        assert!(pixels <= usize::from(u16::MAX), "a scanner of {pixels} samples per line (at most 65535)");
-        StripRaster {
+        if pixels == 0 || pixels > usize::from(u16::MAX) {
+            return Err(StripsError::Input(format!(
+                "the scanner record `dovetail.scanner` has `pixels` = {pixels}; a strip takes 1 to 65535 samples \
+                 per line: correct the record"
+            )));
+        }
+        Ok(StripRaster {
             grid,
             pixels,
             quads: Quads {
@@ -244,7 +249,7 @@ impl StripRaster {
                 late_cells: 0,
                 done: false,
             },
-        }
+        })
     }
 
     /// Sets when each tile finishes from the footprint of every line the strip will get
@@ -470,7 +475,7 @@ impl Quads {
                         cell: self.layout.slot(row, col),
                         value,
                         line: line_i as i32,
-                        sample: sample_i as u16, // < pixels ≤ u16::MAX (checked in `new`)
+                        sample: sample_i as u16, // < pixels ≤ u16::MAX (refused in `new`)
                         score: (sample + 0.5 - centre).abs() as f32,
                     });
                 }
@@ -654,7 +659,7 @@ mod tests {
     #[test]
     fn identity_mapping_copies_samples_and_gaps_are_holes() {
         let grid = Grid { epsg: 32613, pixel_m: 1.0, left_m: 0.0, top_m: 0.0, cols: 8, rows: 12 };
-        let mut r = StripRaster::new(grid, 8, 0.01, Resampling::Nearest);
+        let mut r = StripRaster::new(grid, 8, 0.01, Resampling::Nearest).unwrap();
         // Lines at northings −0.5, −1.5, …: cell (col, row) centre = sample col, line row.
         for l in 0..6 {
             let dn: Vec<u16> = (0..8).map(|s| (100 * l + s + 1) as u16).collect();
@@ -699,7 +704,7 @@ mod tests {
         let dn = |l: usize| -> Vec<u16> { (0..n).map(|s| (1 + (l * 7 + s * 3) % 4000) as u16).collect() };
         let grid = Grid { epsg: 32613, pixel_m: 1.0, left_m: 0.0, top_m: 0.0, cols: 1900, rows: 2450 };
         let run = |scheduled: bool, lines: usize| -> (Vec<(usize, Vec<u16>, Vec<i32>)>, usize, u64) {
-            let mut r = StripRaster::new(grid, n, 0.01, Resampling::Bilinear);
+            let mut r = StripRaster::new(grid, n, 0.01, Resampling::Bilinear).unwrap();
             if scheduled {
                 let boxes: Vec<Option<[f64; 4]>> =
                     (0..lines)

@@ -305,7 +305,7 @@ fn gdalwarp_geoloc_on_the_igm_agrees_with_the_strip_at_99_percent() {
     // The raw lines with GDAL geolocation arrays pointing at the IGM's easting and northing
     // bands (sample centres: PIXEL_CENTER).
     let igm = f.out.join("strips/row_01.igm.tif");
-    let vrt = dovetail::strips::run::geolocation_vrt(&raw, width, lines, &igm, 32613);
+    let vrt = dovetail::strips::outputs::geolocation_vrt(&raw, width, lines, &igm, 32613);
     let vrt_path = dir.path().join("row_01.geoloc.vrt");
     std::fs::write(&vrt_path, vrt).unwrap();
     let (left, top) = (row["grid_left_m"].as_f64().unwrap(), row["grid_top_m"].as_f64().unwrap());

@@ -7,8 +7,8 @@
 //! fragments) are dropped and counted.
 //! Must not: read the tape (the caller passes the stamps).
 
-use crate::georef::attitude::euler_of_enu_from_body;
-use crate::georef::PoseSource;
+use super::attitude::euler_of_enu_from_body;
+use super::PoseSource;
 
 /// A row: a half-open range of scan-line indices (tape line numbers) and its mean heading.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
