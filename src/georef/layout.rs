@@ -8,8 +8,8 @@
 
 use std::path::Path;
 
+use super::blobs::{Blob, BlobTracker};
 use super::pose::PoseSource;
-use super::retro::{Blob, BlobTracker};
 use super::rows::{find_rows, RowSpan};
 use super::scanner::ScannerGeometry;
 use super::GeorefError;

@@ -9,7 +9,8 @@
 //! ECEF with a convergence bound; over flat terrain a closed-form local model per line,
 //! [`flat`]); the ground point is projected to UTM (`geo::utm`, a Krüger
 //! series checked against PROJ). [`ground`] ties these together per line. [`layout`] is the one pass over a
-//! tape's lines that finds their stamps, the flight rows ([`rows`]) and the saturated blobs;
+//! tape's lines that finds their stamps, the flight rows ([`rows`]) and the saturated blobs
+//! ([`blobs`]);
 //! [`retro`] turns the blobs into retroreflector sightings, each with a range and its σ
 //! ([`disc`]: the disc fitted to the coverages), and finds the sightings of a tape for the
 //! smoother.
@@ -17,6 +18,7 @@
 //! comes from the smoother or the simulator's truth), or panic on data.
 
 pub mod attitude;
+pub mod blobs;
 pub mod disc;
 pub mod flat;
 pub mod ground;

@@ -136,80 +136,116 @@ pub fn reject_outliers(distances_m: &[f64], keep: &mut [bool]) -> bool {
 
 /// Aligns rows `rows` (their numbers and ground centres) from the sightings.
 pub fn align(rows: &[(usize, f64, f64)], sightings: &[Sighting], sigma_survey_m: f64, pixel_m: f64) -> Alignment {
-    let index = |row: usize| rows.iter().position(|r| r.0 == row);
-    let mut obs = Vec::new();
-    let mut tie_ids = Vec::new();
-    for s in sightings {
-        let Some(k) = index(s.row) else { continue };
-        let sigma = anchor_sigma_m(s, sigma_survey_m);
-        obs.push(Obs {
-            a: (k, s.east_m, s.north_m),
-            b: None,
-            target: (s.survey_east_m, s.survey_north_m),
-            sigma_m: sigma,
-        });
+    let evidence = Evidence::of(rows, sightings, sigma_survey_m);
+    let model = Model { rows, rotate: evidence.rotatable(rows.len()) };
+    let mut keep = vec![true; evidence.obs.len()];
+    let x = model.fit(&evidence.obs, &mut keep);
+    model.summary(&evidence, &keep, &x, pixel_m)
+}
+
+/// The observations of an alignment: the anchors first, then the ties (with their target ids
+/// and row pairs).
+struct Evidence {
+    obs: Vec<Obs>,
+    anchors: usize,
+    tie_ids: Vec<(i64, (usize, usize))>,
+}
+
+impl Evidence {
+    /// The anchors and ties among `sightings` of the rows `rows`.
+    fn of(rows: &[(usize, f64, f64)], sightings: &[Sighting], sigma_survey_m: f64) -> Self {
+        let index = |row: usize| rows.iter().position(|r| r.0 == row);
+        let mut obs = Vec::new();
+        let mut tie_ids = Vec::new();
+        for s in sightings {
+            let Some(k) = index(s.row) else { continue };
+            let sigma = anchor_sigma_m(s, sigma_survey_m);
+            obs.push(Obs {
+                a: (k, s.east_m, s.north_m),
+                b: None,
+                target: (s.survey_east_m, s.survey_north_m),
+                sigma_m: sigma,
+            });
+        }
+        let anchors = obs.len();
+        for (i, j) in tie_pairs(sightings) {
+            let (s, t) = (&sightings[i], &sightings[j]);
+            let (Some(ka), Some(kb)) = (index(s.row), index(t.row)) else { continue };
+            obs.push(Obs {
+                a: (ka, s.east_m, s.north_m),
+                b: Some((kb, t.east_m, t.north_m)),
+                target: (0.0, 0.0),
+                sigma_m: tie_sigma_m(s, t),
+            });
+            tie_ids.push((s.id, (s.row.min(t.row), s.row.max(t.row))));
+        }
+        Evidence { obs, anchors, tie_ids }
     }
-    let anchors = obs.len();
-    for (i, j) in tie_pairs(sightings) {
-        let (s, t) = (&sightings[i], &sightings[j]);
-        let (Some(ka), Some(kb)) = (index(s.row), index(t.row)) else { continue };
-        obs.push(Obs {
-            a: (ka, s.east_m, s.north_m),
-            b: Some((kb, t.east_m, t.north_m)),
-            target: (0.0, 0.0),
-            sigma_m: tie_sigma_m(s, t),
-        });
-        tie_ids.push((s.id, (s.row.min(t.row), s.row.max(t.row))));
+
+    /// Which of `rows` rows may rotate: those whose targets spread along the row.
+    fn rotatable(&self, rows: usize) -> Vec<bool> {
+        (0..rows)
+            .map(|k| {
+                let pts: Vec<(f64, f64)> = self
+                    .obs
+                    .iter()
+                    .flat_map(|o| [Some(o.a), o.b].into_iter().flatten())
+                    .filter(|p| p.0 == k)
+                    .map(|p| (p.1, p.2))
+                    .collect();
+                let spread =
+                    pts.iter().flat_map(|a| pts.iter().map(move |b| (a.0 - b.0).hypot(a.1 - b.1))).fold(0.0, f64::max);
+                pts.len() >= 3 && spread >= MIN_ROTATION_SPREAD_M
+            })
+            .collect()
     }
-    // Which rows may rotate: targets spread along the row.
-    let rotate: Vec<bool> = (0..rows.len())
-        .map(|k| {
-            let pts: Vec<(f64, f64)> = obs
-                .iter()
-                .flat_map(|o| [Some(o.a), o.b].into_iter().flatten())
-                .filter(|p| p.0 == k)
-                .map(|p| (p.1, p.2))
-                .collect();
-            let spread =
-                pts.iter().flat_map(|a| pts.iter().map(move |b| (a.0 - b.0).hypot(a.1 - b.1))).fold(0.0, f64::max);
-            pts.len() >= 3 && spread >= MIN_ROTATION_SPREAD_M
-        })
-        .collect();
-    let mut keep = vec![true; obs.len()];
-    let mut x = DVector::<f64>::zeros(3 * rows.len());
-    let corr = |x: &DVector<f64>, k: usize| RowCorrection {
-        row: rows[k].0,
-        east_m: x[3 * k],
-        north_m: x[3 * k + 1],
-        rotation_rad: x[3 * k + 2],
-        centre_east_m: rows[k].1,
-        centre_north_m: rows[k].2,
-        rotation_estimated: rotate[k],
-    };
-    let residual = |x: &DVector<f64>, o: &Obs| -> (f64, f64) {
-        let (ea, na) = corr(x, o.a.0).apply(o.a.1, o.a.2);
+}
+
+/// The correction model of the rows: x holds (east, north, rotation) per row.
+struct Model<'a> {
+    rows: &'a [(usize, f64, f64)],
+    rotate: Vec<bool>,
+}
+
+impl Model<'_> {
+    fn correction(&self, x: &DVector<f64>, k: usize) -> RowCorrection {
+        RowCorrection {
+            row: self.rows[k].0,
+            east_m: x[3 * k],
+            north_m: x[3 * k + 1],
+            rotation_rad: x[3 * k + 2],
+            centre_east_m: self.rows[k].1,
+            centre_north_m: self.rows[k].2,
+            rotation_estimated: self.rotate[k],
+        }
+    }
+
+    fn residual(&self, x: &DVector<f64>, o: &Obs) -> (f64, f64) {
+        let (ea, na) = self.correction(x, o.a.0).apply(o.a.1, o.a.2);
         match o.b {
             Some(b) => {
-                let (eb, nb) = corr(x, b.0).apply(b.1, b.2);
+                let (eb, nb) = self.correction(x, b.0).apply(b.1, b.2);
                 (ea - eb, na - nb)
             }
             None => (ea - o.target.0, na - o.target.1),
         }
-    };
-    for _round in 0..4 {
-        let m = 3 * rows.len();
+    }
+
+    /// The normal equations of the kept observations with the priors.
+    fn normal_equations(&self, obs: &[Obs], keep: &[bool]) -> (DMatrix<f64>, DVector<f64>) {
+        let m = 3 * self.rows.len();
         let mut ntn = DMatrix::<f64>::zeros(m, m);
         let mut ntr = DVector::<f64>::zeros(m);
-        for k in 0..rows.len() {
+        for k in 0..self.rows.len() {
             ntn[(3 * k, 3 * k)] += PRIOR_OFFSET_M.powi(-2);
             ntn[(3 * k + 1, 3 * k + 1)] += PRIOR_OFFSET_M.powi(-2);
-            let rot_prior = if rotate[k] { PRIOR_ROTATION_RAD } else { 1e-9 };
+            let rot_prior = if self.rotate[k] { PRIOR_ROTATION_RAD } else { 1e-9 };
             ntn[(3 * k + 2, 3 * k + 2)] += rot_prior.powi(-2);
         }
         // The model is linear in x: residual(x) = residual(0) + J x, J from unit steps.
         let zero = DVector::<f64>::zeros(m);
-        for (o, _) in obs.iter().zip(&keep).filter(|(_, k)| **k) {
-            let r0 = residual(&zero, o);
+        for (o, _) in obs.iter().zip(keep).filter(|(_, k)| **k) {
+            let r0 = self.residual(&zero, o);
             let w = o.sigma_m.powi(-2);
             for axis in 0..2 {
                 let mut j = Vec::new();
@@ -218,7 +254,7 @@ pub fn align(rows: &[(usize, f64, f64)], sightings: &[Sighting], sigma_survey_m:
                 for &c in &cols {
                     let mut e = zero.clone();
                     e[c] = 1.0;
-                    let r = residual(&e, o);
+                    let r = self.residual(&e, o);
                     j.push((c, if axis == 0 { r.0 - r0.0 } else { r.1 - r0.1 }));
                 }
                 let r0a = if axis == 0 { r0.0 } else { r0.1 };
@@ -230,54 +266,70 @@ pub fn align(rows: &[(usize, f64, f64)], sightings: &[Sighting], sigma_survey_m:
                 }
             }
         }
-        let Some(ch) = ntn.cholesky() else { break };
-        x = ch.solve(&ntr);
-        let distances: Vec<f64> = obs
+        (ntn, ntr)
+    }
+
+    /// The least-squares corrections, outliers rejected (`keep`) and the fit repeated, at most
+    /// four rounds; a round whose normal equations do not factor keeps the previous solution.
+    fn fit(&self, obs: &[Obs], keep: &mut [bool]) -> DVector<f64> {
+        let mut x = DVector::<f64>::zeros(3 * self.rows.len());
+        for _round in 0..4 {
+            let (ntn, ntr) = self.normal_equations(obs, keep);
+            let Some(ch) = ntn.cholesky() else { break };
+            x = ch.solve(&ntr);
+            let distances: Vec<f64> = obs
+                .iter()
+                .map(|o| {
+                    let r = self.residual(&x, o);
+                    r.0.hypot(r.1)
+                })
+                .collect();
+            let changed = reject_outliers(&distances, keep);
+            if !changed {
+                break;
+            }
+        }
+        x
+    }
+
+    /// The corrections of `x` and the figures at the ties and anchors.
+    fn summary(&self, evidence: &Evidence, keep: &[bool], x: &DVector<f64>, pixel_m: f64) -> Alignment {
+        let (obs, anchors) = (&evidence.obs, evidence.anchors);
+        let corrections: Vec<RowCorrection> = (0..self.rows.len()).map(|k| self.correction(x, k)).collect();
+        let zero = DVector::<f64>::zeros(3 * self.rows.len());
+        let ties: Vec<TiePoint> = obs[anchors..]
             .iter()
-            .map(|o| {
-                let r = residual(&x, o);
+            .zip(&keep[anchors..])
+            .zip(&evidence.tie_ids)
+            .map(|((o, k), (id, rows))| {
+                let (b, a) = (self.residual(&zero, o), self.residual(x, o));
+                TiePoint { id: *id, rows: *rows, before_m: b.0.hypot(b.1), after_m: a.0.hypot(a.1), rejected: !k }
+            })
+            .collect();
+        let accepted: Vec<&TiePoint> = ties.iter().filter(|t| !t.rejected).collect();
+        let rms = |v: &mut dyn Iterator<Item = f64>| {
+            let (s, n) = v.fold((0.0, 0usize), |(s, n), d| (s + d * d, n + 1));
+            (n > 0).then(|| (s / n as f64).sqrt())
+        };
+        let anchor_res: Vec<f64> = obs[..anchors]
+            .iter()
+            .zip(&keep[..anchors])
+            .filter(|(_, k)| **k)
+            .map(|(o, _)| {
+                let r = self.residual(x, o);
                 r.0.hypot(r.1)
             })
             .collect();
-        let changed = reject_outliers(&distances, &mut keep);
-        if !changed {
-            break;
+        Alignment {
+            corrections,
+            anchors,
+            rejected_anchors: keep[..anchors].iter().filter(|k| !**k).count(),
+            tie_rms_before_px: rms(&mut accepted.iter().map(|t| t.before_m / pixel_m)),
+            tie_rms_after_px: rms(&mut accepted.iter().map(|t| t.after_m / pixel_m)),
+            tie_max_after_px: accepted.iter().map(|t| t.after_m / pixel_m).reduce(f64::max),
+            anchor_rms_after_m: rms(&mut anchor_res.into_iter()),
+            ties,
         }
-    }
-    let corrections: Vec<RowCorrection> = (0..rows.len()).map(|k| corr(&x, k)).collect();
-    let zero = DVector::<f64>::zeros(3 * rows.len());
-    let ties: Vec<TiePoint> = obs[anchors..]
-        .iter()
-        .zip(&keep[anchors..])
-        .zip(&tie_ids)
-        .map(|((o, k), (id, rows))| {
-            let (b, a) = (residual(&zero, o), residual(&x, o));
-            TiePoint { id: *id, rows: *rows, before_m: b.0.hypot(b.1), after_m: a.0.hypot(a.1), rejected: !k }
-        })
-        .collect();
-    let accepted: Vec<&TiePoint> = ties.iter().filter(|t| !t.rejected).collect();
-    let rms = |v: &mut dyn Iterator<Item = f64>| {
-        let (s, n) = v.fold((0.0, 0usize), |(s, n), d| (s + d * d, n + 1));
-        (n > 0).then(|| (s / n as f64).sqrt())
-    };
-    let anchor_res: Vec<f64> = obs[..anchors]
-        .iter()
-        .zip(&keep[..anchors])
-        .filter(|(_, k)| **k)
-        .map(|(o, _)| {
-            let r = residual(&x, o);
-            r.0.hypot(r.1)
-        })
-        .collect();
-    Alignment {
-        corrections,
-        anchors,
-        rejected_anchors: keep[..anchors].iter().filter(|k| !**k).count(),
-        tie_rms_before_px: rms(&mut accepted.iter().map(|t| t.before_m / pixel_m)),
-        tie_rms_after_px: rms(&mut accepted.iter().map(|t| t.after_m / pixel_m)),
-        tie_max_after_px: accepted.iter().map(|t| t.after_m / pixel_m).reduce(f64::max),
-        anchor_rms_after_m: rms(&mut anchor_res.into_iter()),
-        ties,
     }
 }
 

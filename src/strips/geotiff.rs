@@ -158,6 +158,150 @@ impl Ifd {
     }
 }
 
+/// The layout of a file: its shape, how its data are cut, and the sizes that follow.
+struct Plan {
+    shape: RasterShape,
+    layout: Layout,
+    row_bytes: u64,
+    /// Width and height padded to whole tiles (the image size for strips).
+    padded: (u32, u32),
+    /// Strips of a stripped file.
+    strips: u32,
+}
+
+impl Plan {
+    /// The layout of `shape` cut as `layout`, if it fits a classic TIFF.
+    fn of(path: &Path, shape: RasterShape, layout: Layout) -> Result<Self, StripsError> {
+        let RasterShape { width, height, bands, ty } = shape;
+        let row_bytes = u64::from(width) * u64::from(bands) * u64::from(ty.bytes());
+        let (padded_w, padded_h) = match layout {
+            Layout::Strips => (width, height),
+            Layout::Tiles(t) => (width.div_ceil(t.max(1)) * t, height.div_ceil(t.max(1)) * t),
+        };
+        let total = u64::from(padded_w) * u64::from(padded_h) * u64::from(bands) * u64::from(ty.bytes());
+        let bad_tile = matches!(layout, Layout::Tiles(t) if t == 0 || t % 16 != 0);
+        if total + (1 << 20) > u64::from(u32::MAX) || width == 0 || height == 0 || bands == 0 || bad_tile {
+            return Err(StripsError::Raster {
+                path: path.to_path_buf(),
+                detail: format!("{width} × {height} × {bands} samples do not fit a classic TIFF (or are empty)"),
+            });
+        }
+        Ok(Plan { shape, layout, row_bytes, padded: (padded_w, padded_h), strips: height.div_ceil(ROWS_PER_STRIP) })
+    }
+
+    /// The offsets tag of the layout and how many pieces (strips or tiles) it has.
+    fn pieces(&self) -> (u16, u32) {
+        match self.layout {
+            Layout::Strips => (273, self.strips),
+            Layout::Tiles(t) => (324, (self.padded.0 / t) * (self.padded.1 / t)),
+        }
+    }
+
+    /// The directory of the image's layout and sample format (the georeferencing is added by
+    /// the caller); the offsets are zero, patched by [`Self::header`] or at the end.
+    fn directory(&self) -> Ifd {
+        let RasterShape { width, height, bands, ty } = self.shape;
+        let mut ifd = Ifd { entries: Vec::new() };
+        ifd.long(256, &[width]);
+        ifd.long(257, &[height]);
+        ifd.short(258, &vec![(ty.bytes() * 8) as u16; bands as usize]);
+        ifd.short(259, &[1]);
+        ifd.short(262, &[1]);
+        ifd.short(277, &[bands]);
+        let (_, pieces) = self.pieces();
+        match self.layout {
+            Layout::Strips => {
+                ifd.long(273, &vec![0; pieces as usize]); // patched by `header`
+                ifd.long(278, &[ROWS_PER_STRIP]);
+                let counts: Vec<u32> = (0..pieces)
+                    .map(|s| ((height - s * ROWS_PER_STRIP).min(ROWS_PER_STRIP) as u64 * self.row_bytes) as u32)
+                    .collect();
+                ifd.long(279, &counts);
+            }
+            Layout::Tiles(t) => {
+                ifd.long(322, &[t]);
+                ifd.long(323, &[t]);
+                ifd.long(324, &vec![0; pieces as usize]); // patched by `finish`
+                ifd.long(325, &vec![t * t * u32::from(bands) * ty.bytes(); pieces as usize]);
+            }
+        }
+        ifd.short(284, &[1]);
+        if bands > 1 {
+            ifd.short(338, &vec![0; bands as usize - 1]);
+        }
+        ifd.short(339, &vec![ty.format(); bands as usize]);
+        ifd
+    }
+
+    /// The bytes before the pixel data (header, IFD, out-of-line values, padding to 8 bytes),
+    /// the strip offsets patched in; for a tiled file, where its tiles go.
+    fn header(&self, mut ifd: Ifd) -> (Vec<u8>, Option<TileLayout>) {
+        let RasterShape { bands, ty, .. } = self.shape;
+        let (offsets_tag, pieces) = self.pieces();
+        let n = ifd.entries.len() as u32;
+        let ifd_end = 8 + 2 + 12 * n + 4;
+        let mut extra = Vec::new();
+        let mut offsets = Vec::new();
+        for e in &ifd.entries {
+            if e.3.len() > 4 {
+                if extra.len() % 2 == 1 {
+                    extra.push(0);
+                }
+                offsets.push(Some(ifd_end + extra.len() as u32));
+                extra.extend_from_slice(&e.3);
+            } else {
+                offsets.push(None);
+            }
+        }
+        let data_start = (ifd_end + extra.len() as u32).div_ceil(8) * 8;
+        // Patch the strip offsets now that the data start is known (tiles: at the end).
+        let pos = ifd.entries.iter().position(|e| e.0 == offsets_tag).unwrap_or(0);
+        if self.layout == Layout::Strips {
+            let strip_offsets: Vec<u8> = (0..self.strips)
+                .flat_map(|s| (data_start + s * ROWS_PER_STRIP * self.row_bytes as u32).to_le_bytes())
+                .collect();
+            if let Some(off) = offsets[pos] {
+                let at = (off - ifd_end) as usize;
+                extra[at..at + strip_offsets.len()].copy_from_slice(&strip_offsets);
+            } else {
+                ifd.entries[pos].3 = strip_offsets;
+            }
+        }
+        let tiles = match self.layout {
+            Layout::Strips => None,
+            Layout::Tiles(t) => Some(TileLayout {
+                size: t,
+                offsets: vec![0; pieces as usize],
+                // Out of line, or (one tile) inline in the entry's value field.
+                offsets_at: u64::from(offsets[pos].unwrap_or(8 + 2 + 12 * pos as u32 + 8)),
+                tile_bytes: u64::from(t) * u64::from(t) * u64::from(bands) * u64::from(ty.bytes()),
+                end: u64::from(data_start),
+            }),
+        };
+        let mut head = Vec::with_capacity(data_start as usize);
+        head.extend_from_slice(b"II*\0");
+        head.extend_from_slice(&8u32.to_le_bytes());
+        head.extend_from_slice(&(n as u16).to_le_bytes());
+        for (e, off) in ifd.entries.iter().zip(&offsets) {
+            head.extend_from_slice(&e.0.to_le_bytes());
+            head.extend_from_slice(&e.1.to_le_bytes());
+            head.extend_from_slice(&e.2.to_le_bytes());
+            match off {
+                Some(o) => head.extend_from_slice(&o.to_le_bytes()),
+                None => {
+                    let mut v = e.3.clone();
+                    v.resize(4, 0);
+                    head.extend_from_slice(&v);
+                }
+            }
+        }
+        head.extend_from_slice(&0u32.to_le_bytes());
+        head.extend_from_slice(&extra);
+        head.resize(data_start as usize, 0);
+        (head, tiles)
+    }
+}
+
 impl GeoTiffWriter {
     /// Starts `path` (written as a temporary file until [`finish`](Self::finish)) holding
     /// `shape`, georeferenced by `geo` when given.
@@ -200,53 +344,9 @@ impl GeoTiffWriter {
         nodata: Option<&str>,
         layout: Layout,
     ) -> Result<Self, StripsError> {
-        let RasterShape { width, height, bands, ty } = shape;
         let io = |e: std::io::Error| StripsError::Io { path: path.to_path_buf(), source: e };
-        let row_bytes = u64::from(width) * u64::from(bands) * u64::from(ty.bytes());
-        let (padded_w, padded_h) = match layout {
-            Layout::Strips => (width, height),
-            Layout::Tiles(t) => (width.div_ceil(t.max(1)) * t, height.div_ceil(t.max(1)) * t),
-        };
-        let total = u64::from(padded_w) * u64::from(padded_h) * u64::from(bands) * u64::from(ty.bytes());
-        let bad_tile = matches!(layout, Layout::Tiles(t) if t == 0 || t % 16 != 0);
-        if total + (1 << 20) > u64::from(u32::MAX) || width == 0 || height == 0 || bands == 0 || bad_tile {
-            return Err(StripsError::Raster {
-                path: path.to_path_buf(),
-                detail: format!("{width} × {height} × {bands} samples do not fit a classic TIFF (or are empty)"),
-            });
-        }
-        let strips = height.div_ceil(ROWS_PER_STRIP);
-        let mut ifd = Ifd { entries: Vec::new() };
-        ifd.long(256, &[width]);
-        ifd.long(257, &[height]);
-        ifd.short(258, &vec![(ty.bytes() * 8) as u16; bands as usize]);
-        ifd.short(259, &[1]);
-        ifd.short(262, &[1]);
-        ifd.short(277, &[bands]);
-        let (offsets_tag, pieces) = match layout {
-            Layout::Strips => {
-                ifd.long(273, &vec![0; strips as usize]); // patched below
-                ifd.long(278, &[ROWS_PER_STRIP]);
-                let counts: Vec<u32> = (0..strips)
-                    .map(|s| ((height - s * ROWS_PER_STRIP).min(ROWS_PER_STRIP) as u64 * row_bytes) as u32)
-                    .collect();
-                ifd.long(279, &counts);
-                (273, strips)
-            }
-            Layout::Tiles(t) => {
-                let n = (padded_w / t) * (padded_h / t);
-                ifd.long(322, &[t]);
-                ifd.long(323, &[t]);
-                ifd.long(324, &vec![0; n as usize]); // patched by `finish`
-                ifd.long(325, &vec![t * t * u32::from(bands) * ty.bytes(); n as usize]);
-                (324, n)
-            }
-        };
-        ifd.short(284, &[1]);
-        if bands > 1 {
-            ifd.short(338, &vec![0; bands as usize - 1]);
-        }
-        ifd.short(339, &vec![ty.format(); bands as usize]);
+        let plan = Plan::of(path, shape, layout)?;
+        let mut ifd = plan.directory();
         if let Some(g) = geo {
             ifd.double(33550, &[g.pixel_m, g.pixel_m, 0.0]);
             ifd.double(33922, &[0.0, 0.0, 0.0, g.left_m, g.top_m, 0.0]);
@@ -263,66 +363,7 @@ impl GeoTiffWriter {
             ifd.ascii(42113, nd);
         }
         ifd.entries.sort_by_key(|e| e.0);
-        // Lay out: header, IFD, out-of-line values, pixel data (8-byte aligned).
-        let n = ifd.entries.len() as u32;
-        let ifd_end = 8 + 2 + 12 * n + 4;
-        let mut extra = Vec::new();
-        let mut offsets = Vec::new();
-        for e in &ifd.entries {
-            if e.3.len() > 4 {
-                if extra.len() % 2 == 1 {
-                    extra.push(0);
-                }
-                offsets.push(Some(ifd_end + extra.len() as u32));
-                extra.extend_from_slice(&e.3);
-            } else {
-                offsets.push(None);
-            }
-        }
-        let data_start = (ifd_end + extra.len() as u32).div_ceil(8) * 8;
-        // Patch the strip offsets now that the data start is known (tiles: at the end).
-        let pos = ifd.entries.iter().position(|e| e.0 == offsets_tag).unwrap_or(0);
-        if layout == Layout::Strips {
-            let strip_offsets: Vec<u8> =
-                (0..strips).flat_map(|s| (data_start + s * ROWS_PER_STRIP * row_bytes as u32).to_le_bytes()).collect();
-            if let Some(off) = offsets[pos] {
-                let at = (off - ifd_end) as usize;
-                extra[at..at + strip_offsets.len()].copy_from_slice(&strip_offsets);
-            } else {
-                ifd.entries[pos].3 = strip_offsets;
-            }
-        }
-        let tiles = match layout {
-            Layout::Strips => None,
-            Layout::Tiles(t) => Some(TileLayout {
-                size: t,
-                offsets: vec![0; pieces as usize],
-                // Out of line, or (one tile) inline in the entry's value field.
-                offsets_at: u64::from(offsets[pos].unwrap_or(8 + 2 + 12 * pos as u32 + 8)),
-                tile_bytes: u64::from(t) * u64::from(t) * u64::from(bands) * u64::from(ty.bytes()),
-                end: u64::from(data_start),
-            }),
-        };
-        let mut head = Vec::with_capacity(data_start as usize);
-        head.extend_from_slice(b"II*\0");
-        head.extend_from_slice(&8u32.to_le_bytes());
-        head.extend_from_slice(&(n as u16).to_le_bytes());
-        for (e, off) in ifd.entries.iter().zip(&offsets) {
-            head.extend_from_slice(&e.0.to_le_bytes());
-            head.extend_from_slice(&e.1.to_le_bytes());
-            head.extend_from_slice(&e.2.to_le_bytes());
-            match off {
-                Some(o) => head.extend_from_slice(&o.to_le_bytes()),
-                None => {
-                    let mut v = e.3.clone();
-                    v.resize(4, 0);
-                    head.extend_from_slice(&v);
-                }
-            }
-        }
-        head.extend_from_slice(&0u32.to_le_bytes());
-        head.extend_from_slice(&extra);
-        head.resize(data_start as usize, 0);
+        let (head, tiles) = plan.header(ifd);
         let tmp = temp_path(path);
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(io)?;
@@ -333,9 +374,9 @@ impl GeoTiffWriter {
             path: path.to_path_buf(),
             tmp,
             out: Some(out),
-            row_bytes,
-            rows_left: if tiles.is_some() { 0 } else { u64::from(height) },
-            ty,
+            row_bytes: plan.row_bytes,
+            rows_left: if tiles.is_some() { 0 } else { u64::from(shape.height) },
+            ty: shape.ty,
             buf: Vec::new(),
             tiles,
         })

@@ -24,24 +24,17 @@
 use rayon::prelude::*;
 
 use super::grid::Grid;
-use super::tiled::{Slot, Tiled, TILE};
+use super::tiled::Tiled;
 use super::StripsError;
+
+mod cells;
+mod kernel;
+
 use crate::georef::GroundPoint;
-
-/// The resampling kernel.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Resampling {
-    #[default]
-    Nearest,
-    Bilinear,
-    Cubic,
-}
-
-impl crate::choice::Choice for Resampling {
-    const ALL: &'static [(Self, &'static str)] =
-        &[(Resampling::Nearest, "nearest"), (Resampling::Bilinear, "bilinear"), (Resampling::Cubic, "cubic")];
-}
+use cells::{Candidate, Candidates};
+pub use cells::{FinishedTile, StripCells, TileCells};
+pub use kernel::Resampling;
+use kernel::{resample, Quad};
 
 /// Along-track coverage tolerance on the half footprint.
 const COVER_TOLERANCE: f64 = 1.15;
@@ -82,88 +75,6 @@ struct Quads {
     next_pair: i64,
 }
 
-/// The output cells of a strip and which of their tiles are finished: what applying candidates
-/// and handing out tiles change (the held lines are read meanwhile, for the next candidates).
-pub struct StripCells {
-    grid: Grid,
-    /// Resampled DN, 0 = nodata.
-    pub dn: Tiled<u16>,
-    /// Nearest raw sample per cell (row-local line, sample), −1 where none.
-    pub glt_line: Tiled<i32>,
-    pub glt_sample: Tiled<i32>,
-    /// |sample − N/2| of the winning sample, in pixels (smaller is more nadir).
-    pub score: Tiled<f32>,
-    /// Cells some quad spans geometrically but no raw sample covers.
-    gap: Tiled<bool>,
-    /// Pairs applied so far (the next pair to apply).
-    applied_pairs: i64,
-    /// Lines pushed before the candidates applied last were made.
-    lines: i64,
-    /// Tiles in the order they finish: (last pair that can reach the tile, tile index).
-    finish_order: Vec<(i64, usize)>,
-    /// How many of `finish_order` were handed out.
-    handed_out: usize,
-    /// Which tiles were handed out.
-    out: Vec<bool>,
-    /// Lines the schedule knows of (a later line holds every tile back to the end).
-    scheduled_lines: i64,
-    /// Hole and defined cells of the tiles handed out.
-    holes_out: u64,
-    defined_out: u64,
-    /// Candidates that fell in a tile already handed out (a broken footprint bound; must be 0).
-    pub late_cells: u64,
-    done: bool,
-}
-
-/// The candidates of a run of pairs, in pair order, and how far they reach.
-struct Candidates {
-    cells: Vec<Vec<Candidate>>,
-    /// The pair after the last one they are of.
-    pairs_end: i64,
-    /// Lines pushed when they were made.
-    lines: i64,
-}
-
-impl Candidates {
-    fn bytes(&self) -> usize {
-        self.cells.iter().map(|c| c.capacity() * std::mem::size_of::<Candidate>()).sum()
-    }
-}
-
-/// A finished tile of the strip; `cells` is `None` where no sample fell (all nodata).
-pub struct FinishedTile {
-    pub index: usize,
-    pub cells: Option<TileCells>,
-}
-
-/// The cells of a tile: TILE × TILE row-major (cells beyond the strip's edge included, as
-/// nodata).
-pub struct TileCells {
-    pub dn: Box<[u16]>,
-    pub glt_line: Box<[i32]>,
-    pub glt_sample: Box<[i32]>,
-    pub score: Box<[f32]>,
-}
-
-/// What a quad gives one cell: where, the image coordinate, and the resampled value; or that
-/// the cell lies in a gap no raw sample covers. 20 bytes: a strip's worth passes through
-/// memory once per block.
-struct Candidate {
-    cell: Slot,
-    /// The resampled DN, ≥ 1; 0 where the cell lies in a gap (no raw sample covers it).
-    value: u16,
-    /// The nearest raw sample (row-local line, sample) and its nadir score.
-    line: i32,
-    sample: u16,
-    score: f32,
-}
-
-/// Rounds a coordinate that is at least −0.5 to the nearest integer (halves up): `f64::round`
-/// without the library call.
-fn round_nonneg(x: f64) -> i64 {
-    (x + 0.5) as i64
-}
-
 /// The cells whose centres (c + 0.5) lie in [lo, hi], an interval of continuous cell
 /// coordinates, widened by 1e-6 (more than the inside test's tolerance), clipped to [0, len).
 fn centre_span(lo: f64, hi: f64, len: usize) -> (usize, usize) {
@@ -178,32 +89,6 @@ fn centre_span(lo: f64, hi: f64, len: usize) -> (usize, usize) {
     let start = start + i64::from((start as f64) < lo);
     let len = len as i64;
     (start.min(len) as usize, (hi as i64 + 1).min(len) as usize)
-}
-
-/// The cell span [floor(lo), ceil(hi)) of an interval of continuous cell coordinates, clipped
-/// to [0, len).
-fn cell_span(lo: f64, hi: f64, len: usize) -> (usize, usize) {
-    let start = lo.max(0.0) as usize; // truncation is floor for non-negative values
-    let hi = hi.max(0.0);
-    let end = hi as usize;
-    let end = if (end as f64) < hi { end + 1 } else { end };
-    (start.min(len), end.min(len))
-}
-
-fn cubic_weights(t: f64) -> [f64; 4] {
-    // Catmull-Rom (Keys, a = −0.5).
-    let a = -0.5;
-    let w = |x: f64| {
-        let x = x.abs();
-        if x <= 1.0 {
-            (a + 2.0) * x * x * x - (a + 3.0) * x * x + 1.0
-        } else if x < 2.0 {
-            a * x * x * x - 5.0 * a * x * x + 8.0 * a * x - 4.0 * a
-        } else {
-            0.0
-        }
-    };
-    [w(1.0 + t), w(t), w(1.0 - t), w(2.0 - t)]
 }
 
 impl StripRaster {
@@ -231,62 +116,14 @@ impl StripRaster {
                 next_pair: 0,
             },
             pending: None,
-            cells: StripCells {
-                grid,
-                dn: Tiled::new(c, r, 0),
-                glt_line: Tiled::new(c, r, -1),
-                glt_sample: Tiled::new(c, r, -1),
-                score: Tiled::new(c, r, f32::INFINITY),
-                gap: Tiled::new(c, r, false),
-                applied_pairs: 0,
-                lines: 0,
-                finish_order: Vec::new(),
-                handed_out: 0,
-                out: Vec::new(),
-                scheduled_lines: 0,
-                holes_out: 0,
-                defined_out: 0,
-                late_cells: 0,
-                done: false,
-            },
+            cells: StripCells::new(grid),
         })
     }
 
     /// Sets when each tile finishes from the footprint of every line the strip will get
-    /// (east/north min and max of the line's ground points, grid CRS, m; `None` for a line with
-    /// no hit): pair a (lines a, a + 1) reaches at most the box around both footprints, widened
-    /// by a cell. Without a schedule every tile finishes with the strip.
+    /// ([`StripCells::schedule`]). Without a schedule every tile finishes with the strip.
     pub fn schedule(&mut self, line_boxes: &[Option<[f64; 4]>]) {
-        let c = &mut self.cells;
-        let mut last = vec![-1i64; c.dn.tile_count()];
-        let tiles_across = c.dn.tiles_across();
-        let grid = self.grid;
-        let tile_span = |lo: f64, hi: f64, len: usize| -> (usize, usize) {
-            let (a, b) = cell_span(lo - 1.0, hi + 1.0, len);
-            (a / TILE, b.div_ceil(TILE))
-        };
-        for (a, pair) in line_boxes.windows(2).enumerate() {
-            let boxes: Vec<&[f64; 4]> = pair.iter().flatten().collect();
-            if boxes.is_empty() {
-                continue;
-            }
-            let b = boxes.iter().fold([f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY], |u, b| {
-                [u[0].min(b[0]), u[1].min(b[1]), u[2].max(b[2]), u[3].max(b[3])]
-            });
-            let (c0, r1) = grid.col_row(b[0], b[1]);
-            let (c1, r0) = grid.col_row(b[2], b[3]);
-            let (tx0, tx1) = tile_span(c0, c1, grid.cols);
-            let (ty0, ty1) = tile_span(r0, r1, grid.rows);
-            for ty in ty0..ty1 {
-                for tx in tx0..tx1 {
-                    last[ty * tiles_across + tx] = a as i64;
-                }
-            }
-        }
-        c.finish_order = last.into_iter().enumerate().map(|(t, a)| (a, t)).collect();
-        c.finish_order.sort_unstable();
-        c.out = vec![false; c.dn.tile_count()];
-        c.scheduled_lines = line_boxes.len() as i64;
+        self.cells.schedule(line_boxes);
     }
 
     /// Adds the next raw line (its ground points and DN, `pixels` each).
@@ -355,11 +192,7 @@ impl StripRaster {
             self.cells.apply(c);
         }
         self.quads.held.clear();
-        self.cells.done = true;
-        let c = &self.cells;
-        let mut holes = c.holes_out;
-        c.gap.for_each_set(|i, _| holes += u64::from(c.glt_line.get(i) < 0));
-        holes
+        self.cells.close()
     }
 
     /// Hands out the next finished tile ([`StripCells::next_finished`]).
@@ -377,9 +210,7 @@ impl StripRaster {
 
     /// Defined (non-nodata) cells.
     pub fn defined(&self) -> u64 {
-        let mut n = self.cells.defined_out;
-        self.cells.glt_line.for_each_set(|_, _| n += 1);
-        n
+        self.cells.defined()
     }
 }
 
@@ -484,172 +315,9 @@ impl Quads {
     }
 }
 
-impl StripCells {
-    /// Applies candidates in order, the nadir-most rule deciding where several reach a cell.
-    fn apply(&mut self, candidates: Candidates) {
-        let (dn, glt_line, glt_sample, score) =
-            (&mut self.dn, &mut self.glt_line, &mut self.glt_sample, &mut self.score);
-        // The tile of the last candidate (consecutive candidates mostly share one), `None`
-        // when it was handed out already.
-        let mut cells: (usize, Option<(&mut [u16], &mut [i32], &mut [i32], &mut [f32])>) = (usize::MAX, None);
-        for c in candidates.cells.iter().flatten() {
-            let t = c.cell.tile();
-            if c.value == 0 {
-                match self.out.get(t).copied().unwrap_or(false) {
-                    true => self.late_cells += 1,
-                    false => *self.gap.at_mut(c.cell) = true,
-                }
-                continue;
-            }
-            if cells.0 != t {
-                let out = self.out.get(t).copied().unwrap_or(false);
-                cells = (
-                    t,
-                    (!out).then(|| (dn.tile_mut(t), glt_line.tile_mut(t), glt_sample.tile_mut(t), score.tile_mut(t))),
-                );
-            }
-            let Some((dn, line, sample, score)) = cells.1.as_mut() else {
-                self.late_cells += 1;
-                continue;
-            };
-            let o = c.cell.offset();
-            if line[o] < 0 || c.score < score[o] {
-                (dn[o], line[o], sample[o], score[o]) = (c.value, c.line, i32::from(c.sample), c.score);
-            }
-        }
-        self.applied_pairs = candidates.pairs_end;
-        self.lines = candidates.lines;
-    }
-
-    /// Hands out the next tile no later line can reach (after [`StripRaster::finish`]: every
-    /// other tile), in the order they finish, and lets go of its memory; `None` when no tile is
-    /// finished yet (or none is left).
-    pub fn next_finished(&mut self) -> Option<FinishedTile> {
-        if self.done && self.finish_order.is_empty() {
-            // No schedule: every tile at the end, once.
-            self.finish_order = (0..self.dn.tile_count()).map(|t| (-1, t)).collect();
-        }
-        let &(last, t) = self.finish_order.get(self.handed_out)?;
-        if !self.done && (last >= self.applied_pairs || self.lines > self.scheduled_lines) {
-            return None;
-        }
-        self.handed_out += 1;
-        if let Some(o) = self.out.get_mut(t) {
-            *o = true;
-        }
-        let gap = self.gap.take_tile_if_written(t);
-        let cells = self.dn.take_tile_if_written(t).map(|dn| TileCells {
-            dn,
-            glt_line: self.glt_line.take_tile(t),
-            glt_sample: self.glt_sample.take_tile(t),
-            score: self.score.take_tile(t),
-        });
-        let (r0, c0) = self.dn.tile_origin(t);
-        let inside = |o: usize| r0 + o / TILE < self.grid.rows && c0 + o % TILE < self.grid.cols;
-        let line = |o: usize| cells.as_ref().map_or(-1, |c| c.glt_line[o]);
-        for o in 0..TILE * TILE {
-            let gap = gap.as_ref().is_some_and(|g| g[o]);
-            self.holes_out += u64::from(inside(o) && gap && line(o) < 0);
-            self.defined_out += u64::from(inside(o) && line(o) >= 0);
-        }
-        Some(FinishedTile { index: t, cells })
-    }
-
-    /// Memory held by the output tiles, bytes.
-    fn memory_bytes(&self) -> usize {
-        self.dn.allocated_bytes()
-            + self.glt_line.allocated_bytes()
-            + self.glt_sample.allocated_bytes()
-            + self.score.allocated_bytes()
-            + self.gap.allocated_bytes()
-    }
-}
-
-/// A quad of four neighbouring ground points, corners in (line, sample) order 0: (a, s),
-/// 1: (a, s+1), 2: (a+1, s+1), 3: (a+1, s), split along its diagonal 0–2 into the triangles
-/// (0, 1, 2) and (0, 2, 3): the barycentric coordinates of a point from precomputed edge terms
-/// (w1 = (x − x0)·a1 + (y − y0)·b1, w2 = (x − x0)·a2 + (y − y0)·b2, divided by the determinant),
-/// and from them the image coordinate.
-struct Quad {
-    p0: (f64, f64),
-    /// The edge terms of each triangle, and whether it is not degenerate.
-    halves: [[f64; 4]; 2],
-    ok: [bool; 2],
-}
-
-impl Quad {
-    fn new(p0: (f64, f64), p1: (f64, f64), p2: (f64, f64), p3: (f64, f64)) -> Self {
-        let terms = |p1: (f64, f64), p2: (f64, f64)| {
-            let det = (p1.0 - p0.0) * (p2.1 - p0.1) - (p2.0 - p0.0) * (p1.1 - p0.1);
-            let inv = 1.0 / det;
-            ([(p2.1 - p0.1) * inv, -(p2.0 - p0.0) * inv, -(p1.1 - p0.1) * inv, (p1.0 - p0.0) * inv], det.abs() >= 1e-12)
-        };
-        let ((h0, ok0), (h1, ok1)) = (terms(p1, p2), terms(p2, p3));
-        Quad { p0, halves: [h0, h1], ok: [ok0, ok1] }
-    }
-
-    /// The interpolated image coordinate (line, sample offsets, within [0, 1] up to the inside
-    /// test's tolerance) at (x, y), from the first triangle that holds the point.
-    fn image_at(&self, x: f64, y: f64) -> Option<(f64, f64)> {
-        let (dx, dy) = (x - self.p0.0, y - self.p0.1);
-        // Both halves evaluated, then chosen (no branch to mispredict between them).
-        let [a1, b1, a2, b2] = self.halves[0];
-        let [c1, d1, c2, d2] = self.halves[1];
-        let (w1, w2) = (dx * a1 + dy * b1, dx * a2 + dy * b2);
-        let (u1, u2) = (dx * c1 + dy * d1, dx * c2 + dy * d2);
-        let first = self.ok[0] & (1.0 - w1 - w2 >= -1e-9) & (w1 >= -1e-9) & (w2 >= -1e-9);
-        let second = self.ok[1] & (1.0 - u1 - u2 >= -1e-9) & (u1 >= -1e-9) & (u2 >= -1e-9);
-        // Corner image coordinates: (0, 0), (0, 1), (1, 1) in the first half, (0, 0), (1, 1),
-        // (1, 0) in the second.
-        let (tl, ts) = if first { (w2, w1 + w2) } else { (u1 + u2, u1) };
-        (first | second).then_some((tl, ts))
-    }
-}
-
-/// The DN at a fractional image coordinate (line, sample index units, centres at integers)
-/// from a window of consecutive lines; lines outside it clamp to its ends.
-fn resample(window: &[LineData], pixels: usize, resampling: Resampling, fl: f64, fs: f64) -> u16 {
-    let n = pixels as i64;
-    let (first, last) = (window[0].line, window[window.len() - 1].line);
-    let dn_at = |l: i64, s: i64| -> Option<f64> {
-        let s = s.clamp(0, n - 1) as usize;
-        let d = window.get((l.clamp(first, last) - first) as usize)?;
-        Some(f64::from(d.dn[s]))
-    };
-    let value = match resampling {
-        Resampling::Nearest => dn_at(round_nonneg(fl), round_nonneg(fs)),
-        Resampling::Bilinear => {
-            let (l0, s0) = (fl.floor(), fs.floor());
-            let (tl, ts) = (fl - l0, fs - s0);
-            let (l0, s0) = (l0 as i64, s0 as i64);
-            (|| {
-                let a = dn_at(l0, s0)? * (1.0 - ts) + dn_at(l0, s0 + 1)? * ts;
-                let b = dn_at(l0 + 1, s0)? * (1.0 - ts) + dn_at(l0 + 1, s0 + 1)? * ts;
-                Some(a * (1.0 - tl) + b * tl)
-            })()
-        }
-        Resampling::Cubic => {
-            let (l0, s0) = (fl.floor(), fs.floor());
-            let (wl, ws) = (cubic_weights(fl - l0), cubic_weights(fs - s0));
-            let (l0, s0) = (l0 as i64, s0 as i64);
-            (|| {
-                let mut acc = 0.0;
-                for (i, wli) in wl.iter().enumerate() {
-                    let mut row = 0.0;
-                    for (j, wsj) in ws.iter().enumerate() {
-                        row += wsj * dn_at(l0 - 1 + i as i64, s0 - 1 + j as i64)?;
-                    }
-                    acc += wli * row;
-                }
-                Some(acc)
-            })()
-        }
-    };
-    value.map(|v| round_nonneg(v.clamp(1.0, 65535.0)) as u16).unwrap_or(0)
-}
-
 #[cfg(test)]
 mod tests {
+    use super::super::tiled::TILE;
     use super::*;
 
     fn line(y: f64, n: usize) -> Vec<GroundPoint> {
