@@ -84,11 +84,16 @@ impl TapeLayout {
         if rows.is_empty() {
             return Err(GeorefError::NoRows { path: tape_path.to_path_buf(), lines: stamps_s.len() });
         }
-        let utm = match opts.epsg.or(mission_epsg) {
-            Some(e) => Utm::from_epsg(e)?,
-            None => {
+        let zone = |what: &'static str| move |source| GeorefError::Zone { path: tape_path.to_path_buf(), what, source };
+        let utm = match (opts.epsg, mission_epsg) {
+            (Some(e), _) => Utm::from_epsg(e).map_err(zone("the EPSG code asked for (`--epsg`)"))?,
+            (None, Some(e)) => Utm::from_epsg(e).map_err(zone(
+                "metadata record `dovetail.mission`, key `utm_epsg`; correct the record or give `--epsg`",
+            ))?,
+            (None, None) => {
                 let (lat_deg, lon_deg) = mean_position_deg(&stamps_s, &rows, poses)?;
-                Utm::of_point(lat_deg, lon_deg)?
+                Utm::of_point(lat_deg, lon_deg)
+                    .map_err(zone("the mean position of the rows; give the grid with `--epsg`"))?
             }
         };
         let mut row_of_line = vec![None; stamps_s.len()];

@@ -59,6 +59,8 @@ pub enum GeorefError {
     Survey { path: PathBuf, line: usize, detail: String },
     #[error(transparent)]
     Tape(#[from] crate::tape::TapeError),
+    #[error("{path}: {source} ({what})")]
+    Zone { path: PathBuf, what: &'static str, source: crate::geo::UtmError },
     #[error("{path}: no flight row found among {lines} lines")]
     NoRows { path: PathBuf, lines: usize },
     #[error("{what}: {detail}")]

@@ -41,6 +41,12 @@ impl ScannerGeometry {
         }
     }
 
+    /// Whether every pixel's ray points below the body's horizontal plane (a line scanner's
+    /// swath, |θ| < 90° about a boresight that keeps it looking down).
+    pub fn looks_down(&self) -> bool {
+        self.rays_in_body.iter().all(|r| r.z < 0.0)
+    }
+
     /// The look angle θ at continuous sample coordinate `sample` (pixel i spans [i, i + 1),
     /// its centre at i + 0.5), rad.
     pub fn theta_rad(&self, sample: f64) -> f64 {

@@ -118,11 +118,16 @@ impl StripFiles {
     /// Checks that the raster's footprint bound held, and closes the files.
     pub fn finish(self, raster: &StripRaster) -> Result<(), StripsError> {
         if raster.cells.late_cells > 0 {
-            return Err(StripsError::Input(format!(
-                "{} cells fell in strip tiles already written (a line outside its footprint bound); \
-                 this is a dovetail bug: please report it with the tape",
-                raster.cells.late_cells
-            )));
+            return Err(StripsError::Raster {
+                path: self.strip.path().to_path_buf(),
+                detail: format!(
+                    "{} cells fell in strip tiles already written (a line's samples outside the box of \
+                     its edge samples): the scan geometry of the tape's `dovetail.scanner` record is far \
+                     from a line scanner's (correct the record), or this is a dovetail bug: please report it \
+                     with the tape",
+                    raster.cells.late_cells
+                ),
+            });
         }
         self.strip.finish()?;
         self.glt.map_or(Ok(()), |g| g.finish())

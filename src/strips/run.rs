@@ -19,7 +19,7 @@ use super::footprints::Footprints;
 use super::grid::Grid;
 use super::outputs::{retro_figures, write_outputs};
 use super::raster::Resampling;
-use super::writer::{PassTwo, StripWriter};
+use super::writer::{fits_tiff, PassTwo, StripWriter, FOOTPRINT_ADVICE};
 use super::StripsError;
 use crate::georef::layout::open_lines;
 use crate::georef::retro::{Sighting, SightingContext, SightingOptions, SurveyPoint};
@@ -170,6 +170,21 @@ pub fn georeference_tape(
     let tape = open_lines(tape_path)?;
     let recorded = tape.scanner_config()?.clone();
     let scanner = ScannerGeometry::new(&recorded);
+    if !scanner.looks_down() {
+        return Err(StripsError::Raster {
+            path: tape_path.to_path_buf(),
+            detail: format!(
+                "the metadata record `dovetail.scanner` gives rays that do not look down (`pixels` {} × \
+                 `ifov_rad` {} is a swath of {:.1}°, boresight roll {}, pitch {}, yaw {} rad): correct the record",
+                recorded.pixels,
+                recorded.ifov_rad,
+                (f64::from(recorded.pixels) * recorded.ifov_rad).to_degrees(),
+                recorded.boresight_roll_rad,
+                recorded.boresight_pitch_rad,
+                recorded.boresight_yaw_rad
+            ),
+        });
+    }
     let layout = TapeLayout::read(tape_path, &tape, &scanner, poses, &opts.layout_options())?;
     let georef = LineGeoreferencer { scanner: &scanner, terrain, utm: layout.utm };
     let footprints = Footprints::of(&georef, poses, &layout.stamps_s, &layout.rows)?;
@@ -186,13 +201,14 @@ pub fn georeference_tape(
     };
     let corrected = uncorrected.correct(footprints)?;
     let (coverage, coverage_geojson) = analyse(&corrected.footprints.edges, &layout.utm, opts.planned_overlap_m);
-    let grid = shared_grid(&corrected.footprints, layout.utm.epsg(), opts.pixel_m)?;
+    let grid = shared_grid(tape_path, &corrected.footprints, layout.utm.epsg(), opts.pixel_m)?;
     // Pass 2, with the calibrated scanner and stamps where the calibration was taken.
     let (georef, stamps_s) = match &corrected.calibrated {
         Some((scanner, stamps_s)) => (LineGeoreferencer { scanner, ..georef }, stamps_s.as_slice()),
         None => (georef, layout.stamps_s.as_slice()),
     };
     let pass = PassTwo {
+        tape_path,
         georef: &georef,
         poses,
         layout: &layout,
@@ -231,8 +247,23 @@ pub fn georeference_tape(
     })
 }
 
-/// The grid over every row's (corrected) box, a pixel beyond it on every side.
-fn shared_grid(footprints: &Footprints, epsg: u32, px: f64) -> Result<Grid, StripsError> {
+/// The grid over every row's (corrected) box, a pixel beyond it on every side; an error where
+/// no ray met the terrain or the mosaic would not fit a GeoTIFF.
+fn shared_grid(tape_path: &Path, footprints: &Footprints, epsg: u32, px: f64) -> Result<Grid, StripsError> {
     let all = footprints.all();
+    let bad = |detail: String| StripsError::Raster { path: tape_path.to_path_buf(), detail };
+    if !(all[0] <= all[2] && all[1] <= all[3]) {
+        return Err(bad(format!("no ray of any row met the terrain; {FOOTPRINT_ADVICE}")));
+    }
+    // The mosaic: one u16 per cell, in strips.
+    let (cols, rows) = ((all[2] - all[0]) / px + 4.0, (all[3] - all[1]) / px + 4.0);
+    if !fits_tiff(cols * rows * 2.0) {
+        return Err(bad(format!(
+            "the rows' footprint is {:.0} × {:.0} m, {cols:.0} × {rows:.0} cells of {px} m: more than a GeoTIFF \
+             mosaic holds (4 GiB); {FOOTPRINT_ADVICE}",
+            all[2] - all[0],
+            all[3] - all[1]
+        )));
+    }
     Ok(Grid::covering(epsg, px, all[0] - px, all[1] - px, all[2] + px, all[3] + px))
 }

@@ -17,8 +17,18 @@ use super::geotiff::{GeoTiffWriter, RasterShape, SampleType};
 use super::grid::Grid;
 use super::raster::{StripCells, StripRaster};
 use super::run::{GeorefOptions, RowSummary};
+use super::tiled::TILE;
 use super::StripsError;
 use crate::georef::{GroundPoint, LineGeoreferencer, PoseSource, TapeLayout};
+
+/// What to check when a footprint is too large for its files.
+pub const FOOTPRINT_ADVICE: &str = "check the scanner record `dovetail.scanner` (`ifov_rad`, the boresight angles, \
+     `lever_arm_m`), the mission's `terrain_height_m` and the trajectory, or give a larger pixel size";
+
+/// Whether a file of `bytes` pixel data (and its directory) fits a classic TIFF.
+pub fn fits_tiff(bytes: f64) -> bool {
+    bytes + f64::from(1u32 << 20) <= f64::from(u32::MAX)
+}
 
 /// How a row's lines become ground points: the georeferencer, the trajectory, and the row's
 /// alignment correction.
@@ -158,6 +168,8 @@ impl RowWriter {
 
 /// What pass two works on: the layout, the corrected rows and where the strips go.
 pub struct PassTwo<'a> {
+    /// The tape, for the errors.
+    pub tape_path: &'a Path,
     pub georef: &'a LineGeoreferencer<'a>,
     pub poses: &'a dyn PoseSource,
     pub layout: &'a TapeLayout,
@@ -202,8 +214,9 @@ impl<'a> StripWriter<'a> {
         let n = self.pass.georef.scanner.pixels;
         if pixels.len() != n {
             return Err(StripsError::Input(format!(
-                "scan line {line} (stamp {stamp_s:.6} s) has {} samples, the scanner record `dovetail.scanner` \
-                 says {n} (`pixels`); the tape is inconsistent: record it again or correct the record",
+                "{}: scan line {line} (stamp {stamp_s:.6} s) has {} samples, the scanner record \
+                 `dovetail.scanner` says {n} (`pixels`); the tape is inconsistent: correct the record",
+                self.pass.tape_path.display(),
                 pixels.len()
             )));
         }
@@ -223,6 +236,25 @@ impl<'a> StripWriter<'a> {
         let r = &pass.layout.rows[k];
         let b = pass.footprints.boxes[k];
         let w = self.mosaic.grid.window(b[0] - px, b[1] - px, b[2] + px, b[3] + px);
+        // The GLT (two i32 per cell, whole tiles) and the IGM (three f64 per sample) are the
+        // largest files of a row.
+        let glt_bytes = (w.cols.div_ceil(TILE) * TILE) as f64 * (w.rows.div_ceil(TILE) * TILE) as f64 * 8.0;
+        let igm_bytes = scanner.pixels as f64 * r.lines() as f64 * 24.0;
+        if !fits_tiff(glt_bytes) || !fits_tiff(igm_bytes) {
+            return Err(StripsError::Raster {
+                path: pass.tape_path.to_path_buf(),
+                detail: format!(
+                    "row {}: {} lines of {} samples on a footprint of {} × {} cells of {px} m do not fit a \
+                     GeoTIFF (4 GiB); {}",
+                    r.number,
+                    r.lines(),
+                    scanner.pixels,
+                    w.cols,
+                    w.rows,
+                    FOOTPRINT_ADVICE
+                ),
+            });
+        }
         let igm_path = pass.strips_dir.join(format!("row_{:02}.igm.tif", r.number));
         let igm = GeoTiffWriter::create_with_crs(
             &igm_path,

@@ -7,6 +7,7 @@ mod georef;
 mod golden;
 mod ins;
 mod kf;
+mod metadata_fuzz;
 mod pipeline;
 mod plan;
 mod robust;
