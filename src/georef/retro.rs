@@ -192,7 +192,7 @@ impl SightingContext<'_> {
 
     /// The first guess of a blob's disc: the circle through its georeferenced chord ends
     /// (centre east/north, radius, m).
-    fn chord_circle(&self, blob: &Blob) -> Result<Option<((f64, f64), f64)>, GeorefError> {
+    fn chord_circle(&self, blob: &Blob) -> Result<Option<Circle>, GeorefError> {
         let g = self.georef;
         let mut pts = Vec::new();
         for c in &blob.chords {
@@ -209,12 +209,7 @@ impl SightingContext<'_> {
 
     /// The coverage of every sample around a blob as the disc fit sees it (footprint centres
     /// relative to `origin`), and where each footprint is (line, sample, ground geometry).
-    #[allow(clippy::type_complexity)] // two parallel lists, named in the doc; used once
-    fn coverages(
-        &self,
-        blob: &Blob,
-        origin: (f64, f64),
-    ) -> Result<(Vec<FootprintObs>, Vec<(usize, usize, Footprint)>), GeorefError> {
+    fn coverages(&self, blob: &Blob, origin: (f64, f64)) -> Result<(Vec<FootprintObs>, Vec<Placed>), GeorefError> {
         let sat = f64::from(self.georef.scanner.saturation_dn);
         let bright = self.retro_brightness * sat;
         let mut obs = Vec::new();
@@ -332,6 +327,12 @@ impl SightingContext<'_> {
     }
 }
 
+/// A circle: centre (east, north) and radius, m.
+type Circle = ((f64, f64), f64);
+
+/// A footprint and where it is: tape line and sample.
+type Placed = (usize, usize, Footprint);
+
 /// A blob's fitted disc and where its centre is in the grid and the image.
 struct Centre {
     east_m: f64,
@@ -344,7 +345,7 @@ struct Centre {
 
 /// The image coordinates (line, sample) of a ground point from the nearest footprint, solving
 /// across·ds + along·dl = point − footprint centre.
-fn image_coordinate(prints: &[(usize, usize, Footprint)], east_m: f64, north_m: f64) -> Option<(f64, f64)> {
+fn image_coordinate(prints: &[Placed], east_m: f64, north_m: f64) -> Option<(f64, f64)> {
     let (l0, s0, fp) = prints
         .iter()
         .min_by(|a, b| {

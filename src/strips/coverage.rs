@@ -55,6 +55,9 @@ fn interp(track: &[(f64, f64)], u: f64) -> Option<f64> {
     Some(a.1 + (b.1 - a.1) * f)
 }
 
+/// Points along an edge, east and north, m.
+type Polyline = Vec<(f64, f64)>;
+
 /// The pair figures and coverage.geojson text.
 pub fn analyse(rows: &[RowEdges], utm: &Utm, planned_overlap_m: Option<f64>) -> (Vec<PairCoverage>, String) {
     // One along-track axis for the patch: the mean direction of the rows' centre tracks
@@ -77,7 +80,7 @@ pub fn analyse(rows: &[RowEdges], utm: &Utm, planned_overlap_m: Option<f64>) -> 
         v
     };
     // Rows ordered across track; each with its lower (smaller v) and upper edge.
-    let mut order: Vec<(f64, usize, Vec<(f64, f64)>, Vec<(f64, f64)>)> = rows
+    let mut order: Vec<(f64, usize, Polyline, Polyline)> = rows
         .iter()
         .enumerate()
         .filter(|(_, r)| r.left.len() >= 2 && r.right.len() >= 2)

@@ -19,10 +19,13 @@ use crate::support;
 /// Seconds of the sample tape kept: 20 s of transit, the 28.6 s of row 1, and a little turn.
 const KEEP_S: f64 = 55.0;
 
+/// Metadata records by name.
+type Records = BTreeMap<String, BTreeMap<String, String>>;
+
 /// The sample tape's messages of its first [`KEEP_S`] seconds, with their recording times, and
 /// its metadata records; read once.
-fn base() -> &'static (Vec<(Body, u64)>, BTreeMap<String, BTreeMap<String, String>>) {
-    static BASE: OnceLock<(Vec<(Body, u64)>, BTreeMap<String, BTreeMap<String, String>>)> = OnceLock::new();
+fn base() -> &'static (Vec<(Body, u64)>, Records) {
+    static BASE: OnceLock<(Vec<(Body, u64)>, Records)> = OnceLock::new();
     BASE.get_or_init(|| {
         let path = support::repo_file("sample-data/sim/tape.mcap");
         let tape = Tape::open(&path, &ReadOptions { required: vec![], ..ReadOptions::default() }).unwrap();
@@ -41,7 +44,7 @@ fn base() -> &'static (Vec<(Body, u64)>, BTreeMap<String, BTreeMap<String, Strin
 }
 
 /// Writes the base messages under `records` to `path`.
-fn write_tape(path: &Path, records: BTreeMap<String, BTreeMap<String, String>>) {
+fn write_tape(path: &Path, records: Records) {
     let meta = TapeMetadata { records, ..TapeMetadata::default() };
     let mut w = TapeWriter::create(path, &WriterOptions::default(), &meta).unwrap();
     for (body, log_time_ns) in &base().0 {

@@ -84,6 +84,9 @@ pub(super) struct Candidate {
     pub(super) score: f32,
 }
 
+/// The four bands of one tile, borrowed to apply candidates: DN, GLT line and sample, score.
+type TileBands<'a> = (&'a mut [u16], &'a mut [i32], &'a mut [i32], &'a mut [f32]);
+
 impl StripCells {
     /// No cell written yet on `grid`, no schedule.
     pub(super) fn new(grid: Grid) -> Self {
@@ -167,7 +170,7 @@ impl StripCells {
             (&mut self.dn, &mut self.glt_line, &mut self.glt_sample, &mut self.score);
         // The tile of the last candidate (consecutive candidates mostly share one), `None`
         // when it was handed out already.
-        let mut cells: (usize, Option<(&mut [u16], &mut [i32], &mut [i32], &mut [f32])>) = (usize::MAX, None);
+        let mut cells: (usize, Option<TileBands>) = (usize::MAX, None);
         for c in candidates.cells.iter().flatten() {
             let t = c.cell.tile();
             if c.value == 0 {

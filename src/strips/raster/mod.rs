@@ -371,7 +371,8 @@ mod tests {
         };
         let dn = |l: usize| -> Vec<u16> { (0..n).map(|s| (1 + (l * 7 + s * 3) % 4000) as u16).collect() };
         let grid = Grid { epsg: 32613, pixel_m: 1.0, left_m: 0.0, top_m: 0.0, cols: 1900, rows: 2450 };
-        let run = |scheduled: bool, lines: usize| -> (Vec<(usize, Vec<u16>, Vec<i32>)>, usize, u64) {
+        type Tiles = Vec<(usize, Vec<u16>, Vec<i32>)>;
+        let run = |scheduled: bool, lines: usize| -> (Tiles, usize, u64) {
             let mut r = StripRaster::new(grid, n, 0.01, Resampling::Bilinear).unwrap();
             if scheduled {
                 let boxes: Vec<Option<[f64; 4]>> =
