@@ -7,30 +7,38 @@
 //! local ENU, from the scanner origin at the lever arm ([`scanner`]); the ray meets the
 //! terrain ([`terrain`]: flat at an ellipsoidal height or a DEM GeoTIFF, by ray marching in
 //! ECEF with a convergence bound; over flat terrain a closed-form local model per line,
-//! [`flat`]); the ground point is projected to UTM ([`utm`], a Krüger
-//! series checked against PROJ). [`ground`] ties these together per line; [`retro`] finds
-//! the retroreflectors in the lines and turns each sighting into a range and its σ.
+//! [`flat`]); the ground point is projected to UTM (`geo::utm`, a Krüger
+//! series checked against PROJ). [`ground`] ties these together per line. [`layout`] is the one pass over a
+//! tape's lines that finds their stamps, the flight rows ([`rows`]) and the saturated blobs
+//! ([`blobs`]);
+//! [`retro`] turns the blobs into retroreflector sightings, each with a range and its σ
+//! ([`disc`]: the disc fitted to the coverages), and finds the sightings of a tape for the
+//! smoother.
 //! Must not: rasterize (that is `strips/`), read the tape's navigation streams (the trajectory
 //! comes from the smoother or the simulator's truth), or panic on data.
 
 pub mod attitude;
+pub mod blobs;
 pub mod disc;
 pub mod flat;
 pub mod ground;
+pub mod layout;
 pub mod pose;
 pub mod retro;
+pub mod rows;
 pub mod scanner;
 pub mod terrain;
-pub mod utm;
 
 use std::path::PathBuf;
 
 pub use attitude::{enu_from_body_of_euler, euler_of_enu_from_body};
 pub use ground::{GroundPoint, LineGeoreferencer};
+pub use layout::{LayoutOptions, TapeLayout};
 pub use pose::{Pose, PoseSource, TrajectoryTable};
+pub use retro::{find_sightings, SightingOptions};
+pub use rows::{find_rows, RowSpan};
 pub use scanner::ScannerGeometry;
 pub use terrain::{DemTerrain, FlatTerrain, Terrain};
-pub use utm::Utm;
 
 /// What can go wrong while georeferencing.
 #[derive(Debug, thiserror::Error)]
@@ -43,14 +51,18 @@ pub enum GeorefError {
     Trajectory { path: PathBuf, detail: String },
     #[error("time {time_s:.6} s is outside the trajectory ({start_s:.3} s to {end_s:.3} s); give a trajectory covering the scan lines")]
     OutsideTrajectory { time_s: f64, start_s: f64, end_s: f64 },
-    #[error("EPSG:{epsg} is not a WGS 84 / UTM zone (326zz or 327zz)")]
-    NotUtm { epsg: u32 },
-    #[error("the point ({lat_deg:.6}, {lon_deg:.6}) has no UTM zone (polar caps use UPS)")]
-    NoZone { lat_deg: f64, lon_deg: f64 },
+    #[error(transparent)]
+    Utm(#[from] crate::geo::UtmError),
     #[error("{path}: DEM GeoTIFF not usable: {detail}")]
     Dem { path: PathBuf, detail: String },
     #[error("{path}: survey CSV line {line}: {detail}")]
     Survey { path: PathBuf, line: usize, detail: String },
+    #[error(transparent)]
+    Tape(#[from] crate::tape::TapeError),
+    #[error("{path}: {source} ({what})")]
+    Zone { path: PathBuf, what: &'static str, source: crate::geo::UtmError },
+    #[error("{path}: no flight row found among {lines} lines")]
+    NoRows { path: PathBuf, lines: usize },
     #[error("{what}: {detail}")]
     Invalid { what: &'static str, detail: String },
 }

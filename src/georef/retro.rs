@@ -1,12 +1,7 @@
-//! Retroreflector sightings: saturated blobs in the scan lines, their sub-pixel centroid, the
+//! Retroreflector sightings: the sub-pixel centroid of a saturated blob ([`super::blobs`]), the
 //! association with the survey, and the slant range with its σ from the csc/cot model.
 //!
-//! A blob is a set of runs of saturated samples (DN ≥ saturation) connected from line to line.
-//! Each run is a chord of the disc; its ends are placed to sub-pixel precision from the partly
-//! lit neighbours (a neighbour that is not saturated is covered by less than a third, so its
-//! coverage is (DN − background)/(3·(saturation − background)); with no lit neighbour the edge
-//! is put a third of a sample inside the saturated run). The chord ends are georeferenced and a
-//! circle fitted to them (Kåsa's algebraic fit): its centre is the sighting. The fractional line
+//! The chord ends of a blob are georeferenced and a circle fitted to them (Kåsa's algebraic fit): its centre is the sighting. The fractional line
 //! and sample of the centre are the chord-weighted means. The depression angle φ comes from the
 //! ray at that image coordinate with the smoothed attitude, h from the scanner origin's height
 //! above the terrain, R = h csc φ, σ_R by `navaid::retro::slant_range_sigma_m` with σ_h the
@@ -15,12 +10,19 @@
 //! the disc fit's own error RSS'd with `centroid_resolution_ifov` × ifov) and the smoothed
 //! tilt σ. The circle through the chord ends is only the first guess: the sighting is the disc
 //! fitted to the coverages of every sample around the blob ([`super::disc`]).
+//! [`find_sightings`] runs the detection over a whole tape (pass one of [`super::layout`], then
+//! every blob inside a row measured) for the smoother's retroreflector aiding.
 //! Must not: accept a blob narrower than 2 samples, or associate outside the gate.
 
 use std::path::Path;
 
+use super::blobs::{Blob, WINDOW_MARGIN};
+use super::disc::{DiscFit, FootprintObs};
 use super::ground::LineGeoreferencer;
+use super::layout::{open_lines, LayoutOptions, TapeLayout};
 use super::pose::PoseSource;
+use super::scanner::ScannerGeometry;
+use super::terrain::Terrain;
 use super::GeorefError;
 use crate::geo::Geodetic;
 
@@ -68,167 +70,6 @@ pub fn read_survey(path: &Path) -> Result<Vec<SurveyPoint>, GeorefError> {
         });
     }
     Ok(out)
-}
-
-/// A run of saturated samples in one line, with sub-pixel chord ends (continuous sample
-/// coordinates).
-#[derive(Debug, Clone, Copy)]
-struct Chord {
-    line: usize,
-    left: f64,
-    right: f64,
-}
-
-/// Samples kept beyond a run on either side: the partly lit neighbour, then background.
-const WINDOW_MARGIN: usize = 4;
-
-/// The raw DN of one line around a blob: samples `first_sample..first_sample + dn.len()`.
-#[derive(Debug, Clone)]
-struct WindowLine {
-    line: usize,
-    first_sample: usize,
-    dn: Vec<u16>,
-}
-
-impl WindowLine {
-    fn cut(line: usize, dn: &[u16], span: (usize, usize)) -> Self {
-        let a = span.0.saturating_sub(WINDOW_MARGIN);
-        let b = (span.1 + WINDOW_MARGIN).min(dn.len());
-        WindowLine { line, first_sample: a, dn: dn[a..b].to_vec() }
-    }
-}
-
-/// A blob being grown or finished: its chords and the raw samples around it, including the
-/// partly lit line before and after.
-#[derive(Debug, Clone, Default)]
-pub struct Blob {
-    chords: Vec<Chord>,
-    window: Vec<WindowLine>,
-    last_line: usize,
-    last_span: (usize, usize),
-    /// The blob touches the first or last line of a recording: the disc is cut along track.
-    cut: bool,
-}
-
-/// Finds saturated blobs line by line, holding only the blobs still open and the previous line.
-#[derive(Debug, Default)]
-pub struct BlobTracker {
-    open: Vec<Blob>,
-    done: Vec<Blob>,
-    previous: Option<(usize, Vec<u16>)>,
-    saturation_dn: u16,
-}
-
-fn background(dn: &[u16], s: usize, sat: u16) -> f64 {
-    // Median of a few samples beyond the partly lit neighbour, unsaturated only.
-    let mut v: Vec<u16> = (s.saturating_sub(4)..(s + 5).min(dn.len())).map(|i| dn[i]).filter(|&d| d < sat).collect();
-    v.sort_unstable();
-    v.get(v.len() / 2).map(|&d| f64::from(d)).unwrap_or(0.0)
-}
-
-impl Blob {
-    /// The first tape line the blob touches with a saturated run.
-    pub fn first_line(&self) -> usize {
-        self.chords.first().map_or(0, |c| c.line)
-    }
-}
-
-impl BlobTracker {
-    pub fn new(saturation_dn: u16) -> Self {
-        BlobTracker { saturation_dn, ..Default::default() }
-    }
-
-    /// Feeds line `line` (tape line index).
-    pub fn push(&mut self, line: usize, dn: &[u16]) {
-        let sat = self.saturation_dn;
-        let mut s = 0;
-        let mut runs = Vec::new();
-        while s < dn.len() {
-            if dn[s] >= sat {
-                let a = s;
-                while s < dn.len() && dn[s] >= sat {
-                    s += 1;
-                }
-                runs.push((a, s)); // [a, s)
-            } else {
-                s += 1;
-            }
-        }
-        let cover = |i: Option<usize>, away: isize| -> f64 {
-            let Some(i) = i.filter(|&i| i < dn.len()) else { return 1.0 / 3.0 };
-            let far = (i as isize + 2 * away).clamp(0, dn.len() as isize - 1) as usize;
-            let bg = background(dn, far, sat);
-            let f = (f64::from(dn[i]) - bg) / (3.0 * (f64::from(sat) - bg).max(1.0));
-            if f > 0.02 {
-                -f.min(1.0 / 3.0)
-            } else {
-                1.0 / 3.0
-            }
-        };
-        let mut still_open = Vec::new();
-        let mut taken = vec![false; self.open.len()];
-        for &(a, b) in &runs {
-            // Chord ends: positive offsets move inwards, negative outwards (lit neighbour).
-            let left = a as f64 + cover(a.checked_sub(1), -1);
-            let right = b as f64 - cover(Some(b), 1);
-            let chord = Chord { line, left, right };
-            let hit =
-                self.open.iter().enumerate().find(|(k, o)| {
-                    !taken[*k] && o.last_line + 1 == line && a < o.last_span.1 + 1 && o.last_span.0 < b + 1
-                });
-            let mut blob = match hit {
-                Some((k, o)) => {
-                    taken[k] = true;
-                    o.clone()
-                }
-                None => {
-                    let mut blob = Blob::default();
-                    match self.previous.as_ref().filter(|(p, _)| p + 1 == line) {
-                        Some((p, prev)) => blob.window.push(WindowLine::cut(*p, prev, (a, b))),
-                        None => blob.cut = true,
-                    }
-                    blob
-                }
-            };
-            blob.chords.push(chord);
-            blob.window.push(WindowLine::cut(line, dn, (a, b)));
-            blob.last_line = line;
-            blob.last_span = (a, b);
-            still_open.push(blob);
-        }
-        for (k, mut o) in self.open.drain(..).enumerate() {
-            if !taken[k] {
-                if o.last_line + 1 == line {
-                    o.window.push(WindowLine::cut(line, dn, o.last_span));
-                }
-                self.done.push(o);
-            }
-        }
-        self.open = still_open;
-        match self.previous.as_mut() {
-            Some((p, prev)) if prev.len() == dn.len() => {
-                *p = line;
-                prev.copy_from_slice(dn);
-            }
-            _ => self.previous = Some((line, dn.to_vec())),
-        }
-    }
-
-    /// Closes every blob (the recording pauses or ends here) and returns those at least 2
-    /// samples wide that lie whole inside the swath of `pixels` samples and inside the
-    /// recording (a disc cut by the swath edge or the row's first or last line has a biased
-    /// centroid).
-    pub fn finish(&mut self, pixels: usize) -> Vec<Blob> {
-        self.open.iter_mut().for_each(|b| b.cut = true);
-        self.done.append(&mut self.open);
-        self.previous = None;
-        std::mem::take(&mut self.done)
-            .into_iter()
-            .filter(|b| !b.cut)
-            .filter(|b| b.chords.iter().any(|c| c.right - c.left >= 1.3))
-            .filter(|b| b.chords.iter().all(|c| c.left > 1.0 && c.right < pixels as f64 - 1.0))
-            .collect()
-    }
 }
 
 /// One sighting, the row of retro.csv.
@@ -339,8 +180,20 @@ impl SightingContext<'_> {
 
     /// Measures a blob; `None` if it cannot be georeferenced or lies outside the gate.
     pub fn measure(&self, blob: &Blob, row: usize) -> Result<Option<Sighting>, GeorefError> {
+        let Some(((e0, n0), r0)) = self.chord_circle(blob)? else { return Ok(None) };
+        let (obs, prints) = self.coverages(blob, (e0, n0))?;
+        let Some(fit) = super::disc::fit_disc(&obs, [0.0, 0.0], r0) else { return Ok(None) };
+        let (east_m, north_m) = (e0 + fit.centre_m[0], n0 + fit.centre_m[1]);
+        let Some(sp) = self.associate(east_m, north_m) else { return Ok(None) };
+        let Some((line, sample)) = image_coordinate(&prints, east_m, north_m) else { return Ok(None) };
+        let centre = Centre { east_m, north_m, line, sample, fit };
+        self.sighting(&centre, sp, row).map(Some)
+    }
+
+    /// The first guess of a blob's disc: the circle through its georeferenced chord ends
+    /// (centre east/north, radius, m).
+    fn chord_circle(&self, blob: &Blob) -> Result<Option<Circle>, GeorefError> {
         let g = self.georef;
-        // First guess: a circle through the georeferenced chord ends.
         let mut pts = Vec::new();
         for c in &blob.chords {
             let pose = self.poses.pose_at(self.stamps_s[c.line])?;
@@ -351,9 +204,13 @@ impl SightingContext<'_> {
                 }
             }
         }
-        let Some(((e0, n0), r0, _)) = fit_circle(&pts) else { return Ok(None) };
-        // The disc fitted to the coverages of every sample around the blob.
-        let sat = f64::from(g.scanner.saturation_dn);
+        Ok(fit_circle(&pts).map(|(centre, r, _)| (centre, r)))
+    }
+
+    /// The coverage of every sample around a blob as the disc fit sees it (footprint centres
+    /// relative to `origin`), and where each footprint is (line, sample, ground geometry).
+    fn coverages(&self, blob: &Blob, origin: (f64, f64)) -> Result<(Vec<FootprintObs>, Vec<Placed>), GeorefError> {
+        let sat = f64::from(self.georef.scanner.saturation_dn);
         let bright = self.retro_brightness * sat;
         let mut obs = Vec::new();
         let mut prints = Vec::new();
@@ -376,8 +233,8 @@ impl SightingContext<'_> {
                 let span = (bright - bg).max(1.0);
                 let saturated = dn >= sat;
                 let coverage = if saturated { (sat - bg) / span } else { ((dn - bg) / span).max(0.0) };
-                obs.push(crate::georef::disc::FootprintObs {
-                    centre_m: [fp.centre[0] - e0, fp.centre[1] - n0],
+                obs.push(FootprintObs {
+                    centre_m: [fp.centre[0] - origin.0, fp.centre[1] - origin.1],
                     across_m: fp.across,
                     along_m: fp.along,
                     coverage,
@@ -386,10 +243,13 @@ impl SightingContext<'_> {
                 prints.push((w.line, w.first_sample + k, fp));
             }
         }
-        let Some(fit) = crate::georef::disc::fit_disc(&obs, [0.0, 0.0], r0) else { return Ok(None) };
-        let (east_m, north_m) = (e0 + fit.centre_m[0], n0 + fit.centre_m[1]);
-        let Some(sp) = self
-            .survey
+        Ok((obs, prints))
+    }
+
+    /// The surveyed point nearest a fitted centre, with its grid position, if within the gate.
+    fn associate(&self, east_m: f64, north_m: f64) -> Option<(&SurveyPoint, f64, f64)> {
+        let g = self.georef;
+        self.survey
             .iter()
             .map(|sp| {
                 let (e, n) = g.utm.forward(sp.position.lat_deg, sp.position.lon_deg);
@@ -397,29 +257,16 @@ impl SightingContext<'_> {
             })
             .min_by(|a, b| (a.1 - east_m).hypot(a.2 - north_m).total_cmp(&(b.1 - east_m).hypot(b.2 - north_m)))
             .filter(|(_, e, n)| (e - east_m).hypot(n - north_m) <= self.gate_m)
-        else {
-            return Ok(None);
-        };
-        // Image coordinates of the centre: from the nearest footprint, solving
-        // across·ds + along·dl = centre − footprint centre.
-        let Some((l0, s0, fp)) = prints
-            .iter()
-            .min_by(|a, b| {
-                (a.2.centre[0] - east_m)
-                    .hypot(a.2.centre[1] - north_m)
-                    .total_cmp(&(b.2.centre[0] - east_m).hypot(b.2.centre[1] - north_m))
-            })
-            .map(|(l, s, f)| (*l, *s, f))
-        else {
-            return Ok(None);
-        };
-        let basis = nalgebra::Matrix2::new(fp.across[0], fp.along[0], fp.across[1], fp.along[1]);
-        let d = nalgebra::Vector2::new(east_m - fp.centre[0], north_m - fp.centre[1]);
-        let Some(ds_dl) = basis.lu().solve(&d) else { return Ok(None) };
-        let (line, sample) = (l0 as f64 + ds_dl[1], s0 as f64 + 0.5 + ds_dl[0]);
-        let time_s = self.stamp_at(line);
+    }
+
+    /// The sighting of a fitted centre associated with survey point `sp` (and its grid
+    /// position): the depression angle, the csc/cot range and the σ.
+    fn sighting(&self, c: &Centre, sp: (&SurveyPoint, f64, f64), row: usize) -> Result<Sighting, GeorefError> {
+        let g = self.georef;
+        let (east_m, north_m) = (c.east_m, c.north_m);
+        let time_s = self.stamp_at(c.line);
         let pose = self.poses.pose_at(time_s)?;
-        let ray = g.ray(&pose, sample);
+        let ray = g.ray(&pose, c.sample);
         let (lat, lon) = g.utm.inverse(east_m, north_m);
         let terrain_m = g.terrain.height_m(lat, lon).unwrap_or(sp.0.position.height_m);
         // Depression angle of the fitted centre seen from the scanner origin.
@@ -434,8 +281,8 @@ impl SightingContext<'_> {
         // The centroid's standard error towards the nadir point, as an angle at the scanner
         // (dφ/dρ = −sin²φ / h for ground distance ρ from nadir).
         let (oe, on) = g.utm.forward(o.lat_deg, o.lon_deg);
-        let u = crate::georef::disc::unit([east_m - oe, north_m - on]);
-        let sigma_fit_rad = fit.sigma_along_m(u) * phi.sin().powi(2) / h.max(1e-6);
+        let u = super::disc::unit([east_m - oe, north_m - on]);
+        let sigma_fit_rad = c.fit.sigma_along_m(u) * phi.sin().powi(2) / h.max(1e-6);
         let sigma_centroid_rad = sigma_fit_rad.hypot(self.centroid_resolution_ifov * g.scanner.ifov_rad);
         let sigma_phi = sigma_centroid_rad.hypot(pose.sigma_tilt_rad);
         // The resolution floor as a ground distance, for the centre's east/north σ.
@@ -445,12 +292,12 @@ impl SightingContext<'_> {
             .map_err(|e| GeorefError::Invalid { what: "retroreflector range sigma", detail: e.to_string() })?;
         let s_ecef = sp.0.position.to_ecef();
         let survey_range_m = (nalgebra::Vector3::new(s_ecef.x_m, s_ecef.y_m, s_ecef.z_m) - ray.origin_ecef_m).norm();
-        Ok(Some(Sighting {
+        Ok(Sighting {
             id: sp.0.id,
             row,
             time_s,
-            line,
-            sample,
+            line: c.line,
+            sample: c.sample,
             depression_deg: phi.to_degrees(),
             range_m,
             sigma_range_m,
@@ -459,12 +306,136 @@ impl SightingContext<'_> {
             residual_e_m: east_m - sp.1,
             residual_n_m: north_m - sp.2,
             survey_range_m,
-            sigma_e_m: fit.sigma_along_m([1.0, 0.0]).hypot(floor_m),
-            sigma_n_m: fit.sigma_along_m([0.0, 1.0]).hypot(floor_m),
+            sigma_e_m: c.fit.sigma_along_m([1.0, 0.0]).hypot(floor_m),
+            sigma_n_m: c.fit.sigma_along_m([0.0, 1.0]).hypot(floor_m),
             survey_east_m: sp.1,
             survey_north_m: sp.2,
-        }))
+        })
     }
+
+    /// The sightings of the blobs of `layout` that start inside a row, in row and line order.
+    pub fn measure_blobs(&self, layout: &TapeLayout) -> Result<Vec<Sighting>, GeorefError> {
+        let mut sightings: Vec<Sighting> = Vec::new();
+        for b in &layout.blobs {
+            let Some(k) = layout.row_of(b.first_line()) else { continue };
+            if let Some(s) = self.measure(b, layout.rows[k].number)? {
+                sightings.push(s);
+            }
+        }
+        sightings.sort_by(|a, b| a.row.cmp(&b.row).then(a.line.total_cmp(&b.line)));
+        Ok(sightings)
+    }
+}
+
+/// A circle: centre (east, north) and radius, m.
+type Circle = ((f64, f64), f64);
+
+/// A footprint and where it is: tape line and sample.
+type Placed = (usize, usize, Footprint);
+
+/// A blob's fitted disc and where its centre is in the grid and the image.
+struct Centre {
+    east_m: f64,
+    north_m: f64,
+    /// Fractional tape line and sample of the centre.
+    line: f64,
+    sample: f64,
+    fit: DiscFit,
+}
+
+/// The image coordinates (line, sample) of a ground point from the nearest footprint, solving
+/// across·ds + along·dl = point − footprint centre.
+fn image_coordinate(prints: &[Placed], east_m: f64, north_m: f64) -> Option<(f64, f64)> {
+    let (l0, s0, fp) = prints
+        .iter()
+        .min_by(|a, b| {
+            (a.2.centre[0] - east_m)
+                .hypot(a.2.centre[1] - north_m)
+                .total_cmp(&(b.2.centre[0] - east_m).hypot(b.2.centre[1] - north_m))
+        })
+        .map(|(l, s, f)| (*l, *s, f))?;
+    let basis = nalgebra::Matrix2::new(fp.across[0], fp.along[0], fp.across[1], fp.along[1]);
+    let d = nalgebra::Vector2::new(east_m - fp.centre[0], north_m - fp.centre[1]);
+    let ds_dl = basis.lu().solve(&d)?;
+    Some((l0 as f64 + ds_dl[1], s0 as f64 + 0.5 + ds_dl[0]))
+}
+
+/// What finding a tape's sightings needs besides the tape, trajectory, terrain and survey
+/// (the defaults are `dovetail georef`'s).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SightingOptions {
+    /// Rows shorter than this many lines are turn fragments, dropped.
+    pub min_row_lines: usize,
+    /// The EPSG code of the grid (before the mission's).
+    pub epsg: Option<u32>,
+    /// Association gate (horizontal distance to the survey point), m.
+    pub gate_m: f64,
+    /// The trajectory carries vertical and tilt sigmas.
+    pub has_sigmas: bool,
+    /// Radiance of a retroreflector disc as a multiple of the saturation DN.
+    pub retro_brightness: f64,
+    /// Angular resolution of a disc centroid in IFOVs.
+    pub centroid_resolution_ifov: f64,
+}
+
+impl Default for SightingOptions {
+    fn default() -> Self {
+        SightingOptions {
+            min_row_lines: 200,
+            epsg: None,
+            gate_m: 10.0,
+            has_sigmas: true,
+            retro_brightness: 3.0,
+            centroid_resolution_ifov: 1.0 / 40.0,
+        }
+    }
+}
+
+impl SightingOptions {
+    /// What pass one over the tape needs of these.
+    pub fn layout(&self) -> LayoutOptions {
+        LayoutOptions { min_row_lines: self.min_row_lines, epsg: self.epsg }
+    }
+}
+
+impl<'a> SightingContext<'a> {
+    /// The context of the lines stamped `stamps_s` seen through `georef` on `poses`.
+    pub fn new(
+        georef: &'a LineGeoreferencer<'a>,
+        poses: &'a dyn PoseSource,
+        stamps_s: &'a [f64],
+        survey: &'a [SurveyPoint],
+        opts: &SightingOptions,
+    ) -> Self {
+        SightingContext {
+            georef,
+            poses,
+            stamps_s,
+            survey,
+            gate_m: opts.gate_m,
+            has_sigmas: opts.has_sigmas,
+            retro_brightness: opts.retro_brightness,
+            centroid_resolution_ifov: opts.centroid_resolution_ifov,
+        }
+    }
+}
+
+/// The retroreflector sightings of a tape seen with `poses`, without writing anything (the
+/// detection of `strips::georeference_tape`: same rows, blobs, gate and σ), and the tape's
+/// scanner.
+pub fn find_sightings(
+    tape_path: &Path,
+    poses: &dyn PoseSource,
+    terrain: &dyn Terrain,
+    survey: &[SurveyPoint],
+    opts: &SightingOptions,
+) -> Result<(Vec<Sighting>, ScannerGeometry), GeorefError> {
+    let tape = open_lines(tape_path)?;
+    let scanner = ScannerGeometry::new(tape.scanner_config()?);
+    let layout = TapeLayout::read(tape_path, &tape, &scanner, poses, &opts.layout())?;
+    let georef = LineGeoreferencer { scanner: &scanner, terrain, utm: layout.utm };
+    let sightings = SightingContext::new(&georef, poses, &layout.stamps_s, survey, opts).measure_blobs(&layout)?;
+    Ok((sightings, scanner))
 }
 
 /// retro.csv per outputs.md.
@@ -497,7 +468,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn circle_fit_and_blob_runs() {
+    fn circle_fit() {
         let pts: Vec<(f64, f64)> = (0..8)
             .map(|k| {
                 let a = k as f64 * 0.7;
@@ -506,18 +477,5 @@ mod tests {
             .collect();
         let ((x, y), r, rms) = fit_circle(&pts).unwrap();
         assert!((x - 10.0).abs() < 1e-9 && (y + 5.0).abs() < 1e-9 && (r - 1.75).abs() < 1e-9 && rms < 1e-9);
-        let mut t = BlobTracker::new(4000);
-        let bg = vec![1000u16; 20];
-        t.push(0, &bg);
-        let mut l = bg.clone();
-        l[8..11].fill(4000);
-        t.push(1, &l);
-        t.push(2, &l);
-        t.push(3, &bg);
-        let blobs = t.finish(20);
-        assert_eq!(blobs.len(), 1);
-        assert_eq!(blobs[0].chords.len(), 2);
-        // No lit neighbours: the chord is put a third of a sample inside [8, 11).
-        assert!((blobs[0].chords[0].left - 8.0 - 1.0 / 3.0).abs() < 1e-12);
     }
 }
