@@ -14,6 +14,8 @@ use dovetail::sim::{simulate, Scenario};
 mod hour_flight;
 use hour_flight::{PLAN, SCENARIO};
 
+// The library's errors are large values on purpose (see src/lib.rs).
+#[allow(clippy::result_large_err)]
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let check = args.iter().any(|a| a == "--check");

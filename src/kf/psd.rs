@@ -69,7 +69,7 @@ pub fn welch(x: &[C64], dt_s: f64, nperseg: usize, onesided: bool) -> Result<Wel
         let p: Vec<f64> = (0..=last)
             .map(|k| {
                 let v = acc[k] * scale;
-                if k == 0 || (nperseg % 2 == 0 && k == last) {
+                if k == 0 || (nperseg.is_multiple_of(2) && k == last) {
                     v
                 } else {
                     2.0 * v

@@ -87,7 +87,7 @@ pub struct WaypointLoad {
 /// the plan before it, or joins it when that plan has only 2.
 pub fn plan_sizes(count: usize, per_plan: usize) -> Vec<usize> {
     let mut sizes = vec![per_plan; count / per_plan];
-    if count % per_plan > 0 {
+    if !count.is_multiple_of(per_plan) {
         sizes.push(count % per_plan);
     }
     let n = sizes.len();

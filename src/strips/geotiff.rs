@@ -423,7 +423,7 @@ impl GeoTiffWriter {
     /// Appends whole rows (pixel-interleaved samples).
     pub fn write_rows<T: Sample>(&mut self, samples: &[T]) -> Result<(), StripsError> {
         let bytes = samples.len() as u64 * u64::from(self.ty.bytes());
-        if T::TYPE != self.ty || bytes % self.row_bytes != 0 || bytes / self.row_bytes > self.rows_left {
+        if T::TYPE != self.ty || !bytes.is_multiple_of(self.row_bytes) || bytes / self.row_bytes > self.rows_left {
             return Err(StripsError::Raster {
                 path: self.path.clone(),
                 detail: "rows of the wrong type or length, or more rows than the image holds".into(),

@@ -36,7 +36,7 @@ pub const BRIEFING_TILT_ARCMIN: [(Navaid, [f64; 6]); 3] = [
 pub const BRIEFING_NO_FIX_TILT_ARCMIN: f64 = 2.8;
 
 fn interval_label(t: u32) -> String {
-    if t % 60 == 0 {
+    if t.is_multiple_of(60) {
         format!("{} min", t / 60)
     } else {
         format!("{t} s")

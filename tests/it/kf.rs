@@ -52,6 +52,8 @@ fn discretize(k: usize, method: &str) -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
 }
 
 #[test]
+// The closed form's digits as the briefing's package printed them (20 significant digits).
+#[allow(clippy::excessive_precision)]
 fn case1_three_methods_match_the_closed_form_digits() {
     let (d, o) = (1.1664341666855889566, 0.16643416668558895655);
     let phi = vec![vec![d, -o, o], vec![-o, d, -o], vec![o, -o, d]];
@@ -65,6 +67,8 @@ fn case1_three_methods_match_the_closed_form_digits() {
 }
 
 #[test]
+// The digits as the briefing's package printed them (20 significant digits).
+#[allow(clippy::excessive_precision)]
 fn case2_transition_and_process_noise_digits() {
     let phi = vec![
         vec![-0.066368401897595156391, -0.14474928102301249266],

@@ -1,5 +1,8 @@
 //! The integration tests: one binary, a module per area (STYLE.md).
 
+// The library's errors are large values on purpose (see src/lib.rs); the tests return them.
+#![allow(clippy::result_large_err)]
+
 mod support;
 
 mod external;

@@ -184,9 +184,6 @@ fn write_flight(dir: &Path, fl: &Flight) -> [f64; 3] {
     let tau = 300.0;
     let mut gm = [0.0f64; 3];
     let sig = [sh, sh, sv];
-    for s in &mut gm {
-        *s = 0.0;
-    }
     for (k, gmk) in gm.iter_mut().enumerate() {
         *gmk = sig[k] * 0.25f64.sqrt() * rng.sample::<f64, _>(StandardNormal);
     }
@@ -200,11 +197,11 @@ fn write_flight(dir: &Path, fl: &Flight) -> [f64; 3] {
         let imu = Imu {
             header: Header::at(t, "imu"),
             orientation: Quaternion { x: q.i, y: q.j, z: q.k, w: q.w },
-            angular_velocity: v(e.r.transpose() * V3::new(0.0, 0.0, heading_at(m as f64 / RATE_HZ).1 * -1.0)),
+            angular_velocity: v(e.r.transpose() * V3::new(0.0, 0.0, -heading_at(m as f64 / RATE_HZ).1)),
             linear_acceleration: v(f_body),
             ..Default::default()
         };
-        w.write(&Body::Imu(imu.into())).unwrap();
+        w.write(&Body::Imu(imu)).unwrap();
         let fix = NavSatFix {
             header: Header::at(t, "imu"),
             latitude: (e.lat + x[LAT]).to_degrees(),
@@ -212,12 +209,12 @@ fn write_flight(dir: &Path, fl: &Flight) -> [f64; 3] {
             altitude: e.h + x[HEIGHT],
             ..Default::default()
         };
-        w.write(&Body::InsFix(fix.into())).unwrap();
+        w.write(&Body::InsFix(fix)).unwrap();
         let vel = TwistStamped {
             header: Header::at(t, "enu"),
             twist: Twist { linear: v(e.v + V3::new(x[VE], x[VN], x[VU])), ..Default::default() },
         };
-        w.write(&Body::InsVelocity(vel.into())).unwrap();
+        w.write(&Body::InsVelocity(vel)).unwrap();
         let [r0, p0, h0] = euler_rad(&r_ins);
         let d = |a: f64, b: f64| ((a - b).to_degrees() + 180.0).rem_euclid(360.0) - 180.0;
         for (s, dv) in ins_err.iter_mut().zip([d(r0, e.roll), d(p0, 0.0), d(h0, e.heading)]) {
@@ -273,7 +270,7 @@ fn write_flight(dir: &Path, fl: &Flight) -> [f64; 3] {
                 position_covariance: cov,
                 position_covariance_type: 2,
             };
-            w.write(&Body::GnssFix(fix.into())).unwrap();
+            w.write(&Body::GnssFix(fix)).unwrap();
         }
     }
     w.finish().unwrap();
@@ -713,7 +710,8 @@ fn tape_with_gnss_record(path: &Path, gnss_record: Option<&[(&str, &str)]>) {
 fn a_tape_without_a_valid_lever_arm_is_refused_unless_the_user_gives_one() {
     // Issue 16 item 4: taking a missing lever arm as 0 moves every position by it.
     let dir = tempfile::tempdir().unwrap();
-    let cases: [(&str, Option<&[(&str, &str)]>); 2] = [
+    type Record<'a> = Option<&'a [(&'a str, &'a str)]>;
+    let cases: [(&str, Record); 2] = [
         ("none.mcap", None),
         (
             "malformed.mcap",

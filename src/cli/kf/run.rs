@@ -90,7 +90,7 @@ fn run_t<T: Scalar>(a: &RunArgs, m: &Model) -> Result<i32> {
     let filtering = || format!("filtering {}", a.measurements.display());
     // The run is stored only where a later pass needs it: the smoother, the sawtooth.
     let run = if a.smooth || a.sawtooth.is_some() {
-        Some(forward(&d, &s.x0, &p0, &table.rows).with_context(filtering)?)
+        Some(forward(&d, &s.x0, p0, &table.rows).with_context(filtering)?)
     } else {
         None
     };
@@ -105,7 +105,7 @@ fn run_t<T: Scalar>(a: &RunArgs, m: &Model) -> Result<i32> {
         (Some(run), true) => Some(smooth(&d, run)?),
         _ => None,
     };
-    let stream = RunJson { d: &d, x0: &s.x0, p0: &p0, z: &table.rows, smoothed: smoothed.as_deref() };
+    let stream = RunJson { d: &d, x0: &s.x0, p0, z: &table.rows, smoothed: smoothed.as_deref() };
     if a.common.emit_json_stream(&stream)? {
         return Ok(exit::SUCCESS);
     }
@@ -117,7 +117,7 @@ fn run_t<T: Scalar>(a: &RunArgs, m: &Model) -> Result<i32> {
             run.load_into(Stored::Filtered, run.len() - 1, &mut last);
             nis.extend_from_slice(&run.nis);
         }
-        None => forward_each(&d, &s.x0, &p0, &table.rows, |_, _, post, n| {
+        None => forward_each(&d, &s.x0, p0, &table.rows, |_, _, post, n| {
             nis.push(n);
             last.clone_from(post);
         })

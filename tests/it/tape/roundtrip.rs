@@ -66,10 +66,12 @@ fn topics_a_recorder_renamed_are_found_by_type_but_fixes_never_for_one_another()
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("renamed.mcap");
     let flight = Flight { seconds: 2.0, ..Flight::default() };
-    let mut topics = dovetail::tape::TopicNames::default();
-    topics.imu = "/novatel/imu".into();
-    topics.ins_fix = "/novatel/fix".into();
-    topics.scanner_line = "/cam/line".into();
+    let mut topics = dovetail::tape::TopicNames {
+        imu: "/novatel/imu".into(),
+        ins_fix: "/novatel/fix".into(),
+        scanner_line: "/cam/line".into(),
+        ..Default::default()
+    };
     flight.write(&path, &WriterOptions { topics: topics.clone(), ..WriterOptions::default() });
     let (tape, read, problems) = read_all(&path, &ReadOptions::default());
     assert!(problems.is_empty());
