@@ -15,17 +15,17 @@ pub fn choice<T: crate::choice::Choice + Clone + Send + Sync>() -> impl clap::bu
         .map(|name| T::from_name(&name).expect("clap accepts only the listed names"))
 }
 
-pub mod compare;
-pub mod georef;
-pub mod ins;
-pub mod inspect;
-pub mod kf;
-pub mod plan;
-pub mod process;
-pub mod run;
-pub mod simulate;
-pub mod slurm;
-pub mod study;
+pub(crate) mod compare;
+pub(crate) mod georef;
+pub(crate) mod ins;
+pub(crate) mod inspect;
+pub(crate) mod kf;
+pub(crate) mod plan;
+pub(crate) mod process;
+pub(crate) mod run;
+pub(crate) mod simulate;
+pub(crate) mod slurm;
+pub(crate) mod study;
 
 #[derive(Debug, Parser)]
 #[command(

@@ -7,7 +7,7 @@
 //! names that carry frames and units, and checks them against PROJ (see the tests).
 //! Must not: project onto a map grid other than UTM, know about survey plans, or take angles in radians at its public boundary without saying so.
 
-pub mod utm;
+pub(crate) mod utm;
 
 use serde::{Deserialize, Serialize};
 

@@ -59,9 +59,9 @@ fn residual(o: &FootprintObs, p: &Vector3<f64>) -> f64 {
 #[derive(Debug, Clone)]
 pub struct DiscFit {
     pub centre_m: [f64; 2],
+    // The fitted radius and misfit are the fit's diagnostics: the tests and Debug read them.
+    #[cfg_attr(not(test), allow(dead_code))]
     pub radius_m: f64,
-    /// RMS coverage misfit.
-    pub rms: f64,
     normal: Cholesky<f64, nalgebra::U3>,
     variance: f64,
 }
@@ -137,8 +137,7 @@ pub fn fit_disc(obs: &[FootprintObs], centre_m: [f64; 2], radius_m: f64) -> Opti
     let normal = (jtj + Matrix3::identity() * ridge).cholesky()?;
     let dof = (obs.len() as f64 - 3.0).max(1.0);
     let variance = c / dof;
-    let rms = (c / obs.len() as f64).sqrt();
-    Some(DiscFit { centre_m: [p[0], p[1]], radius_m: p[2], rms, normal, variance })
+    Some(DiscFit { centre_m: [p[0], p[1]], radius_m: p[2], normal, variance })
 }
 
 /// The unit vector of a horizontal direction, or east when it has no length.

@@ -35,9 +35,9 @@ pub struct FlatPatch {
     /// R_enu_from_ecef at the foot point (ENU at F; the same axes as at the origin above it).
     pub enu_from_ecef: Matrix3<f64>,
     /// Height of the scanner origin above the terrain, m.
+    // Read by the tests' ray intersection (`intersect`) and Debug.
+    #[cfg_attr(not(test), allow(dead_code))]
     pub origin_height_m: f64,
-    /// Terrain height (ellipsoidal), m.
-    pub terrain_height_m: f64,
     /// The foot point F in ECEF, m.
     foot_ecef_m: Vector3<f64>,
     /// 1/(2(N + h)) and 1/(2(M + h)), 1/m: the surface's drop per x² and y².
@@ -71,7 +71,6 @@ impl FlatPatch {
         let mut patch = FlatPatch {
             enu_from_ecef: ecef_from_local.transpose(),
             origin_height_m: origin.height_m - terrain_height_m,
-            terrain_height_m,
             foot_ecef_m: foot,
             drop_per_east2: 0.5 / (prime_vertical_m + terrain_height_m),
             drop_per_north2: 0.5 / (meridian_m + terrain_height_m),
@@ -107,6 +106,7 @@ impl FlatPatch {
 
     /// The hit of a ray from the origin along the unit direction `dir_enu` (ENU at F), or `None`
     /// when the modelled surface is missed or the hit lies beyond [`REACH_M`].
+    #[cfg(test)]
     pub fn intersect(&self, dir_enu: &Vector3<f64>) -> Option<PatchHit> {
         self.intersect_from(&Vector3::new(0.0, 0.0, self.origin_height_m), dir_enu)
     }

@@ -17,17 +17,17 @@
 //! Must not: rasterize (that is `strips/`), read the tape's navigation streams (the trajectory
 //! comes from the smoother or the simulator's truth), or panic on data.
 
-pub mod attitude;
-pub mod blobs;
-pub mod disc;
-pub mod flat;
-pub mod ground;
-pub mod layout;
-pub mod pose;
+pub(crate) mod attitude;
+pub(crate) mod blobs;
+pub(crate) mod disc;
+pub(crate) mod flat;
+pub(crate) mod ground;
+pub(crate) mod layout;
+pub(crate) mod pose;
 pub mod retro;
-pub mod rows;
-pub mod scanner;
-pub mod terrain;
+pub(crate) mod rows;
+pub(crate) mod scanner;
+pub(crate) mod terrain;
 
 use std::path::PathBuf;
 

@@ -6,19 +6,19 @@
 //! cases. Everything is generic over real and complex scalars ([`scalar::Scalar`]).
 //! Must not: read files other than model and measurement files, or print (the CLI does that).
 
-pub mod definite;
+pub(crate) mod definite;
 pub mod discretize;
 pub mod expm;
 pub mod filter;
 pub mod linalg;
-pub mod lyapunov;
+pub(crate) mod lyapunov;
 pub mod model;
-pub mod psd;
-pub mod rank;
-pub mod scalar;
-pub mod simulate;
-pub mod spectrum;
-pub mod validate;
+pub(crate) mod psd;
+pub(crate) mod rank;
+pub(crate) mod scalar;
+pub(crate) mod simulate;
+pub(crate) mod spectrum;
+pub(crate) mod validate;
 
 /// Errors of the toolkit's numerics.
 #[derive(Debug, thiserror::Error)]

@@ -16,7 +16,6 @@ use serde::Serialize;
 
 use super::linalg::{adjoint, congruence, lu_solve};
 use super::scalar::C64;
-use super::spectrum::to_c64;
 use super::KfError;
 
 /// A Welch estimate of one series.
@@ -113,11 +112,6 @@ fn resolvent_sandwich(a: &DMatrix<C64>, q: &DMatrix<C64>) -> Result<DMatrix<C64>
     let y = lu_solve(a, q)
         .map_err(|_| KfError::Method("spectrum: resolvent singular (a pole on the frequency axis)".into()))?;
     lu_solve(a, &adjoint(&y)).map_err(|_| KfError::Method("spectrum: resolvent singular".into()))
-}
-
-/// Real-valued helper: a real matrix as complex.
-pub fn complexify(a: &DMatrix<f64>) -> DMatrix<C64> {
-    to_c64(a)
 }
 
 /// Mean of estimate and theory over octave bands [f, 2f) from `f_start` up to `f_stop`;

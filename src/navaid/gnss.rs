@@ -8,13 +8,6 @@
 
 use super::{check, isotropic, FixCovNeM2, NavaidError};
 
-/// Standard GPS, 30 ft.
-pub const GPS_SIGMA_M: f64 = 30.0 * 0.3048;
-/// Real-time differential GPS.
-pub const DGPS_REALTIME_SIGMA_M: f64 = 5.0;
-/// Post-processed differential GPS, the worse end of 5–12 cm.
-pub const DGPS_POSTPROCESSED_SIGMA_M: f64 = 0.12;
-
 /// A GNSS fix covariance of 1σ `sigma_m` per horizontal axis.
 ///
 /// # Units

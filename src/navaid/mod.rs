@@ -6,9 +6,9 @@
 //! `ins::model::position_h`. Must not: know about the INS states beyond that layout, or choose
 //! when fixes happen (the study does).
 
-pub mod gnss;
-pub mod retro;
-pub mod vordme;
+pub(crate) mod gnss;
+pub(crate) mod retro;
+pub(crate) mod vordme;
 
 use nalgebra::Matrix2;
 

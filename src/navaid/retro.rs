@@ -14,7 +14,7 @@
 //! σ_R² ≈ 2σ_h² at φ = 45° is used. The georeferencing stage reuses [`slant_range_sigma_m`].
 //! Must not: assume a geometry the caller did not give.
 
-use super::{check, isotropic, FixCovNeM2, NavaidError};
+use super::{check, NavaidError};
 
 /// Slant range R = h csc φ.
 ///
@@ -69,11 +69,6 @@ impl RetroGeometry {
     /// σ_R from the csc/cot model with the effective angle error, m.
     pub fn sigma_range_m(&self) -> Result<f64, NavaidError> {
         slant_range_sigma_m(self.height_m, self.depression_rad, self.sigma_height_m, self.sigma_depression_rad())
-    }
-
-    /// The fix covariance: isotropic, σ_R per horizontal axis, m².
-    pub fn fix_cov_ne_m2(&self) -> Result<FixCovNeM2, NavaidError> {
-        Ok(isotropic(self.sigma_range_m()?))
     }
 }
 

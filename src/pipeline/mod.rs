@@ -11,9 +11,9 @@
 pub mod batch;
 pub mod config;
 pub mod lock;
-pub mod manifest;
+pub(crate) mod manifest;
 pub mod slurm;
-pub mod stages;
+pub(crate) mod stages;
 
 use std::path::PathBuf;
 

@@ -12,14 +12,14 @@
 //! (summary, JSON, CSV) and `map.rs` (GeoJSON, KML).
 //! Must not: print or exit (the CLI does), or read anything but the plan file.
 
-pub mod budget;
-pub mod file;
-pub mod map;
-pub mod markers;
-pub mod output;
-pub mod rows;
-pub mod validate;
-pub mod waypoints;
+pub(crate) mod budget;
+pub(crate) mod file;
+pub(crate) mod map;
+pub(crate) mod markers;
+pub(crate) mod output;
+pub(crate) mod rows;
+pub(crate) mod validate;
+pub(crate) mod waypoints;
 
 use std::path::Path;
 

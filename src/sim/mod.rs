@@ -19,17 +19,17 @@
 //! depend on the number of threads. Must not: use an unseeded generator, read tapes, or hold a
 //! whole tape in memory.
 
-pub mod gnss;
-pub mod imu;
+pub(crate) mod gnss;
+pub(crate) mod imu;
 pub mod ins_error;
 pub mod ins_source;
-pub mod motion;
-pub mod path;
+pub(crate) mod motion;
+pub(crate) mod path;
 pub mod run;
 pub mod scanner;
 pub mod scenario;
-pub mod scene;
-pub mod sections;
+pub(crate) mod scene;
+pub(crate) mod sections;
 pub mod strapdown;
 
 use std::path::PathBuf;

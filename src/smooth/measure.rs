@@ -29,13 +29,8 @@ pub enum Aiding<'a> {
 }
 
 impl Aiding<'_> {
-    pub fn kind(&self) -> Kind {
-        match self {
-            Aiding::Gnss(_) => Kind::Gnss,
-            Aiding::Retro(_) => Kind::Retro,
-        }
-    }
-
+    /// The measurement's stamp (the merged list is checked against it in the tests).
+    #[cfg(test)]
     pub fn stamp(&self) -> UtcNs {
         match self {
             Aiding::Gnss(f) => f.t,

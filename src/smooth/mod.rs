@@ -16,20 +16,20 @@
 //! Must not: parse command lines (that is `cli/process.rs`) or feed corrections back into the
 //! INS (the error state is open loop: the recorded trajectory is the linearization point).
 
-pub mod aid;
-pub mod backward;
-pub mod forward;
+pub(crate) mod aid;
+pub(crate) mod backward;
+pub(crate) mod forward;
 pub mod ingest;
-pub mod inputs;
-pub mod measure;
+pub(crate) mod inputs;
+pub(crate) mod measure;
 pub mod model;
-pub mod output;
-pub mod report;
-pub mod run;
-pub mod sightings;
+pub(crate) mod output;
+pub(crate) mod report;
+pub(crate) mod run;
+pub(crate) mod sightings;
 pub mod solution;
 pub mod truth;
-pub mod tune;
+pub(crate) mod tune;
 
 use std::path::PathBuf;
 

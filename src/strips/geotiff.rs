@@ -479,7 +479,8 @@ impl Drop for GeoTiffWriter {
     }
 }
 
-/// Writes a whole single- or multi-band raster at once.
+/// Writes a whole single- or multi-band raster at once (the tests' reference writer).
+#[cfg(test)]
 pub fn write_raster<T: Sample>(
     path: &Path,
     width: u32,

@@ -11,18 +11,18 @@
 //! Must not: fill holes, resample a sample twice, or hold a whole row of raw lines in memory.
 
 pub mod align;
-pub mod calibrate;
-pub mod correct;
-pub mod correlate;
-pub mod coverage;
-pub mod files;
-pub mod footprints;
-pub mod geotiff;
-pub mod grid;
+pub(crate) mod calibrate;
+pub(crate) mod correct;
+pub(crate) mod correlate;
+pub(crate) mod coverage;
+pub(crate) mod files;
+pub(crate) mod footprints;
+pub(crate) mod geotiff;
+pub(crate) mod grid;
 pub mod outputs;
-pub mod raster;
-pub mod run;
-pub mod tiled;
+pub(crate) mod raster;
+pub(crate) mod run;
+pub(crate) mod tiled;
 pub mod writer;
 
 use std::path::PathBuf;

@@ -5,11 +5,11 @@
 //! `config` reads the study file, `mission` builds the trajectory, `covariance` propagates P,
 //! `run` runs the cases, `report` writes tables and plots. Must not: print (the CLI does).
 
-pub mod config;
-pub mod covariance;
-pub mod mission;
+pub(crate) mod config;
+pub(crate) mod covariance;
+pub(crate) mod mission;
 pub mod report;
-pub mod run;
+pub(crate) mod run;
 
 pub use config::StudyConfig;
 pub use run::{run_study, CaseResult, Navaid, StudyResults};

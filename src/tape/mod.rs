@@ -10,18 +10,18 @@
 
 pub mod cdr;
 mod cdr_le;
-pub mod error;
-pub mod inspect;
+pub(crate) mod error;
+pub(crate) mod inspect;
 mod merge;
 pub mod metadata;
-pub mod msg;
-pub mod reader;
+pub(crate) mod msg;
+pub(crate) mod reader;
 mod scan;
-pub mod schema;
-pub mod stream;
+pub(crate) mod schema;
+pub(crate) mod stream;
 mod summary;
-pub mod topics;
-pub mod writer;
+pub(crate) mod topics;
+pub(crate) mod writer;
 
 pub use error::{fmt_stamp, TapeError, TapeProblem};
 pub use metadata::{GnssConfig, MissionConfig, ScannerConfig, TapeMetadata};

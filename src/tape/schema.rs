@@ -33,7 +33,6 @@ struct Field {
 /// A parsed `ros2msg` schema: the top-level fields and the nested definitions by `pkg/Type`.
 #[derive(Debug, Clone)]
 pub struct MsgDefinition {
-    name: String,
     fields: Vec<Field>,
     nested: BTreeMap<String, Vec<Field>>,
 }
@@ -128,12 +127,7 @@ impl MsgDefinition {
                 nested.insert(ty.clone(), parsed);
             }
         }
-        Ok(MsgDefinition { name, fields, nested })
-    }
-
-    /// The type name, normalized to `pkg/Type`.
-    pub fn name(&self) -> &str {
-        &self.name
+        Ok(MsgDefinition { fields, nested })
     }
 
     /// Every leaf field in CDR order as (`a.b.c`, `type` with array suffix).

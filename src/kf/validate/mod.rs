@@ -18,7 +18,7 @@ mod spectral;
 use serde::Serialize;
 use serde_json::Value;
 
-pub use cases::{case_model, CASE_FILES};
+pub use cases::case_model;
 
 /// One cell of the coverage matrix.
 #[derive(Debug, Clone, Serialize)]

@@ -32,7 +32,7 @@ mod kernel;
 
 use crate::georef::GroundPoint;
 use cells::{Candidate, Candidates};
-pub use cells::{FinishedTile, StripCells, TileCells};
+pub use cells::{FinishedTile, StripCells};
 pub use kernel::Resampling;
 use kernel::{resample, Quad};
 
