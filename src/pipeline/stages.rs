@@ -100,21 +100,15 @@ fn georef(p: &Pipeline, tape: &Path, work: &Path) -> Result<(StageOutcome, Geore
         None => Vec::new(),
     };
     let resampling = p.config.grid.resampling_kernel().unwrap_or_default(); // checked when the pipeline was loaded
-    let opts = GeorefOptions { pixel_m: p.config.grid.pixel_size_m, resampling, ..GeorefOptions::default() };
+    let opts = GeorefOptions {
+        pixel_m: p.config.grid.pixel_size_m,
+        resampling,
+        write_strips: p.config.outputs.strips,
+        write_mosaic: p.config.outputs.mosaic,
+        ..GeorefOptions::default()
+    };
     let mut summary =
         georeference_tape(tape, &poses, terrain.as_ref(), &survey, work, &opts).map_err(stage_err(tape, "georef"))?;
-    if !p.config.outputs.mosaic {
-        for name in ["mosaic.tif", "mosaic.vrt"] {
-            let path = work.join(name);
-            if path.is_file() {
-                std::fs::remove_file(&path).map_err(PipelineError::io(&path))?;
-            }
-        }
-    }
-    if !p.config.outputs.strips {
-        let path = work.join("strips");
-        std::fs::remove_dir_all(&path).map_err(PipelineError::io(&path))?;
-    }
     summary.seconds = None;
     // Keys in alphabetical order, as in report.json.
     let sorted = serde_json::to_value(&summary).map_err(|e| PipelineError::io(work)(std::io::Error::other(e)))?;

@@ -33,7 +33,10 @@ impl Mosaic {
 
 /// A row's strip GeoTIFF (and GLT) written tile by tile as the raster finishes the tiles.
 pub struct StripFiles {
-    strip: GeoTiffWriter,
+    /// The strip's file (named in errors whether or not it is written).
+    strip_path: std::path::PathBuf,
+    /// `None` when the strips are not among the outputs: the tiles still go into the mosaic.
+    strip: Option<GeoTiffWriter>,
     glt: Option<GeoTiffWriter>,
     window: Grid,
     /// The bytes of a tile where no sample fell, for the strip and the GLT.
@@ -45,16 +48,24 @@ pub struct StripFiles {
 }
 
 impl StripFiles {
-    pub fn create(strip: &Path, glt: Option<&Path>, window: Grid) -> Result<Self, StripsError> {
+    /// The files of a row; with `write` false none is created (the cells only reach the
+    /// mosaic).
+    pub fn create(strip: &Path, glt: Option<&Path>, window: Grid, write: bool) -> Result<Self, StripsError> {
         let (w, h, geo, tile) = (window.cols as u32, window.rows as u32, window.georef(), TILE as u32);
+        let glt = glt.filter(|_| write);
         Ok(StripFiles {
-            strip: GeoTiffWriter::create_tiled(
-                strip,
-                RasterShape::new(w, h, 1, SampleType::U16),
-                Some(&geo),
-                Some("0"),
-                tile,
-            )?,
+            strip_path: strip.to_path_buf(),
+            strip: write
+                .then(|| {
+                    GeoTiffWriter::create_tiled(
+                        strip,
+                        RasterShape::new(w, h, 1, SampleType::U16),
+                        Some(&geo),
+                        Some("0"),
+                        tile,
+                    )
+                })
+                .transpose()?,
             glt: glt
                 .map(|p| {
                     GeoTiffWriter::create_tiled(
@@ -81,13 +92,17 @@ impl StripFiles {
         let tiles_across = w.cols.div_ceil(TILE);
         while let Some(t) = raster.next_finished() {
             let Some(cells) = t.cells else {
-                self.strip.write_tile_bytes(t.index, &self.nodata_dn)?;
+                if let Some(s) = self.strip.as_mut() {
+                    s.write_tile_bytes(t.index, &self.nodata_dn)?;
+                }
                 if let Some(g) = self.glt.as_mut() {
                     g.write_tile_bytes(t.index, &self.nodata_glt)?;
                 }
                 continue;
             };
-            self.strip.write_tile(t.index, &cells.dn)?;
+            if let Some(s) = self.strip.as_mut() {
+                s.write_tile(t.index, &cells.dn)?;
+            }
             if let Some(g) = self.glt.as_mut() {
                 self.glt_buf.clear();
                 self.glt_buf.extend(cells.glt_line.iter().zip(cells.glt_sample.iter()).flat_map(|(l, s)| [*l, *s]));
@@ -119,7 +134,7 @@ impl StripFiles {
     pub fn finish(self, raster: &StripRaster) -> Result<(), StripsError> {
         if raster.cells.late_cells > 0 {
             return Err(StripsError::Raster {
-                path: self.strip.path().to_path_buf(),
+                path: self.strip_path.clone(),
                 detail: format!(
                     "{} cells fell in strip tiles already written (a line's samples outside the box of \
                      its edge samples): the scan geometry of the tape's `dovetail.scanner` record is far \
@@ -129,7 +144,9 @@ impl StripFiles {
                 ),
             });
         }
-        self.strip.finish()?;
+        if let Some(s) = self.strip {
+            s.finish()?;
+        }
         self.glt.map_or(Ok(()), |g| g.finish())
     }
 }

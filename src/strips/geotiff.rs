@@ -382,11 +382,6 @@ impl GeoTiffWriter {
         })
     }
 
-    /// The file's final name.
-    pub fn path(&self) -> &Path {
-        &self.path
-    }
-
     /// Writes tile `index` (`tile` × `tile` pixel-interleaved samples, rows beyond the image
     /// padding) of a tiled file; each tile exactly once.
     pub fn write_tile<T: Sample>(&mut self, index: usize, samples: &[T]) -> Result<(), StripsError> {

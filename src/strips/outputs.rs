@@ -15,15 +15,18 @@ use super::StripsError;
 use crate::export::atomic::write_atomic;
 use crate::georef::retro::{retro_csv, Sighting};
 
-/// Writes mosaic.tif, mosaic.vrt, coverage.geojson and retro.csv into `out`.
+/// Writes mosaic.tif and mosaic.vrt (when the mosaic is among the outputs), coverage.geojson and
+/// retro.csv into `out`.
 pub fn write_outputs(
     out: &Path,
-    mosaic: &Mosaic,
+    mosaic: Option<&Mosaic>,
     coverage_geojson: &str,
     sightings: &[Sighting],
 ) -> Result<(), StripsError> {
-    write_tiled(&out.join("mosaic.tif"), &mosaic.grid, &[&mosaic.dn], "0")?;
-    write_vrt(&out.join("mosaic.vrt"), &mosaic.grid)?;
+    if let Some(mosaic) = mosaic {
+        write_tiled(&out.join("mosaic.tif"), &mosaic.grid, &[&mosaic.dn], "0")?;
+        write_vrt(&out.join("mosaic.vrt"), &mosaic.grid)?;
+    }
     write_file(&out.join("coverage.geojson"), coverage_geojson)?;
     write_file(&out.join("retro.csv"), &retro_csv(sightings))
 }

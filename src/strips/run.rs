@@ -54,6 +54,11 @@ pub struct GeorefOptions {
     /// boresight and stamp-delay calibration, or whichever the evidence favours
     /// ([`super::calibrate::choose`]).
     pub model: AlignModel,
+    /// Write the strips (`strips/row_NN.tif`, `.glt.tif`, `.igm.tif`); without them the rows
+    /// still reach the mosaic and the figures.
+    pub write_strips: bool,
+    /// Write `mosaic.tif` and `mosaic.vrt`.
+    pub write_mosaic: bool,
 }
 
 /// The correction model of the alignment.
@@ -90,6 +95,8 @@ impl Default for GeorefOptions {
             planned_overlap_m: None,
             centroid_resolution_ifov: 1.0 / 40.0,
             model: AlignModel::Auto,
+            write_strips: true,
+            write_mosaic: true,
         }
     }
 }
@@ -226,7 +233,7 @@ pub fn georeference_tape(
         strips.push_line(m.seq as usize, line.pixels, m.stamp.as_secs_f64())?;
     }
     let (rows, mosaic) = strips.finish()?;
-    write_outputs(out, &mosaic, &coverage_geojson, &sightings)?;
+    write_outputs(out, opts.write_mosaic.then_some(&mosaic), &coverage_geojson, &sightings)?;
     let (retro_rms_horizontal_m, retro_normalized_range_rms) = retro_figures(&sightings);
     Ok(GeorefSummary {
         epsg: layout.utm.epsg(),

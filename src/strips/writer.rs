@@ -96,7 +96,8 @@ struct RowWriter {
     k: usize,
     raster: StripRaster,
     files: StripFiles,
-    igm: GeoTiffWriter,
+    /// `None` when the strips are not among the outputs.
+    igm: Option<GeoTiffWriter>,
     /// The lines held: tape line index and DN.
     block: Vec<(usize, Vec<u16>)>,
     missed: u64,
@@ -116,7 +117,9 @@ impl RowWriter {
         for p in ground {
             igm.extend_from_slice(&[p.east_m, p.north_m, p.height_m]);
         }
-        self.igm.write_rows(&igm)?;
+        if let Some(w) = self.igm.as_mut() {
+            w.write_rows(&igm)?;
+        }
         self.missed += ground.iter().filter(|p| !p.is_hit()).count() as u64;
         Ok(())
     }
@@ -145,7 +148,9 @@ impl RowWriter {
         let holes = self.raster.finish();
         self.files.put(&mut self.raster.cells, Some(mosaic))?;
         let (r, w) = (&layout.rows[self.k], self.raster.grid);
-        self.igm.finish()?;
+        if let Some(w) = self.igm {
+            w.finish()?;
+        }
         let overlap_correlation = summarize(&self.files.shifts);
         let shift = overlap_correlation
             .as_ref()
@@ -256,11 +261,16 @@ impl<'a> StripWriter<'a> {
             });
         }
         let igm_path = pass.strips_dir.join(format!("row_{:02}.igm.tif", r.number));
-        let igm = GeoTiffWriter::create_with_crs(
-            &igm_path,
-            RasterShape::new(scanner.pixels as u32, r.lines() as u32, 3, SampleType::F64),
-            pass.georef.utm.epsg(),
-        )?;
+        let write = pass.opts.write_strips;
+        let igm = write
+            .then(|| {
+                GeoTiffWriter::create_with_crs(
+                    &igm_path,
+                    RasterShape::new(scanner.pixels as u32, r.lines() as u32, 3, SampleType::F64),
+                    pass.georef.utm.epsg(),
+                )
+            })
+            .transpose()?;
         let mut raster = StripRaster::new(w, scanner.pixels, scanner.ifov_rad, pass.opts.resampling)?;
         raster.schedule(&corrected_boxes(&pass.footprints.line_boxes[r.first_line..r.end_line], &pass.corrections[k]));
         let name = format!("row_{:02}", r.number);
@@ -268,6 +278,7 @@ impl<'a> StripWriter<'a> {
             &pass.strips_dir.join(format!("{name}.tif")),
             Some(&pass.strips_dir.join(format!("{name}.glt.tif"))),
             w,
+            write,
         )?;
         Ok(RowWriter {
             k,
@@ -313,7 +324,7 @@ pub fn rasterize_row(
     let mut raster = StripRaster::new(window, scanner.pixels, scanner.ifov_rad, opts.resampling)?;
     let boxes = rays.georef.line_boxes(rays.poses, stamps_s)?;
     raster.schedule(&corrected_boxes(&boxes, rays.correction));
-    let mut files = StripFiles::create(path, None, window)?;
+    let mut files = StripFiles::create(path, None, window, true)?;
     let block = opts.block_lines.max(1);
     let mut peak_bytes = 0;
     let mut dn = dn.into_iter();
