@@ -20,6 +20,7 @@ use sha2::{Digest, Sha256};
 use super::backward::BackwardStats;
 use super::forward::{Innovation, Mismatch};
 use super::run::Smoothed;
+use super::solution::Pose;
 use super::truth::Comparison;
 use super::tune::Tuning;
 use super::SmoothError;
@@ -37,6 +38,8 @@ pub struct ProcessReport {
     pub model_mismatch: Vec<Mismatch>,
     pub self_tuning: Option<Tuning>,
     pub initial_sigma: InitialSigma,
+    /// RMS and maximum of the smoothed solution's 1σ (position and attitude) over its epochs.
+    pub smoothed_sigma: SmoothedSigma,
     pub vertical_inputs: Option<VerticalInputs>,
     pub consistency: Consistency,
     pub innovations: InnovationStats,
@@ -50,6 +53,30 @@ pub struct ProcessReport {
     /// Wall-clock seconds of each step; left out of byte-reproducible outputs (pipelines).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub timings_s: Option<Timings>,
+    /// The smoothed track, thinned, for the report's map; not in report.json.
+    #[serde(skip)]
+    pub track: Vec<TrackPoint>,
+}
+
+/// One point of the smoothed track (geodetic, WGS-84).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackPoint {
+    pub time_s: f64,
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+}
+
+/// RMS and maximum over the epochs of the smoothed 1σ: horizontal (√(σe² + σn²)), up, each
+/// attitude angle (roll, pitch, heading).
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct SmoothedSigma {
+    pub epochs: usize,
+    pub horizontal_rms_m: f64,
+    pub horizontal_max_m: f64,
+    pub up_rms_m: f64,
+    pub up_max_m: f64,
+    pub attitude_rms_rph_rad: [f64; 3],
+    pub attitude_max_rph_rad: [f64; 3],
 }
 
 /// An input file: its path (its name alone in reproducible outputs), size and SHA-256.
@@ -244,6 +271,51 @@ impl From<&BackwardStats> for Consistency {
                 "separation: |x_filtered - x_smoothed| against sqrt(P_filtered - P_smoothed), position and psi states",
         }
     }
+}
+
+impl SmoothedSigma {
+    /// The figures of the solution's poses (`sigma_enu_m`, `sigma_rph_rad`); non-finite σ are
+    /// left out, as are all of an empty solution's (then every figure is NaN, `null` in JSON).
+    pub fn of(poses: &[Pose]) -> Self {
+        let mut acc = [(0.0f64, f64::NEG_INFINITY, 0usize); 5];
+        for p in poses {
+            let [e, n, u] = p.sigma_enu_m;
+            let values = [e.hypot(n), u, p.sigma_rph_rad[0], p.sigma_rph_rad[1], p.sigma_rph_rad[2]];
+            for (a, v) in acc.iter_mut().zip(values) {
+                if v.is_finite() {
+                    *a = (a.0 + v * v, a.1.max(v), a.2 + 1);
+                }
+            }
+        }
+        let rms = |k: usize| if acc[k].2 == 0 { f64::NAN } else { (acc[k].0 / acc[k].2 as f64).sqrt() };
+        let max = |k: usize| if acc[k].2 == 0 { f64::NAN } else { acc[k].1 };
+        SmoothedSigma {
+            epochs: poses.len(),
+            horizontal_rms_m: rms(0),
+            horizontal_max_m: max(0),
+            up_rms_m: rms(1),
+            up_max_m: max(1),
+            attitude_rms_rph_rad: [rms(2), rms(3), rms(4)],
+            attitude_max_rph_rad: [max(2), max(3), max(4)],
+        }
+    }
+}
+
+/// At most `max` points of the smoothed track (every k-th, and the last).
+pub fn track(poses: &[Pose], max: usize) -> Vec<TrackPoint> {
+    let point = |p: &Pose| TrackPoint {
+        time_s: p.t.as_secs_f64(),
+        lat_deg: p.lat_rad.to_degrees(),
+        lon_deg: p.lon_rad.to_degrees(),
+    };
+    let k = poses.len().div_ceil(max.max(1)).max(1);
+    let mut out: Vec<TrackPoint> = poses.iter().step_by(k).map(point).collect();
+    if let Some(last) = poses.last() {
+        if (poses.len() - 1) % k != 0 {
+            out.push(point(last));
+        }
+    }
+    out
 }
 
 /// SHA-256 of a file, hex.

@@ -15,13 +15,16 @@ use super::forward::{self, ForwardRun};
 use super::ingest::{GnssFix, GnssSetup, Ingested, InsEpoch};
 use super::model::System;
 use super::report::{
-    innovation_stats, plots, sha256_file, truth_plots, ConfigUsed, Consistency, Counts, Gap, Gating, InitialSigma,
-    InputFile, Inputs, Nees, ProcessReport, Rejected, Timings, TruthReport, VerticalInputs,
+    innovation_stats, plots, sha256_file, track, truth_plots, ConfigUsed, Consistency, Counts, Gap, Gating, InitialSigma,
+    InputFile, Inputs, Nees, ProcessReport, Rejected, SmoothedSigma, Timings, TruthReport, VerticalInputs,
 };
 use super::solution::{correct, Solution};
 use super::truth::{compare, nees, Table};
 use super::{chi2_quantile, output, ProcessConfig, SmoothError};
 use crate::export::plot::Figure;
+
+/// Points of the smoothed track kept for the report's map (a 1 px step on a 1000 px map).
+const TRACK_POINTS: usize = 1000;
 
 /// What `dovetail process` was asked to do.
 #[derive(Debug, Clone)]
@@ -251,6 +254,7 @@ pub fn process(options: &ProcessOptions) -> Result<Outcome, SmoothError> {
         model_mismatch: sm.forward.mismatches.clone(),
         self_tuning: sm.tuning.clone(),
         initial_sigma: initial_sigma(&sm.forward.initial_sigma, &ing.epochs[0]),
+        smoothed_sigma: SmoothedSigma::of(&sm.solution.poses),
         vertical_inputs: sm.forward.vertical_inputs.map(|(h, v, trend)| VerticalInputs {
             max_abs_height_m: h,
             max_abs_vertical_velocity_mps: v,
@@ -270,6 +274,7 @@ pub fn process(options: &ProcessOptions) -> Result<Outcome, SmoothError> {
             filter_and_smoother: t_smooth,
             total: start.elapsed().as_secs_f64(),
         }),
+        track: track(&sm.solution.poses, TRACK_POINTS),
     };
     Ok(Outcome { report, figures, warnings, data_loss })
 }

@@ -35,9 +35,10 @@ fn without_timings(name: &str, bytes: Vec<u8>) -> Vec<u8> {
             serde_json::to_vec(&v).unwrap()
         }
         "report.html" => {
+            // The page's `<section id="timings">…</section>` (export::report), nothing else.
             let text = String::from_utf8(bytes).unwrap();
-            let Some(start) = text.find("<h2>Timings</h2>") else { return text.into_bytes() };
-            let end = start + text[start..].find("</pre>").expect("the timings block ends");
+            let Some(start) = text.find("<section id=\"timings\">") else { return text.into_bytes() };
+            let end = start + text[start..].find("</section>").expect("the timings section ends");
             format!("{}{}", &text[..start], &text[end..]).into_bytes()
         }
         _ => bytes,
