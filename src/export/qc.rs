@@ -13,7 +13,7 @@ use crate::smooth::report::ProcessReport;
 use crate::strips::GeorefSummary;
 
 /// How a figure came out against its limits.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Verdict {
     Pass,

@@ -1,7 +1,7 @@
 //! Running a pipeline over its tapes: per tape, decide from the manifest whether it is up to
 //! date, else run the chain in a hidden work folder and rename the finished folder into place;
 //! tapes in parallel (rayon) within the memory budget; then the batch summary
-//! (`summary.json`, `index.html`). A run killed at any moment leaves only hidden work folders,
+//! (`summary.json`, `index.html`, the run appended to `.history.jsonl`). A run killed at any moment leaves only hidden work folders,
 //! which the next run removes before it resumes.
 //! Must not: let one tape's failure stop the others, or report success when a tape failed.
 
@@ -13,6 +13,8 @@ use serde::Serialize;
 use serde_json::json;
 
 use super::config::Pipeline;
+use super::history::{self, RunRecord};
+use super::index::{self, TapeFigures};
 use super::lock::{acquire, OutputLock};
 use super::manifest::{bytes_sha256, file_sha256, output_hashes, Manifest};
 use super::stages::{run_chain, STAGES};
@@ -306,49 +308,57 @@ pub fn summarize(p: &Pipeline) -> Result<BatchResult, PipelineError> {
     Ok(batch)
 }
 
-/// `summary.json` and `index.html`. A skipped tape counts as processed in the summary (its
-/// outputs are current), so a rerun's summary is byte-identical to the first run's.
+/// `summary.json` and `index.html`, each written only when its bytes change, and the run
+/// appended to the folder's log (`pipeline::history`). A skipped tape counts as processed in
+/// the summary (its outputs are current), so a rerun's summary is byte-identical to the first
+/// run's; its figures are read back from the tape's folder either way.
 fn write_summary(p: &Pipeline, b: &BatchResult) -> Result<(), PipelineError> {
+    let figures: Vec<TapeFigures> = b
+        .tapes
+        .iter()
+        .map(|t| if t.status == Status::Failed { TapeFigures::default() } else { TapeFigures::read(&p.out_dir.join(&t.id)) })
+        .collect();
     let tapes: Vec<serde_json::Value> = b
         .tapes
         .iter()
-        .map(|t| {
+        .zip(&figures)
+        .map(|(t, f)| {
             let ok = t.status != Status::Failed;
             let reason = if ok { None } else { t.reason.clone() };
-            json!({"id": t.id, "tape": Path::new(&t.tape).file_name().map(|n| n.to_string_lossy().into_owned()), "ok": ok, "reason": reason, "data_loss": t.data_loss, "folder": if ok { Some(&t.id) } else { None }})
+            json!({"id": t.id, "tape": Path::new(&t.tape).file_name().map(|n| n.to_string_lossy().into_owned()), "ok": ok, "reason": reason, "data_loss": t.data_loss, "folder": if ok { Some(&t.id) } else { None },
+                "sigma_horizontal_rms_m": f.sigma_horizontal_rms_m, "fixes_rejected": f.fixes_rejected, "verdicts": f.verdicts})
         })
         .collect();
     let failed = b.tapes.iter().filter(|t| t.status == Status::Failed).count();
     let with_loss = b.tapes.iter().filter(|t| !t.data_loss.is_empty()).count();
-    let v = json!({"pipeline": b.pipeline, "stages": b.stages, "dovetail_version": env!("CARGO_PKG_VERSION"), "tapes": tapes, "failed": failed, "with_data_loss": with_loss});
-    write_json(&p.out_dir.join("summary.json"), &v)?;
-    let mut html = format!(
-        "<!doctype html>\n<html><head><meta charset=\"utf-8\"><title>{name}</title>\n<style>body{{font-family:sans-serif;margin:2em}}td,th{{padding:.3em .8em;border-bottom:1px solid #ddd;text-align:left}}.bad{{color:#b00}}</style></head><body>\n<h1>{name}</h1>\n<p>{n} tapes, {failed} failed, {with_loss} with data loss. Stages: {stages}.</p>\n<table><tr><th>tape</th><th>status</th><th>data loss</th><th>outputs</th></tr>\n",
-        name = html_escape(&b.pipeline),
-        n = b.tapes.len(),
-        stages = b.stages.join(" → ")
-    );
-    for t in &b.tapes {
-        let ok = t.status != Status::Failed;
-        let status = if ok {
-            "ok".to_string()
-        } else {
-            format!("<span class=\"bad\">failed: {}</span>", html_escape(t.reason.as_deref().unwrap_or("")))
-        };
-        let report = if p.config.outputs.report { "report.html" } else { "ingest.json" };
-        let link =
-            if ok { format!("<a href=\"{0}/{report}\">{0}/{report}</a>", html_escape(&t.id)) } else { String::new() };
-        html.push_str(&format!(
-            "<tr><td>{}</td><td>{status}</td><td>{}</td><td>{link}</td></tr>\n",
-            html_escape(&t.id),
-            html_escape(&t.data_loss.join("; "))
-        ));
-    }
-    html.push_str("</table>\n</body></html>\n");
-    let path = p.out_dir.join("index.html");
-    write_atomic(&path, html.as_bytes()).map_err(PipelineError::io(&path))
+    let median = history::median(figures.iter().filter_map(|f| f.sigma_horizontal_rms_m));
+    let v = json!({"pipeline": b.pipeline, "stages": b.stages, "dovetail_version": env!("CARGO_PKG_VERSION"), "tapes": tapes, "failed": failed, "with_data_loss": with_loss, "median_sigma_horizontal_rms_m": median});
+    let mut summary = serde_json::to_string_pretty(&v)
+        .map_err(|e| PipelineError::io(&p.out_dir.join("summary.json"))(std::io::Error::other(e)))?;
+    summary.push('\n');
+    write_if_changed(&p.out_dir.join("summary.json"), summary.as_bytes())?;
+    let current = RunRecord {
+        finished_utc: crate::time::UtcNs::now().to_rfc3339(),
+        pipeline: b.pipeline.clone(),
+        dovetail_version: env!("CARGO_PKG_VERSION").to_string(),
+        summary_sha256: bytes_sha256(summary.as_bytes()),
+        tapes: b.tapes.len(),
+        failed,
+        with_data_loss: with_loss,
+        median_sigma_horizontal_rms_m: median,
+    };
+    let trend = history::trend(&history::read(&p.out_dir), &current.summary_sha256);
+    let report = if p.config.outputs.report { "report.html" } else { "ingest.json" };
+    let html = index::page(b, &figures, &current, &trend, report);
+    write_if_changed(&p.out_dir.join("index.html"), html.as_bytes())?;
+    history::append(&p.out_dir, &current)
 }
 
-fn html_escape(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+/// Writes `bytes` to `path` (atomically) unless the file already holds exactly them: a rerun
+/// that changes nothing leaves the file untouched.
+fn write_if_changed(path: &Path, bytes: &[u8]) -> Result<(), PipelineError> {
+    if std::fs::read(path).is_ok_and(|old| old == bytes) {
+        return Ok(());
+    }
+    write_atomic(path, bytes).map_err(PipelineError::io(path))
 }

@@ -4,12 +4,15 @@
 //!
 //! `config` reads and checks pipeline files; `manifest` hashes inputs, parameters and outputs
 //! and decides what is up to date; `lock` keeps two runs off one output folder; `stages` is the
-//! per-tape chain; `batch` runs many tapes and writes the summary; `slurm` writes job arrays.
+//! per-tape chain; `batch` runs many tapes and writes the summary, `index` its index.html and
+//! `history` the log of runs the index compares against; `slurm` writes job arrays.
 //! Must not: leave a half-written output visible (a tape's outputs appear all at once, by
 //! renaming its finished folder into place).
 
 pub mod batch;
 pub mod config;
+pub mod history;
+pub mod index;
 pub mod lock;
 pub mod manifest;
 pub mod slurm;

@@ -20,8 +20,9 @@ use sha2::{Digest, Sha256};
 
 use super::support;
 
-/// Files that carry the run's pid or wall time, not its results.
-const NOT_OUTPUTS: [&str; 1] = [".dovetail.lock"];
+/// Files that carry the run's pid or wall time, not its results: the lock, and the batch's log
+/// of runs (pipeline::history).
+const NOT_OUTPUTS: [&str; 2] = [".dovetail.lock", ".history.jsonl"];
 
 /// The report's `timings_s` (wall-clock seconds of each step) taken out: the one part of an
 /// output that is not a result.

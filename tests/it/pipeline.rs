@@ -105,10 +105,11 @@ fn tree(dir: &Path) -> BTreeMap<String, Vec<u8>> {
     out
 }
 
-/// Output trees compared without the lock file (it records its holder's pid).
+/// Output trees compared without the lock file (it records its holder's pid) and the log of
+/// runs (`.history.jsonl`: when each run finished).
 fn outputs(dir: &Path) -> Tree {
     let mut t = tree(dir);
-    t.retain(|k, _| !k.ends_with(".lock"));
+    t.retain(|k, _| !k.ends_with(".lock") && k != dovetail::pipeline::history::FILE);
     Tree(t)
 }
 
