@@ -2,6 +2,7 @@
 
 mod support;
 
+mod browser;
 mod external;
 mod georef;
 mod golden;
