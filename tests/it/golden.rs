@@ -20,8 +20,9 @@ use sha2::{Digest, Sha256};
 
 use super::support;
 
-/// Files that carry the run's pid or wall time, not its results.
-const NOT_OUTPUTS: [&str; 1] = [".dovetail.lock"];
+/// Files that carry the run's pid or wall time, not its results: the lock, and the batch's log
+/// of runs (pipeline::history).
+const NOT_OUTPUTS: [&str; 2] = [".dovetail.lock", ".history.jsonl"];
 
 /// The report's `timings_s` (wall-clock seconds of each step) taken out: the one part of an
 /// output that is not a result.
@@ -35,9 +36,10 @@ fn without_timings(name: &str, bytes: Vec<u8>) -> Vec<u8> {
             serde_json::to_vec(&v).unwrap()
         }
         "report.html" => {
+            // The page's `<section id="timings">…</section>` (export::report), nothing else.
             let text = String::from_utf8(bytes).unwrap();
-            let Some(start) = text.find("<h2>Timings</h2>") else { return text.into_bytes() };
-            let end = start + text[start..].find("</pre>").expect("the timings block ends");
+            let Some(start) = text.find("<section id=\"timings\">") else { return text.into_bytes() };
+            let end = start + text[start..].find("</section>").expect("the timings section ends");
             format!("{}{}", &text[..start], &text[end..]).into_bytes()
         }
         _ => bytes,

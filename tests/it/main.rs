@@ -5,6 +5,7 @@
 
 mod support;
 
+mod browser;
 mod external;
 mod georef;
 mod golden;
