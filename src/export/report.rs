@@ -154,9 +154,9 @@ fn html(report: &TapeReport, figures: &[Figure]) -> Result<String, String> {
     out.push_str(".</figcaption></figure>\n<h2 id=\"plots\">Plots</h2>\n");
     for f in figures {
         let drawing = svg(&f.plot, PLOT_SIZE.0, PLOT_SIZE.1, SVG_POINTS).map_err(|e| e.to_string())?;
-        let _ = write!(
+        let _ = writeln!(
             out,
-            "<figure>{drawing}<figcaption>{} (also {}).</figcaption></figure>\n",
+            "<figure>{drawing}<figcaption>{} (also {}).</figcaption></figure>",
             esc(&f.caption),
             esc(f.file)
         );

@@ -26,7 +26,16 @@ fn triple(v: &[f64]) -> String {
 pub fn trajectory(r: &ProcessReport) -> String {
     let t0 = r.track.first().map_or(0.0, |p| p.time_s);
     let mut out = String::new();
-    h3(&mut out, "Counts");
+    counts_sigma_gaps(&mut out, r, t0);
+    mismatches_tuning(&mut out, r, t0);
+    consistency_truth_retro(&mut out, r, t0);
+    config_inputs(&mut out, r);
+    out
+}
+
+/// Counts, the smoothed 1σ and the GNSS gaps.
+fn counts_sigma_gaps(out: &mut String, r: &ProcessReport, t0: f64) {
+    h3(out, "Counts");
     let n = &r.counts;
     let mut rows = vec![
         ("INS epochs", Cell::int(n.epochs)),
@@ -42,7 +51,7 @@ pub fn trajectory(r: &ProcessReport) -> String {
     rows.push(("messages read per stream", Cell::text(messages.join(", "))));
     out.push_str(&pairs(rows));
 
-    h3(&mut out, "Smoothed 1σ");
+    h3(out, "Smoothed 1σ");
     let s = &r.smoothed_sigma;
     let deg = |v: [f64; 3]| triple(&v.map(f64::to_degrees));
     out.push_str(&table(
@@ -59,7 +68,7 @@ pub fn trajectory(r: &ProcessReport) -> String {
         ],
     ));
 
-    h3(&mut out, &format!("GNSS gaps ({})", r.gaps.len()));
+    h3(out, &format!("GNSS gaps ({})", r.gaps.len()));
     if r.gaps.is_empty() {
         out.push_str("<p>None longer than the gap threshold.</p>\n");
     } else {
@@ -78,7 +87,7 @@ pub fn trajectory(r: &ProcessReport) -> String {
     }
 
     h3(
-        &mut out,
+        out,
         &format!(
             "Fixes rejected by the χ² gate ({}; gate NIS {})",
             r.gating.rejected.len(),
@@ -105,8 +114,11 @@ pub fn trajectory(r: &ProcessReport) -> String {
             rows,
         ));
     }
+}
 
-    h3(&mut out, &format!("Model mismatches ({})", r.model_mismatch.len()));
+/// The model mismatches and the self-tuning.
+fn mismatches_tuning(out: &mut String, r: &ProcessReport, t0: f64) {
+    h3(out, &format!("Model mismatches ({})", r.model_mismatch.len()));
     if !r.model_mismatch.is_empty() {
         let rows = r
             .model_mismatch
@@ -137,7 +149,7 @@ pub fn trajectory(r: &ProcessReport) -> String {
     }
 
     if let Some(t) = &r.self_tuning {
-        h3(&mut out, "Self-tuning");
+        h3(out, "Self-tuning");
         let rows = t
             .parameters
             .iter()
@@ -163,8 +175,11 @@ pub fn trajectory(r: &ProcessReport) -> String {
             esc(t.note)
         );
     }
+}
 
-    h3(&mut out, "Consistency and innovations");
+/// Consistency and innovations, the truth comparison and the retroreflector aiding.
+fn consistency_truth_retro(out: &mut String, r: &ProcessReport, t0: f64) {
+    h3(out, "Consistency and innovations");
     let k = &r.consistency;
     let i = &r.innovations;
     out.push_str(&pairs(vec![
@@ -182,7 +197,7 @@ pub fn trajectory(r: &ProcessReport) -> String {
     let _ = writeln!(out, "<p class=\"sub\">{}</p>", esc(k.note));
 
     if let Some(t) = &r.truth {
-        h3(&mut out, "Against truth");
+        h3(out, "Against truth");
         let c = &t.comparison;
         let rows = t
             .components
@@ -213,7 +228,7 @@ pub fn trajectory(r: &ProcessReport) -> String {
     }
 
     if let Some(a) = &r.retro_aiding {
-        h3(&mut out, "Retroreflector aiding");
+        h3(out, "Retroreflector aiding");
         out.push_str(&pairs(vec![
             ("sightings", Cell::int(a.sightings)),
             ("applied / rejected / unusable", Cell::text(format!("{} / {} / {}", a.applied, a.rejected, a.unusable))),
@@ -253,8 +268,11 @@ pub fn trajectory(r: &ProcessReport) -> String {
             .collect();
         out.push_str(&table(None, &["target", "time, s", "innovation N / E, m", "σ N / E, m", "NIS", ""], rows));
     }
+}
 
-    h3(&mut out, "Configuration of the final pass");
+/// The configuration of the final pass and the inputs.
+fn config_inputs(out: &mut String, r: &ProcessReport) {
+    h3(out, "Configuration of the final pass");
     let c = &r.config;
     out.push_str(&pairs(vec![
         ("states", Cell::int(c.states)),
@@ -296,7 +314,7 @@ pub fn trajectory(r: &ProcessReport) -> String {
         );
     }
 
-    h3(&mut out, "Inputs");
+    h3(out, "Inputs");
     let mut rows = vec![vec![
         Cell::text("tape"),
         Cell::text(&r.inputs.tape.path),
@@ -318,7 +336,6 @@ pub fn trajectory(r: &ProcessReport) -> String {
         if r.tape_problems.is_empty() { "none".to_string() } else { esc(&r.tape_problems.join("; ")) },
         if r.tape_data_loss { " (messages lost)" } else { "" }
     );
-    out
 }
 
 /// `{:.1}` of a finite figure, else a dash.
@@ -333,7 +350,15 @@ fn f1(v: f64) -> String {
 /// The georeferencing's tables: rows, retroreflectors, alignment, calibration, coverage.
 pub fn georef(g: &GeorefSummary) -> String {
     let mut out = String::new();
-    h3(&mut out, "Strips");
+    strips_retro(&mut out, g);
+    alignment_calibration(&mut out, g);
+    coverage(&mut out, g);
+    out
+}
+
+/// The strips and the retroreflector sightings.
+fn strips_retro(out: &mut String, g: &GeorefSummary) {
+    h3(out, "Strips");
     let rows = g
         .rows
         .iter()
@@ -378,7 +403,7 @@ pub fn georef(g: &GeorefSummary) -> String {
         g.lines,
         g.lines_outside_rows
     );
-    h3(&mut out, &format!("Retroreflectors ({} sightings)", g.retro_count));
+    h3(out, &format!("Retroreflectors ({} sightings)", g.retro_count));
     out.push_str(&pairs(vec![
         ("horizontal residual RMS, m", opt(g.retro_rms_horizontal_m)),
         ("normalized range residual RMS", opt(g.retro_normalized_range_rms)),
@@ -405,8 +430,12 @@ pub fn georef(g: &GeorefSummary) -> String {
             rows,
         ));
     }
+}
+
+/// The alignment and the global calibration.
+fn alignment_calibration(out: &mut String, g: &GeorefSummary) {
     if let Some(a) = &g.alignment {
-        h3(&mut out, "Alignment");
+        h3(out, "Alignment");
         out.push_str(&pairs(vec![
             ("anchors (rejected)", Cell::text(format!("{} ({})", a.anchors, a.rejected_anchors))),
             ("tie points", Cell::int(a.ties.len())),
@@ -448,7 +477,7 @@ pub fn georef(g: &GeorefSummary) -> String {
         }
     }
     if let Some(c) = &g.calibration {
-        h3(&mut out, "Global calibration");
+        h3(out, "Global calibration");
         let k = &c.calibration;
         let with_sigma = |v: f64, s: f64, f: f64| {
             format!("{} ± {}", crate::export::qc::number(f * v), crate::export::qc::number(f * s))
@@ -490,8 +519,12 @@ pub fn georef(g: &GeorefSummary) -> String {
         }
         out.push_str(&pairs(rows));
     }
+}
+
+/// The coverage of adjacent rows.
+fn coverage(out: &mut String, g: &GeorefSummary) {
     if !g.coverage.is_empty() {
-        h3(&mut out, "Coverage of adjacent rows");
+        h3(out, "Coverage of adjacent rows");
         let rows = g
             .coverage
             .iter()
@@ -520,7 +553,6 @@ pub fn georef(g: &GeorefSummary) -> String {
         ));
         out.push_str("<p>Footprints, overlaps and gaps as polygons: coverage.geojson.</p>\n");
     }
-    out
 }
 
 fn opt_text(v: Option<f64>) -> String {

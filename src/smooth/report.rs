@@ -311,7 +311,7 @@ pub fn track(poses: &[Pose], max: usize) -> Vec<TrackPoint> {
     let k = poses.len().div_ceil(max.max(1)).max(1);
     let mut out: Vec<TrackPoint> = poses.iter().step_by(k).map(point).collect();
     if let Some(last) = poses.last() {
-        if (poses.len() - 1) % k != 0 {
+        if !(poses.len() - 1).is_multiple_of(k) {
             out.push(point(last));
         }
     }
