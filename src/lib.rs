@@ -1,11 +1,19 @@
 //! dovetail: post-processing of airborne survey flight tapes.
 //!
-//! The modules follow the path of the data (see ARCHITECTURE.md): `tape` reads and validates
-//! flight tapes; `ins` and `navaid` hold the LASERNAV II error model and the navaid measurement
-//! models; `kf` is the validated Kalman filter toolkit everything else stands on; `plan` is the
-//! mission planner and `study` the covariance trade study; `export` writes what people and
-//! other tools read. The binary (`src/main.rs`) only parses arguments and maps errors to exit
-//! codes; every command lives in `cli/`.
+//! The modules follow the path of the data (ARCHITECTURE.md has the table of every module, its
+//! one responsibility, what it must not do, and who calls whom): `tape` reads and validates
+//! flight tapes; `ins` and `navaid` hold the LASERNAV II error model and the navaid
+//! measurement models; `kf` is the validated Kalman filter toolkit everything else stands on;
+//! `smooth` turns a tape's INS and GNSS into the best trajectory with honest sigmas and a typed
+//! report; `georef` takes rays to the ground and finds the retroreflectors; `strips` makes the
+//! georeferenced, aligned strips and the mosaic; `export` writes what people and tools read
+//! (the trajectory table, the QC report, plots, GeoTIFF helpers); `pipeline` runs the chain
+//! over many tapes (batch, nightly, Slurm). Beside them: `plan` (the mission planner), `study`
+//! (the covariance trade study), `sim` (the flight simulator), `geo` (WGS-84, gravity, UTM),
+//! `time` (one time type), `choice` (names a user picks), `file_error` (the one error of a
+//! configuration file). Each module's `mod.rs` is its public front; the rest is `pub(crate)`.
+//! The binary (`src/main.rs`) only calls `cli::main`, which parses arguments and maps
+//! errors to exit codes; every command lives in `cli/`.
 
 // Errors are values on the cold path: `TapeError` names the file, the topic, the schema and the
 // layout it expected (128 bytes), and every stage's error carries it. Boxing it would add a
