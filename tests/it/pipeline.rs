@@ -685,3 +685,41 @@ fn the_scripts_folder_is_not_a_tape_output_folder() {
     assert!(stderr(&o).contains(".slurm.mcap") && stderr(&o).contains("must not start with '.'"), "{}", stderr(&o));
     assert!(!s.path("out/.slurm/array.sbatch").exists());
 }
+
+#[test]
+fn outputs_left_out_are_never_written_and_the_rest_is_unchanged() {
+    // Issue 15: the selection of outputs is passed into the stages, so nothing is written only
+    // to be deleted. The mosaic is built from the rows in memory whether or not their strips are
+    // written, so every other output stays byte for byte.
+    let b = Batch::new(&[1]);
+    assert_eq!(b.run(&[], &[]).status.code(), Some(0));
+    let all = outputs(&b.path("out"));
+    let base = std::fs::read_to_string(b.path("nightly.toml")).unwrap();
+    let cases: [(&str, &str, &[&str]); 2] = [
+        ("no-strips", "strips = false\nsbet = false", &["strips/row_01.tif", "trajectory.sbet", "trajectory.smrmsg"]),
+        ("no-mosaic", "mosaic = false", &["mosaic.tif", "mosaic.vrt"]),
+    ];
+    for (name, keys, gone) in cases {
+        let text = format!("{}\n[outputs]\n{keys}\n", base.replace("\"out\"", &format!("\"{name}\"")));
+        std::fs::write(b.path("nightly.toml"), text).unwrap();
+        let o = b.run(&[], &[]);
+        assert_eq!(o.status.code(), Some(0), "{name}: {}", String::from_utf8_lossy(&o.stderr));
+        let lean = outputs(&b.path(name));
+        let files: Vec<String> = lean.keys().into_iter().filter(|k| k.starts_with("flight-0/")).cloned().collect();
+        for g in gone {
+            assert!(!files.contains(&format!("flight-0/{g}")), "{name}: {g} written: {files:?}");
+            assert!(all.contains_key(&format!("flight-0/{g}")), "{name}: {g} is not an output at all");
+        }
+        if name == "no-strips" {
+            assert!(!b.path(&format!("{name}/flight-0/strips")).exists(), "{name}: {files:?}");
+        }
+        for f in &files {
+            let kept = f.trim_start_matches("flight-0/");
+            if ["manifest.json", "report.json", "report.html"].contains(&kept) {
+                continue; // they list the outputs (and their hashes)
+            }
+            assert_eq!(lean.0.get(f), all.0.get(f), "{name}: {kept} differs when other outputs are left out");
+        }
+        assert!(files.iter().any(|f| f.ends_with("georef.json")), "{name}: {files:?}");
+    }
+}
