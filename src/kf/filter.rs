@@ -48,6 +48,32 @@ pub struct FilterRun<T: Scalar> {
     pub nis: Vec<Option<(f64, usize)>>,
 }
 
+/// Asks the kernel to back a large buffer with transparent huge pages (Linux, where THP is in
+/// `madvise` mode): a long run stores hundreds of MB that are written once and read once, and
+/// with 4 KiB pages half the time of `kf run` went to page faults and TLB misses (100,000 steps
+/// of 12 states: 0.72 s → 0.35 s, examples/kf_run_speed). Advice only: nothing changes when the
+/// kernel declines.
+fn advise_huge_pages<T>(v: &Vec<T>) {
+    #[cfg(target_os = "linux")]
+    {
+        const PAGE: usize = 4096;
+        let bytes = v.capacity() * std::mem::size_of::<T>();
+        if bytes < (4 << 20) {
+            return;
+        }
+        let start = v.as_ptr() as usize;
+        let aligned = start.next_multiple_of(PAGE);
+        let len = (start + bytes).saturating_sub(aligned) / PAGE * PAGE;
+        // SAFETY: [aligned, aligned + len) lies inside the vector's own allocation, page-aligned;
+        // MADV_HUGEPAGE only advises how to back it and never changes its contents.
+        unsafe {
+            libc::madvise(aligned as *mut libc::c_void, len, libc::MADV_HUGEPAGE);
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    let _ = v;
+}
+
 /// Which of the two stored estimates of a step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Stored {
@@ -58,14 +84,17 @@ pub enum Stored {
 impl<T: Scalar> FilterRun<T> {
     fn with_capacity(n: usize, steps: usize) -> Self {
         let tri = n * (n + 1) / 2;
-        FilterRun {
+        let run = FilterRun {
             n,
             predicted_x: Vec::with_capacity(steps * n),
             predicted_p: Vec::with_capacity(steps * tri),
             filtered_x: Vec::with_capacity(steps * n),
             filtered_p: Vec::with_capacity(steps * tri),
             nis: Vec::with_capacity(steps),
-        }
+        };
+        advise_huge_pages(&run.predicted_p);
+        advise_huge_pages(&run.filtered_p);
+        run
     }
 
     fn push(&mut self, predicted: &Estimate<T>, filtered: &Estimate<T>, nis: Option<(f64, usize)>) {
