@@ -33,15 +33,19 @@ impl<T: Scalar> Estimate<T> {
     }
 }
 
-/// Everything the forward pass produced, one entry per step k = 1..K. The estimates are kept
-/// compactly — states and the lower triangles of the (exactly Hermitian) covariances in four
-/// contiguous arrays — and unpacked on demand, so a long run costs ≈ 60 % of the memory of
-/// full matrices and no per-step allocation.
+/// Everything the forward pass produced, one entry per step k = 1..K. The filtered estimates
+/// are kept compactly — states and the lower triangles of the (exactly Hermitian) covariances in
+/// two contiguous arrays — and unpacked on demand; a predicted estimate is the prediction of
+/// the filtered one before it (or of x0, P0), recomputed with the same arithmetic when asked
+/// for, so it is the forward pass's to the bit. A long run costs ≈ 30 % of the memory of full
+/// predicted and filtered matrices, and no per-step allocation.
 #[derive(Debug, Clone)]
 pub struct FilterRun<T: Scalar> {
     n: usize,
-    predicted_x: Vec<T>,
-    predicted_p: Vec<T>,
+    /// The system the run was filtered with (its Φ and Qd predict).
+    sys: Discrete<T>,
+    /// The estimate at k = 0, before the first prediction.
+    initial: Estimate<T>,
     filtered_x: Vec<T>,
     filtered_p: Vec<T>,
     /// Normalized innovation squared yᴴS⁻¹y, and the number of components used, per step.
@@ -82,32 +86,27 @@ pub enum Stored {
 }
 
 impl<T: Scalar> FilterRun<T> {
-    fn with_capacity(n: usize, steps: usize) -> Self {
+    fn with_capacity(sys: &Discrete<T>, initial: Estimate<T>, steps: usize) -> Self {
+        let n = initial.x.len();
         let tri = n * (n + 1) / 2;
         let run = FilterRun {
             n,
-            predicted_x: Vec::with_capacity(steps * n),
-            predicted_p: Vec::with_capacity(steps * tri),
+            sys: sys.clone(),
+            initial,
             filtered_x: Vec::with_capacity(steps * n),
             filtered_p: Vec::with_capacity(steps * tri),
             nis: Vec::with_capacity(steps),
         };
-        advise_huge_pages(&run.predicted_p);
         advise_huge_pages(&run.filtered_p);
         run
     }
 
-    fn push(&mut self, predicted: &Estimate<T>, filtered: &Estimate<T>, nis: Option<(f64, usize)>) {
+    fn push(&mut self, filtered: &Estimate<T>, nis: Option<(f64, usize)>) {
         let n = self.n;
-        for (xs, ps, e) in [
-            (&mut self.predicted_x, &mut self.predicted_p, predicted),
-            (&mut self.filtered_x, &mut self.filtered_p, filtered),
-        ] {
-            xs.extend_from_slice(e.x.as_slice());
-            let p = e.p.as_slice();
-            for j in 0..n {
-                ps.extend_from_slice(&p[j * n + j..(j + 1) * n]);
-            }
+        self.filtered_x.extend_from_slice(filtered.x.as_slice());
+        let p = filtered.p.as_slice();
+        for j in 0..n {
+            self.filtered_p.extend_from_slice(&p[j * n + j..(j + 1) * n]);
         }
         self.nis.push(nis);
     }
@@ -122,16 +121,12 @@ impl<T: Scalar> FilterRun<T> {
         self.nis.is_empty()
     }
 
-    /// Unpacks the estimate of step index `k` (0-based, step k + 1) into `out` (n, n×n).
-    pub fn load_into(&self, which: Stored, k: usize, out: &mut Estimate<T>) {
+    /// Unpacks the filtered estimate of step index `k` (0-based, step k + 1) into `out`.
+    fn load_filtered(&self, k: usize, out: &mut Estimate<T>) {
         let n = self.n;
         let tri = n * (n + 1) / 2;
-        let (xs, ps) = match which {
-            Stored::Predicted => (&self.predicted_x, &self.predicted_p),
-            Stored::Filtered => (&self.filtered_x, &self.filtered_p),
-        };
-        out.x.as_mut_slice().copy_from_slice(&xs[k * n..(k + 1) * n]);
-        let src = &ps[k * tri..(k + 1) * tri];
+        out.x.as_mut_slice().copy_from_slice(&self.filtered_x[k * n..(k + 1) * n]);
+        let src = &self.filtered_p[k * tri..(k + 1) * tri];
         let dst = out.p.as_mut_slice();
         // The stored columns of the lower triangle in one copy each, then the mirror above.
         let mut idx = 0;
@@ -142,6 +137,24 @@ impl<T: Scalar> FilterRun<T> {
         for j in 0..n {
             for i in j + 1..n {
                 dst[i * n + j] = dst[j * n + i].conjugate();
+            }
+        }
+    }
+
+    /// The estimate of step index `k` (0-based, step k + 1) into `out` (n, n×n): the stored
+    /// filtered one, or the prediction of the one before it (`scratch` n×n, `prior` a buffer).
+    pub fn load_into(&self, which: Stored, k: usize, out: &mut Estimate<T>) {
+        match which {
+            Stored::Filtered => self.load_filtered(k, out),
+            Stored::Predicted => {
+                let mut scratch = DMatrix::<T>::zeros(self.n, self.n);
+                if k == 0 {
+                    predict_into(&self.sys, &self.initial, &mut scratch, out);
+                } else {
+                    let mut prior = Estimate::zeros(self.n);
+                    self.load_filtered(k - 1, &mut prior);
+                    predict_into(&self.sys, &prior, &mut scratch, out);
+                }
             }
         }
     }
@@ -359,8 +372,8 @@ pub fn forward<T: Scalar>(
     p0: &DMatrix<T>,
     z: &[Vec<Option<T>>],
 ) -> Result<FilterRun<T>, KfError> {
-    let mut run = FilterRun::with_capacity(x0.len(), z.len());
-    forward_each(sys, x0, p0, z, |_, pred, post, nis| run.push(pred, post, nis))?;
+    let mut run = FilterRun::with_capacity(sys, Estimate { x: x0.clone(), p: p0.clone() }, z.len());
+    forward_each(sys, x0, p0, z, |_, _, post, nis| run.push(post, nis))?;
     Ok(run)
 }
 
@@ -486,12 +499,14 @@ pub fn smooth_each<T: Scalar>(
     let mut next = run.at(Stored::Filtered, kk - 1);
     each(kk - 1, &next);
     let mut ws = RtsWorkspace::new(&sys.phi);
-    let mut filtered = run.at(Stored::Filtered, 0);
-    let mut predicted_next = run.at(Stored::Predicted, 0);
+    let mut filtered = Estimate::zeros(run.n);
+    let mut predicted_next = Estimate::zeros(run.n);
+    let mut scratch = DMatrix::<T>::zeros(run.n, run.n);
     let mut s = Estimate::zeros(run.n);
     for k in (0..kk - 1).rev() {
-        run.load_into(Stored::Filtered, k, &mut filtered);
-        run.load_into(Stored::Predicted, k + 1, &mut predicted_next);
+        run.load_filtered(k, &mut filtered);
+        // x(k+1|k): the forward pass's prediction, recomputed from x(k|k) with its arithmetic.
+        predict_into(&run.sys, &filtered, &mut scratch, &mut predicted_next);
         ws.step_into(k + 1, &filtered, &predicted_next, &next, &mut s)?;
         each(k, &s);
         std::mem::swap(&mut next, &mut s);
