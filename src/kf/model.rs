@@ -36,6 +36,7 @@ type RawMatrix = Vec<Vec<Entry>>;
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
+// The keys are the contract's matrix names (F, G, Qc, H, R, P0: shared/contracts/kf.md).
 #[allow(non_snake_case)]
 struct RawModel {
     dt: Option<f64>,

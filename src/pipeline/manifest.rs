@@ -81,10 +81,12 @@ fn hex(d: &[u8]) -> String {
     d.iter().map(|b| format!("{b:02x}")).collect()
 }
 
+/// Per output file (relative name): its SHA-256, and its size in bytes.
+pub type HashesAndSizes = (BTreeMap<String, String>, BTreeMap<String, u64>);
+
 /// Hashes and sizes of every file under `dir` (relative names, sorted), skipping
 /// `manifest.json`.
-#[allow(clippy::type_complexity)]
-pub fn output_hashes(dir: &Path) -> Result<(BTreeMap<String, String>, BTreeMap<String, u64>), PipelineError> {
+pub fn output_hashes(dir: &Path) -> Result<HashesAndSizes, PipelineError> {
     let mut out = BTreeMap::new();
     let mut sizes = BTreeMap::new();
     let mut stack = vec![dir.to_path_buf()];

@@ -130,6 +130,8 @@ pub struct SlurmScripts {
 /// exit 3 (the tape finished with data loss) ends COMPLETED: the task writes dovetail's line
 /// for the tape to `<log_dir>/tape-<N>.data-loss`, and the summary job prints these files after
 /// the summary (which lists the data loss per tape). Any other non-zero exit fails the task.
+// Every argument is one line of the sbatch header or one path the scripts name; a struct
+// would only rename them (the tests call it with each varied).
 #[allow(clippy::too_many_arguments)]
 pub fn scripts(
     exe: &Path,

@@ -1,5 +1,6 @@
 //! Synthetic flights for the tape tests and the `tape_read` benchmark: deterministic message
 //! values from closed-form functions of the epoch number, so any value can be recomputed.
+// Shared with the `tape_read` benchmark, which uses only part of it.
 #![allow(dead_code)]
 
 use std::path::Path;
