@@ -1,5 +1,5 @@
 //! Shared helpers of the integration tests: running the binary, finding external tools.
-// Each test module uses some of the helpers; the benches include this file too.
+// Each test module uses some of the helpers, none uses all of them.
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
