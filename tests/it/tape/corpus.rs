@@ -394,3 +394,87 @@ fn every_malformed_tape_gives_a_clear_error_or_a_located_warning() {
         }
     }
 }
+
+#[test]
+fn process_ends_every_malformed_tape_in_a_refusal_or_listed_data_loss() {
+    // Issue 16 item 4: `process` on the corpus — a tape it cannot read or process correctly is
+    // refused (exit 1, the message naming the file); one whose damage loses messages finishes
+    // with exit 3 and lists the loss. Never a signal, never exit 0 on a damaged tape.
+    let dir = tempfile::tempdir().unwrap();
+    for (name, path, expect) in corpus(dir.path()) {
+        let out_dir = dir.path().join(format!("{name}.out"));
+        let out = run(&["process", path.to_str().unwrap(), "--out", out_dir.to_str().unwrap(), "--no-tune"]);
+        let code = out.status.code();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        eprintln!("{name}: exit {code:?}: {}", stderr.lines().last().unwrap_or(""));
+        match expect {
+            Expect::Fatal(..) => {
+                assert_eq!(code, Some(1), "{name}: {stderr}");
+                assert!(
+                    stderr.contains(path.file_name().unwrap().to_str().unwrap()),
+                    "{name}: names no file: {stderr}"
+                );
+            }
+            Expect::Problem("metadata", ..) => {
+                // A record the trajectory does not need (the scanner's): the trajectory is right,
+                // with a warning; the stage that needs the record refuses the tape.
+                assert_eq!(code, Some(0), "{name}: {stderr}");
+                assert!(stderr.contains("dovetail.scanner"), "{name}: no warning: {stderr}");
+                let traj = out_dir.join("trajectory.parquet");
+                let g = run(&[
+                    "georef",
+                    path.to_str().unwrap(),
+                    "--trajectory",
+                    traj.to_str().unwrap(),
+                    "--out",
+                    dir.path().join(format!("{name}.georef")).to_str().unwrap(),
+                ]);
+                let gerr = String::from_utf8_lossy(&g.stderr);
+                assert_eq!(g.status.code(), Some(1), "{name}: georef: {gerr}");
+                assert!(gerr.contains("dovetail.scanner") && gerr.contains("pixels"), "{name}: georef: {gerr}");
+            }
+            Expect::Problem(..) => {
+                // Messages lost: processed with exit 3 — or, where too little is left to
+                // process, refused naming the file.
+                assert!(matches!(code, Some(1) | Some(3)), "{name}: exit {code:?}: {stderr}");
+                if code == Some(1) {
+                    let file = path.file_name().unwrap().to_str().unwrap();
+                    assert!(stderr.contains(&format!("error: processing {}", path.display())), "{name}: {stderr}");
+                    assert!(stderr.lines().last().unwrap_or("").contains(file), "{name}: {stderr}");
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn georef_refuses_a_tape_without_its_terrain_height_unless_a_dem_is_given() {
+    // Issue 16 item 4: without the `dovetail.mission` record there is no terrain height to meet
+    // the rays; taking one silently would move every strip. The trajectory does not need it.
+    let dir = tempfile::tempdir().unwrap();
+    let tape = dir.path().join("no_mission.mcap");
+    let mut m = metadata();
+    m.records.remove("dovetail.mission");
+    m.mission = None;
+    let mut w = TapeWriter::create(&tape, &WriterOptions::default(), &m).unwrap();
+    for (b, log) in (Flight { seconds: 2.0, ..Flight::default() }).messages() {
+        w.write_recorded_at(&b, log).unwrap();
+    }
+    w.finish().unwrap();
+    let out = dir.path().join("out");
+    let p = run(&["process", tape.to_str().unwrap(), "--out", out.to_str().unwrap(), "--no-tune"]);
+    assert!(matches!(p.status.code(), Some(0) | Some(3)), "{}", String::from_utf8_lossy(&p.stderr));
+    let traj = out.join("trajectory.parquet");
+    let g = run(&[
+        "georef",
+        tape.to_str().unwrap(),
+        "--trajectory",
+        traj.to_str().unwrap(),
+        "--out",
+        dir.path().join("g").to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&g.stderr);
+    assert_eq!(g.status.code(), Some(1), "{err}");
+    assert!(err.contains("no_mission.mcap") && err.contains("dovetail.mission"), "{err}");
+    assert!(!dir.path().join("g/mosaic.tif").exists(), "a half-made output was left");
+}
