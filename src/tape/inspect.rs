@@ -221,8 +221,37 @@ fn processing_notes(tape: &Tape) -> Vec<String> {
         notes.push("no scanner channel: no strips, mosaic or retroreflector sightings".to_string());
     } else if tape.metadata.scanner.is_none() {
         notes.push("no valid `dovetail.scanner` record: `dovetail georef` cannot cast the lines' rays".to_string());
+    } else if tape.metadata.mission.is_none() {
+        notes.push(
+            "no valid `dovetail.mission` record: `dovetail georef` has no terrain height for the rays unless a \
+             DEM is given (`--dem`, pipelines `[inputs] dem`)"
+                .to_string(),
+        );
     }
     notes
+}
+
+/// A note when the file does not end with the MCAP magic although it is long enough to: the
+/// closing magic was damaged or the tape cut (the records were read from the start either way).
+fn closing_magic_note(path: &Path, file_bytes: u64) -> Option<String> {
+    use std::io::{Read, Seek, SeekFrom};
+    let magic = mcap::MAGIC;
+    if file_bytes < 2 * magic.len() as u64 {
+        return None;
+    }
+    let mut f = std::fs::File::open(path).ok()?;
+    f.seek(SeekFrom::End(-(magic.len() as i64))).ok()?;
+    let mut end = vec![0u8; magic.len()];
+    f.read_exact(&mut end).ok()?;
+    (end != magic).then(|| {
+        let hex: Vec<String> = end.iter().map(|b| format!("{b:02x}")).collect();
+        format!(
+            "the file does not end with the MCAP magic (its last bytes are {}): the tape was cut or its end \
+             damaged; every record was read from the start, but other MCAP tools may refuse it \
+             (rewrite it, e.g. `mcap recover`)",
+            hex.join(" ")
+        )
+    })
 }
 
 pub fn inspect(path: &Path, options: &ReadOptions) -> Result<Report, TapeError> {
@@ -253,11 +282,18 @@ pub fn inspect(path: &Path, options: &ReadOptions) -> Result<Report, TapeError> 
         })
         .collect();
     let mut stream = tape.messages()?;
+    let pixels = tape.metadata.scanner.as_ref().map(|s| s.pixels as usize);
+    let mut other_width: Option<(u64, usize, u64)> = None; // (first message, its width, lines)
     for m in stream.by_ref() {
         let Some(t) = trackers.get_mut(&m.body.stream()) else { continue };
         t.push(m.index, m.stamp.0);
-        if let Body::GnssFix(fix) = &m.body {
-            t.gnss_status(m.index, m.stamp, fix.status.status);
+        match &m.body {
+            Body::GnssFix(fix) => t.gnss_status(m.index, m.stamp, fix.status.status),
+            Body::ScannerLine(line) if pixels.is_some_and(|p| p != line.pixels.len()) => {
+                let w = other_width.get_or_insert((m.index, line.pixels.len(), 0));
+                w.2 += 1;
+            }
+            _ => {}
         }
     }
     let raw = stream.raw_counts();
@@ -284,6 +320,15 @@ pub fn inspect(path: &Path, options: &ReadOptions) -> Result<Report, TapeError> 
     }
     let mut notes = tape.resolution.notes.clone();
     notes.extend(processing_notes(&tape));
+    if let (Some((first, width, lines)), Some(p)) = (other_width, pixels) {
+        notes.push(format!(
+            "{lines} scan lines (the first: message {first}) have {width} pixels, the `dovetail.scanner` record \
+             says `pixels` = {p}: `dovetail georef` refuses the tape until the record matches the lines"
+        ));
+    }
+    if let Some(note) = closing_magic_note(path, file_bytes) {
+        notes.push(note);
+    }
     let opened_with = problems.len();
     let mut problem_counts = stream.problem_counts().clone();
     for p in &problems[..opened_with] {

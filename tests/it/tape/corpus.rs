@@ -478,3 +478,30 @@ fn georef_refuses_a_tape_without_its_terrain_height_unless_a_dem_is_given() {
     assert!(err.contains("no_mission.mcap") && err.contains("dovetail.mission"), "{err}");
     assert!(!dir.path().join("g/mosaic.tif").exists(), "a half-made output was left");
 }
+
+#[test]
+fn inspect_warns_of_a_pixel_count_unlike_the_lines_and_a_damaged_closing_magic() {
+    // Issue 16 item 4: `inspect` says what `georef` would refuse, and notices a damaged end.
+    let dir = tempfile::tempdir().unwrap();
+    let tape = dir.path().join("wide.mcap");
+    let mut m = metadata();
+    m.scanner.as_mut().unwrap().pixels = 300;
+    m.records.get_mut("dovetail.scanner").unwrap().insert("pixels".into(), "300".into());
+    let mut w = TapeWriter::create(&tape, &WriterOptions::default(), &m).unwrap();
+    for (b, log) in (Flight { seconds: 1.0, ..Flight::default() }).messages() {
+        w.write_recorded_at(&b, log).unwrap();
+    }
+    w.finish().unwrap();
+    let out = run(&["inspect", tape.to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("have 256 pixels") && text.contains("`pixels` = 300"), "{text}");
+    assert!(!text.contains("MCAP magic"), "an intact tape flagged: {text}");
+    // The same tape with its last bytes overwritten.
+    let mut bytes = std::fs::read(&tape).unwrap();
+    let n = bytes.len();
+    bytes[n - 3..].copy_from_slice(b"XYZ");
+    std::fs::write(&tape, bytes).unwrap();
+    let out = run(&["inspect", tape.to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("does not end with the MCAP magic"), "{text}");
+}
