@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 
 use crate::exit;
-use crate::export::report::{sorted_pretty, write, write_figures, TapeReport};
+use crate::export::report::{report_json, write, write_figures, TapeReport};
 use crate::smooth::{process, ProcessConfig, ProcessOptions, TrajectoryOutputs};
 
 #[derive(Debug, clap::Args)]
@@ -129,7 +129,8 @@ pub fn run(a: &ProcessArgs) -> anyhow::Result<i32> {
     write_figures(&a.out, &outcome.figures)?;
     write(&a.out, &report, &outcome.figures)?;
     if a.json {
-        println!("{}", sorted_pretty(&report)?);
+        // The same value as report.json, quality checks included.
+        println!("{}", serde_json::to_string_pretty(&report_json(&report)?)?);
     } else {
         let r = &outcome.report;
         println!("processed {} into {}", a.tape.display(), a.out.display());

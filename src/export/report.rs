@@ -53,11 +53,6 @@ const PLOT_SIZE: (u32, u32) = (1100, 480);
 /// Points per series in an inline SVG plot (more than a line of the page can show).
 const SVG_POINTS: usize = 1500;
 
-/// `x` as pretty JSON with its objects' keys in alphabetical order.
-pub fn sorted_pretty(x: &impl Serialize) -> Result<String, serde_json::Error> {
-    serde_json::to_string_pretty(&serde_json::to_value(x)?)
-}
-
 /// report.json's value: the report, with the quality checks under `qc`.
 pub fn report_json(report: &TapeReport) -> Result<serde_json::Value, serde_json::Error> {
     let mut v = serde_json::to_value(report)?;
