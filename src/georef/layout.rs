@@ -67,7 +67,8 @@ impl TapeLayout {
         let mut stamps_s: Vec<f64> = Vec::new();
         let mut tracker = BlobTracker::new(scanner.saturation_dn);
         let mut blobs = Vec::new();
-        for m in tape.messages()? {
+        let mut messages = tape.messages()?;
+        for m in messages.by_ref() {
             if let Body::ScannerLine(line) = m.body {
                 let t = m.stamp.as_secs_f64();
                 if stamps_s.last().is_some_and(|&p| t - p > PAUSE_S) {
@@ -80,6 +81,15 @@ impl TapeLayout {
             }
         }
         blobs.extend(tracker.finish(n));
+        if stamps_s.is_empty() {
+            let topic = tape.resolution.found.get(&Stream::ScannerLine).map(|f| f.topic.clone());
+            let lost: Vec<_> =
+                messages.problems().iter().filter(|p| p.index().is_some() && p.topic() == topic.as_deref()).collect();
+            if let Some(first) = lost.first() {
+                let (path, skipped) = (tape_path.to_path_buf(), lost.len() as u64);
+                return Err(GeorefError::NoLines { path, skipped, first: first.to_string() });
+            }
+        }
         let rows = find_rows(&stamps_s, poses, opts.min_row_lines);
         if rows.is_empty() {
             return Err(GeorefError::NoRows { path: tape_path.to_path_buf(), lines: stamps_s.len() });

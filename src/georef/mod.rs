@@ -63,6 +63,13 @@ pub enum GeorefError {
     Zone { path: PathBuf, what: &'static str, source: crate::geo::UtmError },
     #[error("{path}: no flight row found among {lines} lines")]
     NoRows { path: PathBuf, lines: usize },
+    /// Scan-line messages exist but none could be read (e.g. an encoding other than the
+    /// contract's `mono16`): the first problem says why.
+    #[error(
+        "{path}: none of the {skipped} scan-line messages could be read ({first}); the tape contract's \
+         lines are `mono16` sensor_msgs/Image (docs/tape-format.md): re-record or convert the scanner stream"
+    )]
+    NoLines { path: PathBuf, skipped: u64, first: String },
     #[error("{what}: {detail}")]
     Invalid { what: &'static str, detail: String },
 }

@@ -505,3 +505,33 @@ fn inspect_warns_of_a_pixel_count_unlike_the_lines_and_a_damaged_closing_magic()
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("does not end with the MCAP magic"), "{text}");
 }
+
+#[test]
+fn georef_refuses_a_tape_whose_every_scan_line_has_another_encoding() {
+    // Issue 16 item 4: a scanner encoding other than the contract's is refused as a whole, with
+    // the reason, instead of "no row found among 0 lines".
+    let dir = tempfile::tempdir().unwrap();
+    let tape = dir.path().join("rgb8.mcap");
+    tape_with(&tape, &WriterOptions::default(), |_, b, w| match b {
+        Body::ScannerLine(l) => {
+            let image = Image { encoding: "rgb8".into(), ..Image::mono16_line(l.header.clone(), &l.pixels) };
+            w.write_cdr(Stream::ScannerLine, &cdr::encode(&image).unwrap(), b.stamp().0 as u64).unwrap();
+            true
+        }
+        _ => false,
+    });
+    let out = dir.path().join("out");
+    let p = run(&["process", tape.to_str().unwrap(), "--out", out.to_str().unwrap(), "--no-tune"]);
+    assert!(matches!(p.status.code(), Some(0) | Some(3)), "{}", String::from_utf8_lossy(&p.stderr));
+    let g = run(&[
+        "georef",
+        tape.to_str().unwrap(),
+        "--trajectory",
+        out.join("trajectory.parquet").to_str().unwrap(),
+        "--out",
+        dir.path().join("g").to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&g.stderr);
+    assert_eq!(g.status.code(), Some(1), "{err}");
+    assert!(err.contains("rgb8.mcap") && err.contains("`rgb8`") && err.contains("mono16"), "{err}");
+}
