@@ -29,6 +29,7 @@ pub mod export;
 pub mod file_error;
 pub mod geo;
 pub mod georef;
+pub(crate) mod hash;
 pub mod ins;
 pub mod kf;
 pub mod navaid;

@@ -7,11 +7,9 @@
 //! Must not: trust a file's name or time stamp for its content; hashes are SHA-256 of the bytes.
 
 use std::collections::BTreeMap;
-use std::io::Read;
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
-use sha2::{Digest, Sha256};
 
 use super::PipelineError;
 
@@ -57,29 +55,12 @@ impl Manifest {
     }
 }
 
-/// SHA-256 of a file's bytes, hex, read in blocks (memory stays flat for any size).
+/// SHA-256 of a file's bytes, hex (`crate::hash`), the I/O error naming the file.
 pub fn file_sha256(path: &Path) -> Result<String, PipelineError> {
-    let mut f = std::fs::File::open(path).map_err(PipelineError::io(path))?;
-    let mut hasher = Sha256::new();
-    let mut buf = vec![0u8; 1 << 20];
-    loop {
-        let n = f.read(&mut buf).map_err(PipelineError::io(path))?;
-        if n == 0 {
-            break;
-        }
-        hasher.update(&buf[..n]);
-    }
-    Ok(hex(&hasher.finalize()))
+    crate::hash::file_sha256(path).map_err(PipelineError::io(path))
 }
 
-/// SHA-256 of bytes, hex.
-pub fn bytes_sha256(bytes: &[u8]) -> String {
-    hex(&Sha256::digest(bytes))
-}
-
-fn hex(d: &[u8]) -> String {
-    d.iter().map(|b| format!("{b:02x}")).collect()
-}
+pub use crate::hash::bytes_sha256;
 
 /// Per output file (relative name): its SHA-256, and its size in bytes.
 pub type HashesAndSizes = (BTreeMap<String, String>, BTreeMap<String, u64>);

@@ -11,11 +11,9 @@
 //! Must not: compute estimates (it reads what the passes produced), or write files.
 
 use std::collections::BTreeMap;
-use std::io::Read;
 use std::path::Path;
 
 use serde::Serialize;
-use sha2::{Digest, Sha256};
 
 use super::backward::BackwardStats;
 use super::forward::{Innovation, Mismatch};
@@ -318,20 +316,9 @@ pub fn track(poses: &[Pose], max: usize) -> Vec<TrackPoint> {
     out
 }
 
-/// SHA-256 of a file, hex.
+/// SHA-256 of a file, hex (`crate::hash`), the error naming the file.
 pub fn sha256_file(path: &Path) -> Result<String, SmoothError> {
-    let fail = |e: std::io::Error| SmoothError::Read { path: path.to_path_buf(), detail: e.to_string() };
-    let mut f = std::fs::File::open(path).map_err(fail)?;
-    let mut h = Sha256::new();
-    let mut buf = vec![0u8; 1 << 20];
-    loop {
-        let n = f.read(&mut buf).map_err(fail)?;
-        if n == 0 {
-            break;
-        }
-        h.update(&buf[..n]);
-    }
-    Ok(h.finalize().iter().map(|b| format!("{b:02x}")).collect())
+    crate::hash::file_sha256(path).map_err(|e| SmoothError::Read { path: path.to_path_buf(), detail: e.to_string() })
 }
 
 /// At most `max` points of a series (every k-th).
