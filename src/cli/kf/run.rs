@@ -204,11 +204,19 @@ impl<T: Scalar> Serialize for Row<'_, T> {
     }
 }
 
-/// The per-step list of one part of the predicted or filtered estimates, recomputed.
+/// What one recomputed pass writes per step.
+#[derive(Clone, Copy)]
+enum PassOf {
+    /// A part of the predicted (`filtered` false) or filtered estimates.
+    Estimate { filtered: bool, part: Part },
+    /// The NIS (null where nothing was applied).
+    Nis,
+}
+
+/// One per-step list, recomputed by a forward pass and written as it runs.
 struct Pass<'a, T: Scalar> {
     run: &'a RunJson<'a, T>,
-    filtered: bool,
-    part: Part,
+    of: PassOf,
 }
 
 impl<T: Scalar> Serialize for Pass<'_, T> {
@@ -216,11 +224,17 @@ impl<T: Scalar> Serialize for Pass<'_, T> {
         let r = self.run;
         let mut seq = s.serialize_seq(Some(r.z.len()))?;
         let mut failed = None;
-        let filter = forward_each(r.d, r.x0, r.p0, r.z, |_, pred, post, _| {
-            if failed.is_none() {
-                let e = if self.filtered { post } else { pred };
-                failed = seq.serialize_element(&EstimatePart(e, self.part)).err();
+        let filter = forward_each(r.d, r.x0, r.p0, r.z, |_, pred, post, nis| {
+            if failed.is_some() {
+                return;
             }
+            failed = match self.of {
+                PassOf::Estimate { filtered, part } => {
+                    seq.serialize_element(&EstimatePart(if filtered { post } else { pred }, part))
+                }
+                PassOf::Nis => seq.serialize_element(&nis.map(|(v, _)| v)),
+            }
+            .err();
         });
         if let Some(e) = failed {
             return Err(e);
@@ -236,8 +250,9 @@ struct Estimates<'a, T: Scalar>(&'a RunJson<'a, T>, bool);
 impl<T: Scalar> Serialize for Estimates<'_, T> {
     fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         let mut map = s.serialize_map(Some(2))?;
-        map.serialize_entry("P", &Pass { run: self.0, filtered: self.1, part: Part::P })?;
-        map.serialize_entry("x", &Pass { run: self.0, filtered: self.1, part: Part::X })?;
+        let of = |part| PassOf::Estimate { filtered: self.1, part };
+        map.serialize_entry("P", &Pass { run: self.0, of: of(Part::P) })?;
+        map.serialize_entry("x", &Pass { run: self.0, of: of(Part::X) })?;
         map.end()
     }
 }
@@ -262,32 +277,11 @@ impl<T: Scalar> Serialize for Seq<'_, T> {
     }
 }
 
-/// The NIS of each step (null where nothing was applied), recomputed.
-struct NisPass<'a, T: Scalar>(&'a RunJson<'a, T>);
-
-impl<T: Scalar> Serialize for NisPass<'_, T> {
-    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        let r = self.0;
-        let mut seq = s.serialize_seq(Some(r.z.len()))?;
-        let mut failed = None;
-        let filter = forward_each(r.d, r.x0, r.p0, r.z, |_, _, _, nis| {
-            if failed.is_none() {
-                failed = seq.serialize_element(&nis.map(|(v, _)| v)).err();
-            }
-        });
-        if let Some(e) = failed {
-            return Err(e);
-        }
-        filter.map_err(serde::ser::Error::custom)?;
-        seq.end()
-    }
-}
-
 impl<T: Scalar> Serialize for RunJson<'_, T> {
     fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         let mut map = s.serialize_map(None)?;
         map.serialize_entry("filtered", &Estimates(self, true))?;
-        map.serialize_entry("nis", &NisPass(self))?;
+        map.serialize_entry("nis", &Pass { run: self, of: PassOf::Nis })?;
         map.serialize_entry("predicted", &Estimates(self, false))?;
         if let Some(sm) = self.smoothed {
             map.serialize_entry("smoothed", &Smoothed(sm))?;
