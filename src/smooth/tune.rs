@@ -9,14 +9,15 @@
 //! instrument errors against the data sheet (`instrument_prior_scale`: a tactical unit
 //! processed with a navigation-grade file needs ×100). The objective is the negative
 //! log-posterior: the log-likelihood of the innovations, ½ Σ (min(NIS, gate) + ln det S),
-//! over every fix, plus a prior on the two instrument scales (the specification, a factor of
-//! 2 per σ: the GNSS fixes alone cannot tell a slow GNSS error from a noisier INS) — the
+//! over every fix, plus a prior on the three instrument scales (the specification, a factor of
+//! 2 per σ near it, heavy-tailed beyond: the GNSS fixes alone cannot tell a slow GNSS error
+//! from a noisier INS, but a tactical unit must still be found 100× off its data sheet) — the
 //! NIS capped at the gate so that outliers weigh as much as a fix at the gate and no more,
 //! and rejected fixes counted so that shrinking the noise until everything is rejected does
 //! not pay. A coarse grid over the GNSS split (white fraction 0.25–0.95 × correlation time
 //! 30–1000 s, 16 passes), then a coordinate search in the logarithm of each parameter (steps
 //! ×4, ×2, ×√2, each tried up, else down, and walked on while the objective drops, at most
-//! four steps) bound the cost: at most 17 + 26·|parameters| forward passes (40–60 in
+//! four steps, eight at ×4) bound the cost: at most 17 + 34·|parameters| forward passes (40–70 in
 //! practice), each with nodes at the fixes only (a 10-s propagation interval: the noise
 //! figures do not depend on the propagation between fixes seconds apart) over at most
 //! `WINDOW_S` (10 minutes) of the tape — as many fixes as five parameters need.
@@ -46,6 +47,19 @@ pub const PARAMETERS: [&str; 6] = [
 
 /// Longest stretch of the tape the tuning passes run over, s (from the first fix).
 pub const WINDOW_S: f64 = 600.0;
+
+/// Degrees of freedom of the Student-t prior on the log instrument scales (σ = ln 2, a factor
+/// of 2): near the specification it is nearly the Gaussian (⅝z² for ν = 4 against ½z²), far
+/// from it it grows as ln z, so a
+/// unit 100× off its data sheet (a tactical INS processed with the navigation-grade file: a
+/// gyro variance scale of 10⁴, z = 13) costs ≈ 9.5 units of log-likelihood, not 88, and the
+/// innovations overrule the specification instead of being explained by the wrong noise
+/// (with the Gaussian prior the tactical tape of tests/it/robust.rs was smoothed to 4.4 m
+/// against its fixes' 2.8 m). Measured over the strapdown grid of tests/it/robust.rs and the
+/// tactical tape with ν = 1, 2, 4, 8, 16, 40: the tactical tape needs ν ≤ 16 (at 40 its NEES
+/// falls to 85 %); below that every grid point tunes the same within a factor of 2; 4 is
+/// the middle of that range, not a figure fitted to one tape.
+const PRIOR_DOF: f64 = 4.0;
 
 /// Bounds of each parameter (the search stays inside).
 const BOUNDS: [(f64, f64); 6] = [(0.01, 1e4), (0.02, 0.98), (20.0, 7200.0), (0.25, 1e4), (0.25, 1e4), (1.0, 1e3)];
@@ -110,10 +124,14 @@ fn objective(
     // The instrument's specification as a prior on its noise (MAP, not ML): a factor of 2 is
     // one σ. GNSS position alone cannot tell a slow GNSS error from a noisier INS — both
     // explain the same innovations nearly equally well — and without the prior the search
-    // takes the one that makes the sigmas dishonest.
+    // takes the one that makes the sigmas dishonest. The prior is heavy-tailed (see
+    // [`PRIOR_DOF`]).
     let prior: f64 = [config.gyro_noise_scale, config.accel_noise_scale, config.instrument_prior_scale.sqrt()]
         .iter()
-        .map(|s| 0.5 * (s.ln() / std::f64::consts::LN_2).powi(2))
+        .map(|s| {
+            let z2 = (s.ln() / std::f64::consts::LN_2).powi(2);
+            0.5 * (PRIOR_DOF + 1.0) * (z2 / PRIOR_DOF).ln_1p()
+        })
         .sum();
     Ok(if j.is_finite() { 0.5 * j + prior } else { f64::INFINITY })
 }
@@ -171,13 +189,14 @@ impl Search<'_> {
     }
 
     /// Every free parameter in turn, by factors 4, 2, √2: walk one way while it pays (at most
-    /// four steps), else try the other.
+    /// eight steps by 4 — from the specification to the bounds of a unit 100× worse — then
+    /// four by each finer factor), else try the other.
     fn coordinate_descent(&mut self) -> Result<(), SmoothError> {
-        for step in [4.0f64, 2.0, std::f64::consts::SQRT_2] {
+        for (step, walk) in [(4.0f64, 8), (2.0, 4), (std::f64::consts::SQRT_2, 4)] {
             for k in self.free.clone() {
                 for factor in [step, 1.0 / step] {
                     let mut moved = false;
-                    for _ in 0..4 {
+                    for _ in 0..walk {
                         let here = get(&self.best_config, k);
                         let mut trial = self.best_config.clone();
                         set(&mut trial, k, here * factor);
