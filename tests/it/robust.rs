@@ -223,11 +223,11 @@ const OUTLIERS_S: [f64; 3] = [45.0, 250.0, 400.0];
 
 /// Simulates two 10 km rows of the briefing's GPS design (the first row 30–173 s from the
 /// start, the turn, the second row, 506 s in all) with the point's parameters, a dropout of
-/// 60 s in the first row and outliers at [`OUTLIERS_S`]; then checks.
-fn grid_point(name: &str, p: Point) {
-    let Point(baro_sigma, baro_tau, offset, gyro, sigma, white, seed) = p;
-    let dir = tempfile::tempdir().unwrap();
-    std::fs::copy(support::repo_file("pipelines/plan-approx-10x10-gps.toml"), dir.path().join("plan.toml")).unwrap();
+/// 60 s in the first row and outliers at [`OUTLIERS_S`], into `dir`; returns the folder with
+/// tape.mcap and truth.parquet.
+fn simulate_point(dir: &Path, name: &str, p: &Point) -> std::path::PathBuf {
+    let &Point(baro_sigma, baro_tau, offset, gyro, sigma, white, seed) = p;
+    std::fs::copy(support::repo_file("pipelines/plan-approx-10x10-gps.toml"), dir.join("plan.toml")).unwrap();
     let scenario = format!(
         "plan = \"plan.toml\"\nname = \"{name}\"\n[flight]\nrows = 2\ntransit_in_s = 30.0\ntransit_out_s = 10.0\n\
          [ins]\nbaro_bias_sigma_m = {baro_sigma:?}\nbaro_bias_tau_s = {baro_tau:?}\nheight_datum_offset_m = {offset:?}\n\
@@ -237,12 +237,20 @@ fn grid_point(name: &str, p: Point) {
          [scanner]\npixels = 2\nline_rate_hz = 1.0\n",
         1.5 * sigma
     );
-    let path = dir.path().join("scenario.toml");
+    let path = dir.join("scenario.toml");
     std::fs::write(&path, scenario).unwrap();
-    let sim = dir.path().join("sim");
+    let sim = dir.join("sim");
     let seed = seed.to_string();
     let o = support::run(&["simulate", path.to_str().unwrap(), "--seed", &seed, "--out", sim.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    sim
+}
+
+/// [`simulate_point`], then [`check`] against every target.
+fn grid_point(name: &str, p: Point) {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = simulate_point(dir.path(), name, &p);
+    let Point(_, _, _, gyro, sigma, white, _) = p;
     // Issue 14 asks 0.005° of heading on every point. With the gyros 3× the specification
     // (0.026 °/h drift, 0.015 °/√h ARW) the heading drifts ≈ 0.003° between the turns, where
     // alone it is observable: with the gyro noise fixed to the simulated figure (9× the
@@ -374,4 +382,105 @@ fn a_tactical_ins_at_1_hz_is_smoothed_to_the_fixes_own_accuracy_with_honest_sigm
         cmp.rows.iter().zip(&cmp.errors).filter(|(&i, (_, e))| (0..3).all(|k| e[k].abs() <= 3.0 * sig[k][i])).count();
     let frac = within as f64 / cmp.rows.len() as f64;
     assert!(frac >= 0.9, "within 3σ on {frac} of the epochs");
+}
+
+/// The ensemble of [`ENSEMBLE_TAPES`] strapdown flights with every parameter of the grid drawn
+/// at random (master seed 2026, PCG-64): baro σ 2–10 m, τ 100–3600 s (log-uniform), datum
+/// offset 0–30 m, gyros 0.3–3× (log-uniform), GNSS σ 2–10 cm, white share 25–100 %, the
+/// flight's own seed.
+const ENSEMBLE_TAPES: usize = 16;
+
+fn ensemble_points() -> Vec<Point> {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(2026);
+    let mut log_uniform = |rng: &mut rand_pcg::Pcg64, a: f64, b: f64| (rng.random_range(a.ln()..b.ln())).exp();
+    (0..ENSEMBLE_TAPES)
+        .map(|_| {
+            let baro_sigma = rng.random_range(2.0..10.0);
+            let baro_tau = log_uniform(&mut rng, 100.0, 3600.0);
+            let offset = rng.random_range(0.0..30.0);
+            let gyro = log_uniform(&mut rng, 0.3, 3.0);
+            let sigma = rng.random_range(0.02..0.10);
+            let white = rng.random_range(0.25..1.0);
+            Point(baro_sigma, baro_tau, offset, gyro, sigma, white, rng.random_range(1000..10_000))
+        })
+        .collect()
+}
+
+#[test]
+fn over_an_ensemble_of_random_strapdown_flights_the_sigmas_are_honest_and_no_good_fix_is_lost() {
+    // The per-tape targets of issue 14 (NEES in band on ≥ 90 % of epochs, 5 cm, 0.0025°) are
+    // met on the grid points above, but a tape's error is dominated by constants it cannot
+    // observe: the slow GNSS error (τ 300 s, one or two independent values per flight) and the
+    // accelerometer misalignment that is a tilt in level flight. On a tape where one of them
+    // happens to sit at 2σ the smoother is right to follow it and right to say 1σ — and the
+    // per-tape NEES then falls below 90 % with nothing wrong. Honesty is a property of the
+    // ensemble: over many flights the RMS of error/σ must be 1. This test draws the flights at
+    // random over the whole grid (not chosen points) and checks, per tape, what must always
+    // hold — only the planted outliers rejected, velocity ≤ 2 cm/s, no model mismatch — and,
+    // over the ensemble, the RMS of error/σ per component within the χ² 99 % band of 16
+    // samples, √(χ²₁₆/16) ∈ [0.55, 1.42], and the median NEES in band ≥ 90 %.
+    let dir = tempfile::tempdir().unwrap();
+    let mut normalized: Vec<[f64; 6]> = Vec::new();
+    let mut nees_in_band = Vec::new();
+    for (i, p) in ensemble_points().iter().enumerate() {
+        let name = format!("ensemble-{i}");
+        let here = dir.path().join(&name);
+        std::fs::create_dir_all(&here).unwrap();
+        let sim = simulate_point(&here, &name, p);
+        let r = process(&sim.join("tape.mcap"), &sim.join("truth.parquet"), &here.join("smoothed"), "gnss");
+        let c = &r["truth"]["comparison"];
+        let s = &r["smoothed_sigma"];
+        let rms: Vec<f64> = (0..6).map(|k| f(&c["rms"][k])).collect();
+        let sigma_horizontal = f(&s["horizontal_rms_m"]) / std::f64::consts::SQRT_2;
+        let sigma = [
+            sigma_horizontal,
+            sigma_horizontal,
+            f(&s["up_rms_m"]),
+            f(&s["attitude_rms_rph_rad"][0]).to_degrees(),
+            f(&s["attitude_rms_rph_rad"][1]).to_degrees(),
+            f(&s["attitude_rms_rph_rad"][2]).to_degrees(),
+        ];
+        let z: [f64; 6] = std::array::from_fn(|k| rms[k] / sigma[k]);
+        let band = f(&r["truth"]["nees"]["fraction_in_band"]);
+        let rejected = r["counts"]["fixes_rejected"].as_u64().unwrap();
+        let vel = (0..3).map(|k| f(&c["velocity_rms_mps"][k])).fold(0.0, f64::max);
+        eprintln!(
+            "{name}: baro {:.1} m/{:.0} s, datum {:.0} m, gyros {:.2}×, GNSS {:.1} cm white {:.2}: horizontal {:.1} cm, \
+             up {:.1} cm, roll/pitch/heading {:.5}/{:.5}/{:.5}°, error/σ e n u r p h {:.2} {:.2} {:.2} {:.2} {:.2} {:.2}, \
+             NEES in band {:.0} %",
+            p.0,
+            p.1,
+            p.2,
+            p.3,
+            100.0 * p.4,
+            p.5,
+            100.0 * f(&c["horizontal_rms_m"]),
+            100.0 * rms[2],
+            rms[3],
+            rms[4],
+            rms[5],
+            z[0],
+            z[1],
+            z[2],
+            z[3],
+            z[4],
+            z[5],
+            100.0 * band
+        );
+        assert_eq!(rejected, 3, "{name}: {} fixes rejected, 3 planted: {}", rejected, r["gating"]["rejected"]);
+        assert!(vel <= 0.02, "{name}: velocity RMS {vel} m/s > 0.02");
+        assert_eq!(r["model_mismatch"].as_array().map_or(0, |a| a.len()), 0, "{name}: {}", r["model_mismatch"]);
+        normalized.push(z);
+        nees_in_band.push(band);
+    }
+    for (k, component) in ["east", "north", "up", "roll", "pitch", "heading"].iter().enumerate() {
+        let rms = (normalized.iter().map(|z| z[k] * z[k]).sum::<f64>() / normalized.len() as f64).sqrt();
+        eprintln!("ensemble: {component} RMS of error/σ {rms:.2}");
+        assert!((0.55..=1.42).contains(&rms), "{component}: RMS of error/σ over the ensemble {rms}");
+    }
+    nees_in_band.sort_by(f64::total_cmp);
+    let median = 0.5 * (nees_in_band[ENSEMBLE_TAPES / 2 - 1] + nees_in_band[ENSEMBLE_TAPES / 2]);
+    eprintln!("ensemble: NEES in band, sorted {nees_in_band:.2?}");
+    assert!(median >= 0.9, "median NEES in band {median}");
 }
