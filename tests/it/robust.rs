@@ -393,7 +393,7 @@ const ENSEMBLE_TAPES: usize = 16;
 fn ensemble_points() -> Vec<Point> {
     use rand::{Rng, SeedableRng};
     let mut rng = rand_pcg::Pcg64::seed_from_u64(2026);
-    let mut log_uniform = |rng: &mut rand_pcg::Pcg64, a: f64, b: f64| (rng.random_range(a.ln()..b.ln())).exp();
+    let log_uniform = |rng: &mut rand_pcg::Pcg64, a: f64, b: f64| (rng.random_range(a.ln()..b.ln())).exp();
     (0..ENSEMBLE_TAPES)
         .map(|_| {
             let baro_sigma = rng.random_range(2.0..10.0);
