@@ -9,7 +9,8 @@
 //! georeferenced, aligned strips and the mosaic; `export` writes what people and tools read
 //! (the trajectory table, the QC report, plots, GeoTIFF helpers); `pipeline` runs the chain
 //! over many tapes (batch, nightly, Slurm). Beside them: `plan` (the mission planner), `study`
-//! (the covariance trade study), `sim` (the flight simulator), `geo` (WGS-84, gravity, UTM),
+//! (the covariance trade study), `sim` (the flight simulator), `evaluate` (the briefing's seven
+//! questions answered by measurement, from all of them), `geo` (WGS-84, gravity, UTM),
 //! `time` (one time type), `choice` (names a user picks), `file_error` (the one error of a
 //! configuration file). Each module's `mod.rs` is its public front; the rest is `pub(crate)`.
 //! The binary (`src/main.rs`) only calls `cli::main`, which parses arguments and maps
@@ -25,6 +26,7 @@
 
 pub mod choice;
 pub mod cli;
+pub mod evaluate;
 pub mod export;
 pub mod file_error;
 pub mod geo;

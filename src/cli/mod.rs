@@ -16,6 +16,7 @@ pub fn choice<T: crate::choice::Choice + Clone + Send + Sync>() -> impl clap::bu
 }
 
 pub(crate) mod compare;
+pub(crate) mod evaluate;
 pub(crate) mod georef;
 pub(crate) mod ins;
 pub(crate) mod inspect;
@@ -79,6 +80,8 @@ pub enum Command {
     Compare(compare::CompareArgs),
     /// Georeference a tape's scan lines into strips, retroreflector report, mosaic and coverage.
     Georef(georef::GeorefArgs),
+    /// Answer the briefing's seven design questions by measurement: evaluation.json, .md, .html.
+    Evaluate(evaluate::EvaluateArgs),
     /// Run a pipeline file over its tapes: idempotent, resumable, tapes in parallel.
     Run(run::RunArgs),
     /// Write (and submit) a Slurm job array running a pipeline over a list of tapes.
@@ -120,6 +123,7 @@ pub fn main() -> i32 {
         Command::Process(a) => process::run(a),
         Command::Compare(a) => compare::run(a),
         Command::Georef(a) => georef::run(a),
+        Command::Evaluate(a) => evaluate::run(a),
         Command::Run(a) => run::run(a),
         Command::Slurm(a) => slurm::run(a),
     };

@@ -24,10 +24,11 @@ fn sample_into(dir: &Path, extra: &str) -> PathBuf {
     out
 }
 
-/// What Chromium made of a page: the DOM after the load event, and its log.
-struct Loaded {
-    dom: String,
-    log: String,
+/// What Chromium made of a page: the DOM after the load event, and its log (also used by the
+/// evaluation's page test, `evaluate.rs`).
+pub(crate) struct Loaded {
+    pub(crate) dom: String,
+    pub(crate) log: String,
 }
 
 fn chromium(exe: &Path, profile: &Path, args: &[&str], page: &Path) -> std::process::Output {
@@ -41,7 +42,7 @@ fn chromium(exe: &Path, profile: &Path, args: &[&str], page: &Path) -> std::proc
         .expect("run chromium")
 }
 
-fn open(exe: &Path, scratch: &Path, page: &Path, screenshot: &Path) -> Loaded {
+pub(crate) fn open(exe: &Path, scratch: &Path, page: &Path, screenshot: &Path) -> Loaded {
     let profile = scratch.join(format!("profile-{}", page.file_stem().unwrap().to_string_lossy()));
     let o = chromium(exe, &profile, &["--dump-dom"], page);
     assert!(o.status.success(), "chromium on {}: {}", page.display(), String::from_utf8_lossy(&o.stderr));
@@ -57,7 +58,7 @@ fn open(exe: &Path, scratch: &Path, page: &Path, screenshot: &Path) -> Loaded {
 }
 
 /// The console errors and failed loads in a Chromium log.
-fn errors(log: &str) -> Vec<&str> {
+pub(crate) fn errors(log: &str) -> Vec<&str> {
     log.lines()
         .filter(|l| {
             l.contains("Uncaught")

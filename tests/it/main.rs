@@ -6,6 +6,7 @@
 mod support;
 
 mod browser;
+mod evaluate;
 mod external;
 mod georef;
 mod golden;
