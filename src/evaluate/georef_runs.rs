@@ -35,6 +35,8 @@ pub enum Variant {
     NoAttitude,
     /// S's position with I's attitude: the raw INS tilts.
     RawAttitude,
+    /// S with I's (baro-inertial) height and its σ: the briefing's baro-altimeter range model.
+    BaroHeight,
 }
 
 impl Variant {
@@ -45,6 +47,7 @@ impl Variant {
             Variant::RowStarts => "position-at-row-starts",
             Variant::NoAttitude => "no-attitude",
             Variant::RawAttitude => "raw-ins-attitude",
+            Variant::BaroHeight => "baro-height",
         }
     }
 }
@@ -114,6 +117,15 @@ fn build(variant: Variant, smoothed: &[Row], ins: &[Row], row_starts_s: &[f64]) 
             .iter()
             .zip(ins)
             .map(|(s, i)| Row { roll_deg: i.roll_deg, pitch_deg: i.pitch_deg, heading_deg: i.heading_deg, ..*s })
+            .collect(),
+        Variant::BaroHeight => smoothed
+            .iter()
+            .zip(ins)
+            .map(|(s, i)| Row {
+                height_m: i.height_m,
+                sigma_enu_m: [s.sigma_enu_m[0], s.sigma_enu_m[1], i.sigma_enu_m[2]],
+                ..*s
+            })
             .collect(),
     };
     Ok(out)

@@ -248,11 +248,12 @@ pub fn navaid_models(s: &StudyFacts, checks: &[&GeorefFigures]) -> Section {
             Cell::text(format!("{} m", g.dgps_postprocessed_sigma_m)),
         ],
     ]);
-    let ins_check = checked.iter().find(|c| c.0 == "ins-relative");
+    let ins_check = checked.iter().find(|c| c.0 == "baro-height");
     sec.answer = format!(
         "The retroreflector fix is R = h csc φ with σ_R² = csc²φ (σ_h² + h² cot²φ σ_φ²): {at45:.2} m at the briefing's \
          500 ft and 45° (σ_R² = {:.3} σ_h², the briefing's ≈ 2σ_h²), growing fast at shallow angles; on the \
-         simulated flight with the baro-height INS the sightings' range error is {} m RMS against σ_R {} m.",
+         simulated flight, ranged from the INS's baro-inertial height, the sightings' range error is {} m RMS against \
+         the model's σ_R of {} m.",
         at45 * at45 / (sigma_h * sigma_h),
         m2(ins_check.map(|c| c.1)),
         m2(ins_check.map(|c| c.2)),
@@ -263,8 +264,10 @@ pub fn navaid_models(s: &StudyFacts, checks: &[&GeorefFigures]) -> Section {
         None => Verdict::Fail,
     };
     sec.method = "σ_R from the csc/cot model (dovetail::navaid::retro, the study's retroreflector fix); the sightings \
-                  are the discs `dovetail georef` fits on the simulated tape, each with its depression angle and \
-                  range from the trajectory against the range to its surveyed point."
+                  are the discs `dovetail georef` fits on the gust flight's tape, each with its depression angle and \
+                  range R = h csc φ from the trajectory against the range to its surveyed point; `baro-height` is \
+                  the smoothed trajectory with the unaided INS's baro-inertial height (the briefing's case: the \
+                  height from a barometer), `smoothed` the DGPS-smoothed trajectory."
         .into();
     sec.tables.extend([t, check, models]);
     sec.plot("sigma-range", "σ_R versus depression angle at four altitudes (csc/cot model)".into(), plot);

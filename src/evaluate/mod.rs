@@ -69,7 +69,7 @@ pub enum EvaluateError {
 }
 
 /// The evaluation's progress: one tick per stage run.
-pub const STEPS: u64 = 22;
+pub const STEPS: u64 = 23;
 
 /// The gust flights (same seed: the same truth, INS and scanner lines) and the smooth one.
 const GUST_FLIGHTS: [(&str, &str); 3] =
@@ -139,7 +139,17 @@ fn georeference(
     };
     let mut figures = Vec::new();
     let jobs: [(usize, &[Variant]); 2] = [
-        (0, &[Variant::Smoothed, Variant::InsOnly, Variant::RowStarts, Variant::NoAttitude, Variant::RawAttitude]),
+        (
+            0,
+            &[
+                Variant::Smoothed,
+                Variant::InsOnly,
+                Variant::RowStarts,
+                Variant::NoAttitude,
+                Variant::RawAttitude,
+                Variant::BaroHeight,
+            ],
+        ),
         (3, &[Variant::Smoothed, Variant::NoAttitude, Variant::RawAttitude]),
     ];
     for (flight, variants) in jobs {
@@ -211,7 +221,7 @@ fn sections(
     let mut q1 = measured_questions::navaids(facts, &requirement, &navaids, all);
     q1.commands.splice(0..0, all[..GUST_FLIGHTS.len()].iter().map(|f| f.command.clone()));
     let q4_checks: Vec<&GeorefFigures> =
-        [find(0, Variant::InsOnly), find(0, Variant::Smoothed)].into_iter().flatten().collect();
+        [find(0, Variant::BaroHeight), find(0, Variant::Smoothed)].into_iter().flatten().collect();
     let q5: Vec<(&str, &GeorefFigures)> = [
         ("recorded geodetic position (smoothed DGPS)", find(0, Variant::Smoothed)),
         ("INS relative motion only", find(0, Variant::InsOnly)),
