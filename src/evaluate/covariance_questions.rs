@@ -148,29 +148,7 @@ pub fn model(s: &StudyFacts) -> Section {
         "LASERNAV II model structure, parameters and units",
         "LASERNAV II model STRUCTURE, PARAMETERS, and UNITS.",
     );
-    let symbols = ["λ (δlat)", "ϕ (δlon)", "V_N", "V_GE", "ψ_E", "ψ_N", "ψ_A", "D_E", "D_N", "D_A", "E_E", "E_N"];
-    let mut states = Table::new(
-        "The 12 error states (the briefing's \"SPECIFYING STATE VARIABLES FOR THE MODEL\")",
-        &["x", "symbol", "name", "unit (SI)", "1σ after the ground alignment", "source"],
-    );
-    for (i, (name, unit)) in NAMES.iter().take(N12).enumerate() {
-        let p0 = s.results.p0_sigma.get(i).copied();
-        states.rows.push(vec![
-            Cell::text(format!("x{}", i + 1)),
-            Cell::text(symbols[i]),
-            Cell::text(*name),
-            Cell::text(*unit),
-            Cell::text(p0.map_or("–".into(), crate::export::text::sci)),
-            Cell::text("briefing state list; P0 from the budget below, aligned as docs/study.md says"),
-        ]);
-    }
-    let mut budget = Table::new(
-        &format!("Error budget (1σ) of {} — units in the names", s.lasernav_path.display()),
-        &["parameter", "value"],
-    );
-    for (name, value) in s.params.entries() {
-        budget.rows.push(vec![Cell::text(name), Cell::Num(value, 5)]);
-    }
+    let (states, budget) = state_and_budget_tables(s);
     let hours = |w: Option<f64>| w.filter(|w| *w > 0.0).map(|w| 2.0 * std::f64::consts::PI / w / 3600.0);
     let mut periods = Table::new(
         &format!("Periods of the model at {}° latitude", s.config.mission.latitude_deg),
@@ -272,6 +250,34 @@ pub fn model(s: &StudyFacts) -> Section {
     ));
     sec.commands.push(s.command());
     sec
+}
+
+/// The 12 states with units and aligned 1σ, and the error budget.
+fn state_and_budget_tables(s: &StudyFacts) -> (Table, Table) {
+    let symbols = ["λ (δlat)", "ϕ (δlon)", "V_N", "V_GE", "ψ_E", "ψ_N", "ψ_A", "D_E", "D_N", "D_A", "E_E", "E_N"];
+    let mut states = Table::new(
+        "The 12 error states (the briefing's \"SPECIFYING STATE VARIABLES FOR THE MODEL\")",
+        &["x", "symbol", "name", "unit (SI)", "1σ after the ground alignment", "source"],
+    );
+    for (i, (name, unit)) in NAMES.iter().take(N12).enumerate() {
+        let p0 = s.results.p0_sigma.get(i).copied();
+        states.rows.push(vec![
+            Cell::text(format!("x{}", i + 1)),
+            Cell::text(symbols[i]),
+            Cell::text(*name),
+            Cell::text(*unit),
+            Cell::text(p0.map_or("–".into(), crate::export::text::sci)),
+            Cell::text("briefing state list; P0 from the budget below, aligned as docs/study.md says"),
+        ]);
+    }
+    let mut budget = Table::new(
+        &format!("Error budget (1σ) of {} — units in the names", s.lasernav_path.display()),
+        &["parameter", "value"],
+    );
+    for (name, value) in s.params.entries() {
+        budget.rows.push(vec![Cell::text(name), Cell::Num(value, 5)]);
+    }
+    (states, budget)
 }
 
 /// Where our numbers disagree with the briefing's: the VOR/DME row and the tilt table.

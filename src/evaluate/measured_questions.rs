@@ -183,6 +183,47 @@ pub fn navaid_models(s: &StudyFacts, checks: &[&GeorefFigures]) -> Section {
     let at45 = s.results.retro_sigma_m;
     sec.figure("retro_sigma_range_m.500ft.45deg", at45);
     sec.figure("retro_sigma_range2_over_2sigma_h2", at45 * at45 / (2.0 * sigma_h * sigma_h));
+    let (check, checked) = sighting_check(&mut sec, checks, sigma_h, sigma_phi, r.height_ft * ft);
+    let models = other_models(s);
+    let ins_check = checked.iter().find(|c| c.0 == "baro-height");
+    sec.answer = format!(
+        "The retroreflector fix is R = h csc φ with σ_R² = csc²φ (σ_h² + h² cot²φ σ_φ²): {at45:.2} m at the briefing's \
+         500 ft and 45° (σ_R² = {:.3} σ_h², the briefing's ≈ 2σ_h²), growing fast at shallow angles; on the \
+         simulated flight, ranged from the INS's baro-inertial height, the sightings' range error is {} m RMS against \
+         the model's σ_R of {} m.",
+        at45 * at45 / (sigma_h * sigma_h),
+        m2(ins_check.map(|c| c.1)),
+        m2(ins_check.map(|c| c.2)),
+    );
+    sec.verdict = match ins_check {
+        Some(c) if c.1 <= 2.0 * c.2 => Verdict::Pass,
+        Some(_) => Verdict::Warning,
+        None => Verdict::Fail,
+    };
+    sec.method = "σ_R from the csc/cot model (dovetail::navaid::retro, the study's retroreflector fix); the sightings \
+                  are the discs `dovetail georef` fits on the gust flight's tape, each with its depression angle and \
+                  range R = h csc φ from the trajectory against the range to its surveyed point; `baro-height` is \
+                  the smoothed trajectory with the unaided INS's baro-inertial height (the briefing's case: the \
+                  height from a barometer), `smoothed` the DGPS-smoothed trajectory."
+        .into();
+    sec.tables.extend([t, check, models]);
+    sec.plot("sigma-range", "σ_R versus depression angle at four altitudes (csc/cot model)".into(), plot);
+    for g in checks {
+        sec.commands.push(g.command.clone());
+    }
+    sec
+}
+
+/// The csc/cot model against the sightings of each georeferencing run: (table, per run the
+/// variant, range error RMS, model σ_R RMS, normalized RMS).
+#[allow(clippy::type_complexity)]
+fn sighting_check(
+    sec: &mut Section,
+    checks: &[&GeorefFigures],
+    sigma_h: f64,
+    sigma_phi: f64,
+    height_m: f64,
+) -> (Table, Vec<(&'static str, f64, f64, Option<f64>)>) {
     let mut check = Table::new(
         "The model against the simulated sightings (range R = h csc φ from the trajectory vs the surveyed point)",
         &[
@@ -200,8 +241,7 @@ pub fn navaid_models(s: &StudyFacts, checks: &[&GeorefFigures]) -> Section {
         let n = g.ranges.len() as f64;
         let rms = |f: &dyn Fn(&(f64, f64, f64)) -> f64| (g.ranges.iter().map(|x| f(x).powi(2)).sum::<f64>() / n).sqrt();
         let (lo, hi) = g.ranges.iter().fold((90.0f64, 0.0f64), |(a, b), x| (a.min(x.0), b.max(x.0)));
-        let baro =
-            rms(&|x| slant_range_sigma_m(r.height_ft * ft, x.0.to_radians(), sigma_h, sigma_phi).unwrap_or(f64::NAN));
+        let baro = rms(&|x| slant_range_sigma_m(height_m, x.0.to_radians(), sigma_h, sigma_phi).unwrap_or(f64::NAN));
         let err = rms(&|x| x.1);
         checked.push((g.variant, err, baro, g.range_normalized_rms));
         sec.figure(format!("sightings_range_error_rms_m.{}", g.variant), err);
@@ -215,6 +255,12 @@ pub fn navaid_models(s: &StudyFacts, checks: &[&GeorefFigures]) -> Section {
             Cell::Num(baro, 2),
         ]);
     }
+    (check, checked)
+}
+
+/// The VOR/DME, GPS and DGPS models of the study file.
+fn other_models(s: &StudyFacts) -> Table {
+    let ft = 0.3048;
     let mut models = Table::new("The other navaid models (the study file's figures)", &["navaid", "model", "1σ"]);
     let v = &s.config.vordme;
     let g = &s.config.gnss;
@@ -248,33 +294,7 @@ pub fn navaid_models(s: &StudyFacts, checks: &[&GeorefFigures]) -> Section {
             Cell::text(format!("{} m", g.dgps_postprocessed_sigma_m)),
         ],
     ]);
-    let ins_check = checked.iter().find(|c| c.0 == "baro-height");
-    sec.answer = format!(
-        "The retroreflector fix is R = h csc φ with σ_R² = csc²φ (σ_h² + h² cot²φ σ_φ²): {at45:.2} m at the briefing's \
-         500 ft and 45° (σ_R² = {:.3} σ_h², the briefing's ≈ 2σ_h²), growing fast at shallow angles; on the \
-         simulated flight, ranged from the INS's baro-inertial height, the sightings' range error is {} m RMS against \
-         the model's σ_R of {} m.",
-        at45 * at45 / (sigma_h * sigma_h),
-        m2(ins_check.map(|c| c.1)),
-        m2(ins_check.map(|c| c.2)),
-    );
-    sec.verdict = match ins_check {
-        Some(c) if c.1 <= 2.0 * c.2 => Verdict::Pass,
-        Some(_) => Verdict::Warning,
-        None => Verdict::Fail,
-    };
-    sec.method = "σ_R from the csc/cot model (dovetail::navaid::retro, the study's retroreflector fix); the sightings \
-                  are the discs `dovetail georef` fits on the gust flight's tape, each with its depression angle and \
-                  range R = h csc φ from the trajectory against the range to its surveyed point; `baro-height` is \
-                  the smoothed trajectory with the unaided INS's baro-inertial height (the briefing's case: the \
-                  height from a barometer), `smoothed` the DGPS-smoothed trajectory."
-        .into();
-    sec.tables.extend([t, check, models]);
-    sec.plot("sigma-range", "σ_R versus depression angle at four altitudes (csc/cot model)".into(), plot);
-    for g in checks {
-        sec.commands.push(g.command.clone());
-    }
-    sec
+    models
 }
 
 /// A row of the georeferencing tables of questions 5 and 6.

@@ -198,7 +198,9 @@ fn html_section(s: &Section, svgs: &[(String, String)]) -> String {
         out.push_str("</ul>\n");
     }
     if !s.commands.is_empty() {
-        out.push_str("<p class=\"sub\">Reproduce:</p><pre style=\"white-space:pre-wrap;overflow-wrap:anywhere\"><code>");
+        out.push_str(
+            "<p class=\"sub\">Reproduce:</p><pre style=\"white-space:pre-wrap;overflow-wrap:anywhere\"><code>",
+        );
         for c in &s.commands {
             let _ = writeln!(out, "{}", esc(c));
         }
