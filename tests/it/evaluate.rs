@@ -2,7 +2,7 @@
 //! sections answered, its figures the same as `dovetail study`, `dovetail plan` and
 //! `dovetail ins modes` print on the same inputs; two runs byte-identical, and one thread the
 //! same as two; evaluation.html in headless Chromium (no console error, every section there,
-//! the screenshot docs/evaluation.png); a malformed evaluation file refused naming the file and
+//! a screenshot like docs/evaluation.png); a malformed evaluation file refused naming the file and
 //! the key.
 
 use std::path::{Path, PathBuf};
@@ -241,8 +241,9 @@ fn evaluation_html_loads_in_a_browser_with_every_section() {
         assert!(page.dom[at..].contains("class=\"answer\""), "section {id} has no answer");
     }
     assert!(page.dom.matches("<svg").count() >= 2, "the plots are inline SVG");
-    // The README's picture of the report.
-    std::fs::copy(&shot, support::repo_file("docs/evaluation.png")).unwrap();
+    // docs/evaluation.png is this screenshot, copied by hand when the page changes (a test
+    // does not write into the source tree).
+    eprintln!("screenshot: {}", shot.display());
 }
 
 #[test]
