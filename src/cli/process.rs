@@ -56,6 +56,16 @@ pub struct ProcessArgs {
     /// Do not tune the noise figures from the tape (use the defaults or --model's).
     #[arg(long)]
     pub no_tune: bool,
+    /// The navigation solution to correct: `solution` (the INS's own recorded solution) or
+    /// `raw` (the raw IMU of `/ins/imu` mechanized by dovetail, the sensor errors estimated and
+    /// the INS aligned in flight from the GNSS; the recorded solution seeds the start only).
+    #[arg(long, value_enum, default_value = "solution", value_name = "SOURCE")]
+    pub ins: Ins,
+    /// Where `--ins raw` starts: `recorded` (the recorded INS solution's first epoch) or `gnss`
+    /// (position and velocity from the first fixes, heading from their course — off by the crab
+    /// angle —, roll and pitch levelled from the accelerometers); the passes align it in flight.
+    #[arg(long, value_enum, default_value = "recorded", value_name = "SEED")]
+    pub align: Align,
     /// The GNSS antenna from the IMU reference point, body FLU, m: `x,y,z` (instead of the
     /// tape's `dovetail.gnss` lever arm; needed where the tape has none).
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_lever_arm, allow_hyphen_values = true)]
@@ -73,6 +83,20 @@ fn parse_lever_arm(s: &str) -> Result<[f64; 3], String> {
         [x, y, z] if v.iter().all(|c| c.is_finite() && c.abs() <= 100.0) => Ok([x, y, z]),
         _ => Err(format!("{s:?}: give three finite numbers in metres within ±100, e.g. --lever-arm 0,0,1.2")),
     }
+}
+
+/// The first pass's start for `--align`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Align {
+    Recorded,
+    Gnss,
+}
+
+/// The navigation solution for `--ins`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Ins {
+    Solution,
+    Raw,
 }
 
 /// One kind of aiding for `--aid`.
@@ -102,6 +126,14 @@ pub fn run(a: &ProcessArgs) -> anyhow::Result<i32> {
     if a.no_tune {
         config.self_tune = false;
     }
+    config.ins = match a.ins {
+        Ins::Solution => crate::smooth::InsSource::Solution,
+        Ins::Raw => crate::smooth::InsSource::Raw,
+    };
+    config.raw_alignment = match a.align {
+        Align::Recorded => crate::smooth::raw::Alignment::Recorded,
+        Align::Gnss => crate::smooth::raw::Alignment::Gnss,
+    };
     config.use_gnss = a.aid.contains(&Aid::Gnss);
     config.use_retro = a.aid.contains(&Aid::Retro);
     if config.use_retro && a.survey.is_none() {

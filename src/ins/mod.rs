@@ -14,6 +14,7 @@ pub mod model;
 pub mod modes;
 pub mod params;
 pub mod state;
+pub mod strapdown;
 
 pub use model::{ErrorModel, NavPoint};
 pub use params::LasernavParams;

@@ -93,6 +93,27 @@ impl<'a> InsSource<'a> {
         })
     }
 
+    /// The IMU's drawn fixed errors (strapdown only), for flight.json: what a raw-IMU
+    /// processing must recover. Biases body FLU; responses row-major (measured = response ·
+    /// true), so scale factors are the diagonal minus 1 and misalignments the off-diagonal.
+    pub fn imu_errors_json(&self) -> Option<serde_json::Value> {
+        match self {
+            InsSource::Strapdown(ins) => {
+                let e = &ins.imu;
+                let rows = |m: &nalgebra::Matrix3<f64>| -> Vec<[f64; 3]> {
+                    (0..3).map(|i| [m[(i, 0)], m[(i, 1)], m[(i, 2)]]).collect()
+                };
+                Some(serde_json::json!({
+                    "gyro_bias_flu_radps": [e.gyro_bias_body_radps.x, e.gyro_bias_body_radps.y, e.gyro_bias_body_radps.z],
+                    "accel_bias_flu_mps2": [e.accel_bias_body_mps2.x, e.accel_bias_body_mps2.y, e.accel_bias_body_mps2.z],
+                    "gyro_response": rows(&e.gyro_response),
+                    "accel_response": rows(&e.accel_response),
+                }))
+            }
+            InsSource::Linear(_) => None,
+        }
+    }
+
     /// The output of epoch `epoch` at `t_ns` (epochs in order, `dt_ns` apart).
     pub fn epoch(&mut self, epoch: u64, t_ns: i64, dt_ns: i64) -> InsOutput {
         match self {

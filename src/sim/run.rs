@@ -422,6 +422,10 @@ fn write_outputs(flight: &Flight, plan: &LinePlan, out_dir: &Path) -> Result<Vec
                   "outliers_at_s": flight.gnss.outliers_s },
         "ins_epochs": flight.epochs.count, "scan_lines": plan.lines.len(),
     });
+    let mut summary = summary;
+    if let Some(imu) = flight.ins.imu_errors_json() {
+        summary["imu_errors"] = imu;
+    }
     let text_files = [
         (OUTPUT_FILES[3], crate::plan::output::survey_csv(&s.plan)),
         (OUTPUT_FILES[4], toml::to_string(&s.plan_file).unwrap_or_default()),

@@ -62,6 +62,9 @@ pub struct BackwardStats {
     pub separation_exceed: usize,
     pub max_separation_sigma: f64,
     pub nodes: usize,
+    /// The smoothed state and 1σ of every state at the first node (the sensor errors and the
+    /// start's errors, for `--ins raw`).
+    pub first_node: Option<(Vec<f64>, Vec<f64>)>,
 }
 
 /// What the outputs need of a smoothed estimate; `mount_var_rad2` (the IMU's mounting
@@ -192,5 +195,7 @@ pub fn run(
             smoothed = s;
         }
     }
+    let sigma = (0..N).map(|i| smoothed.p[(i, i)].max(0.0).sqrt()).collect();
+    stats.first_node = Some((smoothed.x.as_slice().to_vec(), sigma));
     Ok((out, stats))
 }

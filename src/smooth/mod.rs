@@ -13,8 +13,12 @@
 //! (`--aid retro`: `run` detects the sightings through `georef::find_sightings` with the
 //! previous pass's trajectory and smooths again); [`output`] writes the trajectory table and SBET/smrmsg;
 //! [`report`] and [`truth`] write the QA report and compare against a truth table.
-//! Must not: parse command lines (that is `cli/process.rs`) or feed corrections back into the
-//! INS (the error state is open loop: the recorded trajectory is the linearization point).
+//! [`raw`] (`--ins raw`) mechanizes the raw IMU instead of taking the recorded solution, and
+//! iterates: each pass is smoothed open loop about its own mechanization, whose start and
+//! sensor corrections the pass before estimated.
+//! Must not: parse command lines (that is `cli/process.rs`) or feed corrections back into a
+//! solution within a pass (the error state is open loop: the solution being corrected is the
+//! linearization point).
 
 pub(crate) mod aid;
 pub(crate) mod backward;
@@ -24,6 +28,7 @@ pub(crate) mod inputs;
 pub(crate) mod measure;
 pub mod model;
 pub(crate) mod output;
+pub(crate) mod raw;
 pub(crate) mod report;
 pub(crate) mod run;
 pub(crate) mod sightings;
@@ -35,6 +40,7 @@ use std::path::PathBuf;
 
 pub use aid::RetroFix;
 pub use ingest::{GnssFix, Ingested, InsEpoch};
+pub use raw::RawImuReport;
 pub use report::ProcessReport;
 pub use run::{process, smooth_epochs, smooth_epochs_aided, Outcome, ProcessOptions, Smoothed, TrajectoryOutputs};
 pub use solution::{Pose, Solution};
@@ -60,6 +66,17 @@ pub enum SmoothError {
     Table(#[from] crate::export::trajectory::TableError),
     #[error("retroreflector aiding: {0}")]
     Retro(String),
+}
+
+/// The navigation solution the smoother corrects.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InsSource {
+    /// The INS's own recorded solution (`/ins/fix`, `/ins/velocity`, the attitude).
+    #[default]
+    Solution,
+    /// The raw IMU (`/ins/imu` rates and specific forces), mechanized by dovetail.
+    Raw,
 }
 
 /// How the trajectory is processed. Defaults: the LASERNAV II alignment figures and
@@ -119,6 +136,11 @@ pub struct ProcessConfig {
     pub self_tune: bool,
     /// The noise figures the user fixed (names of `smooth::tune::PARAMETERS`): not tuned.
     pub fixed: Vec<String>,
+    /// What is smoothed: the INS's recorded solution, or the raw IMU mechanized here
+    /// (`smooth::raw`).
+    pub ins: InsSource,
+    /// Where `--ins raw` starts its first pass (`smooth::raw::Alignment`).
+    pub raw_alignment: raw::Alignment,
     /// This many fixes rejected in a row are a model mismatch, not outliers: the filter goes
     /// back to the first of them, widens the position and velocity uncertainty to what the
     /// innovations say, and applies them again (`forward`).
@@ -157,6 +179,8 @@ impl Default for ProcessConfig {
             fixed: Vec::new(),
             initial_from_data: true,
             mismatch_run: 4,
+            ins: InsSource::Solution,
+            raw_alignment: raw::Alignment::Recorded,
         }
     }
 }

@@ -42,6 +42,9 @@ pub struct ProcessReport {
     pub consistency: Consistency,
     pub innovations: InnovationStats,
     pub retro_aiding: Option<RetroAiding>,
+    /// `--ins raw`: the passes, the in-flight alignment and the sensor errors estimated.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub raw_imu: Option<super::raw::RawImuReport>,
     pub tape_problems: Vec<String>,
     pub tape_data_loss: bool,
     #[serde(skip_serializing_if = "Option::is_none")]

@@ -214,7 +214,16 @@ pub fn process(options: &ProcessOptions) -> Result<Outcome, SmoothError> {
     if ing.fixes.is_empty() && config.use_gnss {
         warnings.push("the tape holds no GNSS fix: the trajectory is the unaided INS, sigmas grow with time".into());
     }
-    let mut sm = smooth_epochs(config, &gnss, &ing.epochs, &ing.fixes)?;
+    let mut raw_imu = None;
+    let mut sm = match config.ins {
+        super::InsSource::Solution => smooth_epochs(config, &gnss, &ing.epochs, &ing.fixes)?,
+        super::InsSource::Raw => {
+            let (sm, mechanized, section) = super::raw::smooth_raw(config, &gnss, &ing.epochs, &ing.fixes)?;
+            ing.epochs = mechanized;
+            raw_imu = Some(section);
+            sm
+        }
+    };
     let mut retro = None;
     if let Some(survey) = &survey {
         let (next, section, warn) = super::sightings::retro_passes(options, &gnss, &ing, survey, sm)?;
@@ -265,6 +274,7 @@ pub fn process(options: &ProcessOptions) -> Result<Outcome, SmoothError> {
         consistency: Consistency::from(&sm.stats),
         innovations: innovation_stats(&sm.forward.innovations),
         retro_aiding: retro.map(|r| r.0),
+        raw_imu,
         tape_problems: ing.problems.clone(),
         tape_data_loss: ing.data_loss,
         truth,

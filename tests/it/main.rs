@@ -15,6 +15,7 @@ mod kf;
 mod metadata_fuzz;
 mod pipeline;
 mod plan;
+mod raw;
 mod robust;
 mod sim;
 mod smooth;

@@ -217,15 +217,15 @@ pub fn attitude_sigmas(path: &Path) -> [f64; 3] {
 
 /// One grid point: baro σ (m) and τ (s), height datum offset (m), gyro error scale, GNSS
 /// horizontal σ (m; vertical 1.5×), white fraction, seed.
-struct Point(f64, f64, f64, f64, f64, f64, u64);
+pub struct Point(pub f64, pub f64, pub f64, pub f64, pub f64, pub f64, pub u64);
 
-const OUTLIERS_S: [f64; 3] = [45.0, 250.0, 400.0];
+pub const OUTLIERS_S: [f64; 3] = [45.0, 250.0, 400.0];
 
 /// Simulates two 10 km rows of the briefing's GPS design (the first row 30–173 s from the
 /// start, the turn, the second row, 506 s in all) with the point's parameters, a dropout of
 /// 60 s in the first row and outliers at [`OUTLIERS_S`], into `dir`; returns the folder with
 /// tape.mcap and truth.parquet.
-fn simulate_point(dir: &Path, name: &str, p: &Point) -> std::path::PathBuf {
+pub fn simulate_point(dir: &Path, name: &str, p: &Point) -> std::path::PathBuf {
     let &Point(baro_sigma, baro_tau, offset, gyro, sigma, white, seed) = p;
     std::fs::copy(support::repo_file("pipelines/plan-approx-10x10-gps.toml"), dir.join("plan.toml")).unwrap();
     let scenario = format!(

@@ -1,0 +1,165 @@
+//! `dovetail process --ins raw` (issue 18): the raw IMU of strapdown-simulated tapes (an
+//! erroneous 200 Hz IMU whose means reach the tape at 50 Hz, a baro-damped recorded solution
+//! the raw mode does not use past its first epoch, DGPS with correlated error, a 60-s dropout,
+//! three 10 m outliers) mechanized by dovetail and smoothed, side by side with `--ins
+//! solution` on the same tapes; the sensor errors recovered against the simulated ones
+//! (flight.json `imu_errors`); the in-flight alignment from the GNSS alone, 5° of crab angle.
+
+use std::path::Path;
+
+use serde_json::Value;
+
+use super::robust::{simulate_point, Point};
+use super::support;
+
+fn f(v: &Value) -> f64 {
+    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
+}
+
+/// `dovetail process TAPE --ins INS [--align ALIGN] --truth … --json`.
+fn process(sim: &Path, out: &Path, ins: &str, align: &str) -> Value {
+    let o = support::run(&[
+        "process",
+        sim.join("tape.mcap").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--truth",
+        sim.join("truth.parquet").to_str().unwrap(),
+        "--ins",
+        ins,
+        "--align",
+        align,
+        "--json",
+    ]);
+    assert!(matches!(o.status.code(), Some(0) | Some(3)), "{}", String::from_utf8_lossy(&o.stderr));
+    support::json_stdout(&o)
+}
+
+/// One line of the side-by-side table: horizontal, up (cm), roll, pitch, heading (°), NEES.
+fn figures(r: &Value) -> [f64; 6] {
+    let c = &r["truth"]["comparison"];
+    [
+        100.0 * f(&c["horizontal_rms_m"]),
+        100.0 * f(&c["rms"][2]),
+        f(&c["rms"][3]),
+        f(&c["rms"][4]),
+        f(&c["rms"][5]),
+        f(&r["truth"]["nees"]["fraction_in_band"]),
+    ]
+}
+
+/// The sensor errors `--ins raw` estimated against the simulated ones: (name, estimate −
+/// truth over the tolerance) for the gyro and accelerometer biases. The tolerance is 3σ of
+/// the estimate and of the part the constant does not hold: the gyros' in-run drift (first-
+/// order Gauss–Markov, 0.002 °/h × the gyro scale, τ 1 h: over an 8-minute flight it is a
+/// second constant).
+fn bias_recovery(r: &Value, flight: &Value, gyro_scale: f64) -> Vec<(String, f64)> {
+    let truth = &flight["imu_errors"];
+    let in_run_radps = 0.002f64.to_radians() / 3600.0 * gyro_scale;
+    let sensors = r["raw_imu"]["sensors"].as_array().unwrap();
+    let get = |name: &str| {
+        let s = sensors.iter().find(|s| s["name"] == name).unwrap_or_else(|| panic!("{name} not in {sensors:?}"));
+        (f(&s["value"]), f(&s["sigma"]))
+    };
+    let mut out = Vec::new();
+    for (k, axis) in ["x", "y", "z"].iter().enumerate() {
+        let (v, s) = get(&format!("gyro_bias_{axis}"));
+        let t = f(&truth["gyro_bias_flu_radps"][k]);
+        out.push((format!("gyro_bias_{axis}"), (v - t) / (3.0 * s.hypot(in_run_radps))));
+        let (v, s) = get(&format!("accel_bias_{axis}"));
+        let t = f(&truth["accel_bias_flu_mps2"][k]);
+        out.push((format!("accel_bias_{axis}"), (v - t) / (3.0 * s)));
+    }
+    out
+}
+
+#[test]
+fn raw_imu_side_by_side_with_the_recorded_solution_on_strapdown_tapes() {
+    // Grid points of tests/it/robust.rs: fine white GNSS and good gyros; the middle of every
+    // range; fine correlated GNSS with a 30 m datum offset and a short baro τ.
+    let points = [
+        ("raw-1", Point(2.0, 100.0, 0.0, 0.3, 0.02, 1.0, 101)),
+        ("raw-3", Point(6.0, 300.0, 15.0, 1.0, 0.05, 0.5, 103)),
+        ("raw-4", Point(10.0, 100.0, 30.0, 0.3, 0.02, 0.25, 104)),
+    ];
+    eprintln!("tape   | --ins solution: hor cm, up cm, roll°, pitch°, heading°, NEES | --ins raw: the same");
+    for (name, p) in points {
+        let dir = tempfile::tempdir().unwrap();
+        let sim = simulate_point(dir.path(), name, &p);
+        let solution = process(&sim, &dir.path().join("solution"), "solution", "recorded");
+        let raw = process(&sim, &dir.path().join("raw"), "raw", "recorded");
+        let (s, r) = (figures(&solution), figures(&raw));
+        eprintln!(
+            "{name} | {:.2} {:.2} {:.5} {:.5} {:.5} {:.3} | {:.2} {:.2} {:.5} {:.5} {:.5} {:.3}",
+            s[0], s[1], s[2], s[3], s[4], s[5], r[0], r[1], r[2], r[3], r[4], r[5]
+        );
+        let flight: Value = serde_json::from_str(&std::fs::read_to_string(sim.join("flight.json")).unwrap()).unwrap();
+        let recovery = bias_recovery(&raw, &flight, p.3);
+        eprintln!("{name}: (estimate − simulated) / 3σ: {recovery:.2?}");
+        // Only the planted outliers rejected; no lock-out.
+        assert_eq!(raw["counts"]["fixes_rejected"], 3, "{name}: {}", raw["gating"]["rejected"]);
+        // Issue 18's targets: 3 cm, 5 cm, 0.002°, 0.004° — the position bounds widened, as for
+        // the recorded solution, to 1.5× the slow GNSS error's own RMS where that is larger
+        // (no processing of these fixes averages it away).
+        let slow = (1.0 - p.5).sqrt();
+        let h_bound = 3.0f64.max(1.5 * std::f64::consts::SQRT_2 * 100.0 * p.4 * slow);
+        let v_bound = 5.0f64.max(1.5 * 1.5 * 100.0 * p.4 * slow);
+        assert!(r[0] <= h_bound, "{name}: horizontal {} cm > {h_bound}", r[0]);
+        assert!(r[1] <= v_bound, "{name}: up {} cm > {v_bound}", r[1]);
+        assert!(r[2] <= 0.002 && r[3] <= 0.002, "{name}: roll/pitch {} / {} deg", r[2], r[3]);
+        assert!(r[4] <= 0.004, "{name}: heading {} deg", r[4]);
+        // Never much worse than the recorded solution's smoothing of the same tape.
+        assert!(r[0] <= 1.1 * s[0] + 0.2 && r[1] <= 1.1 * s[1] + 0.2, "{name}: raw {r:?} against solution {s:?}");
+        assert!(r[5] >= 0.85, "{name}: NEES in band on {} of the epochs", r[5]);
+        for (what, z) in &recovery {
+            assert!(z.abs() <= 1.0, "{name}: {what} off by {z} × its 3σ");
+        }
+    }
+}
+
+#[test]
+fn raw_imu_aligns_in_flight_from_the_gnss_alone_from_a_5_degree_crab() {
+    // A 7.8 m/s wind from the north across the east–west rows: the aircraft crabs by ≈ 5°, so
+    // a heading taken from the GNSS course is ≈ 5° off, and the roll levelled from the
+    // accelerometers misses whatever bank the first second holds.
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(support::repo_file("pipelines/plan-approx-10x10-gps.toml"), dir.path().join("plan.toml")).unwrap();
+    let scenario = "plan = \"plan.toml\"\nname = \"crab\"\n[flight]\nrows = 2\ntransit_in_s = 30.0\ntransit_out_s = 10.0\n\
+                    [wind]\nspeed_mps = 7.8\nfrom_deg = 0.0\n\
+                    [gnss]\nmode = \"post_processed\"\nsigma_horizontal_m = 0.03\nsigma_vertical_m = 0.045\n\
+                    white_fraction = 0.75\n[scanner]\npixels = 2\nline_rate_hz = 1.0\n";
+    std::fs::write(dir.path().join("scenario.toml"), scenario).unwrap();
+    let sim = dir.path().join("sim");
+    let o = support::run(&[
+        "simulate",
+        dir.path().join("scenario.toml").to_str().unwrap(),
+        "--seed",
+        "18",
+        "--out",
+        sim.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = dir.path().join("raw");
+    let r = process(&sim, &out, "raw", "gnss");
+    let first = &r["raw_imu"]["alignment"][0];
+    let heading_off_deg = f(&first["azimuth_rad"]).to_degrees();
+    eprintln!("crab: the first pass turned the start by {heading_off_deg:.2}° in heading; report {}", r["raw_imu"]);
+    assert!(heading_off_deg > 4.0, "the start should be ≈ 5° off in heading: {heading_off_deg}°");
+    assert_eq!(r["counts"]["fixes_rejected"], 0, "{}", r["gating"]["rejected"]);
+    // From two minutes on, the heading within the issue's 0.004° (RMS) and never off by 0.01°.
+    let traj = dovetail::smooth::truth::read(&out.join("trajectory.parquet")).unwrap();
+    let truth = dovetail::smooth::truth::read(&sim.join("truth.parquet")).unwrap();
+    let cmp = dovetail::smooth::truth::compare(&traj, &truth);
+    let t0 = cmp.errors.first().map(|(t, _)| *t).unwrap();
+    let late: Vec<&[f64; 6]> = cmp.errors.iter().filter(|(t, _)| t - t0 >= 120.0).map(|(_, e)| e).collect();
+    let rms = |k: usize| (late.iter().map(|e| e[k] * e[k]).sum::<f64>() / late.len() as f64).sqrt();
+    let max_heading = late.iter().map(|e| e[5].abs()).fold(0.0, f64::max);
+    eprintln!(
+        "crab: after 120 s roll/pitch/heading RMS {:.5}/{:.5}/{:.5}°, heading max {max_heading:.5}°",
+        rms(3),
+        rms(4),
+        rms(5)
+    );
+    assert!(rms(5) <= 0.004 && max_heading <= 0.01, "heading after 2 minutes: RMS {}°, max {max_heading}°", rms(5));
+    assert!(rms(3) <= 0.002 && rms(4) <= 0.002, "roll/pitch after 2 minutes: {} / {}°", rms(3), rms(4));
+}
