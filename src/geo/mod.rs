@@ -1,5 +1,7 @@
-//! WGS-84 geodesy: geodetic ↔ ECEF ↔ local east/north/up about a reference point, and UTM
-//! (the zone and EPSG code of a point, and the projection of a zone: [`utm`]).
+//! WGS-84 geodesy: geodetic ↔ ECEF ↔ local east/north/up about a reference point, the one
+//! home of frames and Earth figures ([`frames`]: ECEF/ENU/NED rotations, body FLU/FRD, Euler
+//! angles ↔ quaternions, radii of curvature, metres per radian, normal gravity), and UTM (the
+//! zone and EPSG code of a point, and the projection of a zone: [`utm`]).
 //!
 //! The planner lays rows out in a local tangent plane about the patch centre and reports them
 //! in latitude/longitude; georeferencing and the tape simulator will use the same frames. The
@@ -7,25 +9,23 @@
 //! names that carry frames and units, and checks them against PROJ (see the tests).
 //! Must not: project onto a map grid other than UTM, know about survey plans, or take angles in radians at its public boundary without saying so.
 
+// `frames` is public: the integration tests and benches call it by path.
+pub mod frames;
 pub(crate) mod utm;
 
 use serde::{Deserialize, Serialize};
 
+pub use frames::{
+    ecef_from_enu, enu_from_ecef, enu_from_ned, euler_deg_of_quat_enu_from_flu, euler_rad_of_enu_from_flu,
+    flu_from_frd, frd_from_flu, heading_deg_of, metres_per_rad, ned_from_enu, normal_gravity_mps2,
+    quat_enu_from_flu_of_euler_deg, radii_of_curvature_m, unit_from_heading, Radii,
+};
 pub use utm::{utm_epsg, utm_zone, Utm, UtmError, UtmZone};
 
 /// WGS-84 semi-major axis, m.
 pub const WGS84_A_M: f64 = 6_378_137.0;
 /// WGS-84 flattening.
 pub const WGS84_F: f64 = 1.0 / 298.257_223_563;
-
-/// Normal gravity (Somigliana, WGS-84, with the second-order free-air term), m/s².
-pub fn normal_gravity_mps2(lat_rad: f64, height_m: f64) -> f64 {
-    let s2 = lat_rad.sin().powi(2);
-    let g0 = 9.780_325_335_9 * (1.0 + 0.001_931_852_652_41 * s2) / (1.0 - 0.006_694_379_990_13 * s2).sqrt();
-    let m = 0.003_449_786_506_84;
-    g0 * (1.0 - 2.0 / WGS84_A_M * (1.0 + WGS84_F + m - 2.0 * WGS84_F * s2) * height_m
-        + 3.0 * height_m * height_m / (WGS84_A_M * WGS84_A_M))
-}
 
 /// A point on or above the WGS-84 ellipsoid: latitude and longitude in degrees, ellipsoidal
 /// height in metres.
@@ -154,29 +154,6 @@ impl LocalFrame {
     }
 }
 
-/// A horizontal direction as a unit vector (east, north) from a heading.
-///
-/// # Units
-/// `heading_deg`: degrees clockwise from true north.
-pub fn unit_from_heading(heading_deg: f64) -> (f64, f64) {
-    let (sin, cos) = heading_deg.to_radians().sin_cos();
-    // cos(90°) evaluates to 6e-17, not 0: snap such residues so that cardinal rows lie
-    // exactly on the axes.
-    let snap = |x: f64| if x.abs() < 1e-15 { 0.0 } else { x };
-    (snap(sin), snap(cos))
-}
-
-/// The heading of the horizontal vector (`east_m`, `north_m`) in degrees clockwise from
-/// true north, in [0, 360).
-pub fn heading_deg_of(east_m: f64, north_m: f64) -> f64 {
-    let h = east_m.atan2(north_m).to_degrees();
-    if h < 0.0 {
-        h + 360.0
-    } else {
-        h
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -236,15 +213,5 @@ mod tests {
         // of moving along the normal is tiny.
         assert!((back.east_m - 5000.0).abs() < 1e-2 && (back.north_m - 5000.0).abs() < 1e-2, "{back:?}");
         assert!(back.up_m < -3.0 && back.up_m > -5.0, "{back:?}");
-    }
-
-    #[test]
-    fn headings() {
-        let (e, n) = unit_from_heading(90.0);
-        assert_eq!((e, n), (1.0, 0.0));
-        assert_eq!(unit_from_heading(180.0), (0.0, -1.0));
-        assert!((heading_deg_of(-1.0, 0.0) - 270.0).abs() < 1e-12);
-        assert!((heading_deg_of(0.0, 1.0)).abs() < 1e-12);
-        assert!((heading_deg_of(1.0, -1.0) - 135.0).abs() < 1e-12);
     }
 }
