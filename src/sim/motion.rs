@@ -16,7 +16,8 @@ use nalgebra::{Matrix3, Vector3};
 use super::path::FlightPath;
 use super::scenario::{Manoeuvre, WindSection};
 use super::{domain, substream};
-use crate::geo::{Enu, Geodetic, LocalFrame, WGS84_A_M, WGS84_F};
+use crate::geo::frames::{ecef_from_enu, normal_gravity_mps2, radii_of_curvature_powf_m};
+use crate::geo::{Enu, Geodetic, LocalFrame};
 use crate::ins::EARTH_RATE_RADPS;
 use rand::Rng;
 
@@ -88,15 +89,6 @@ impl Gusts {
         g
     }
 }
-
-/// Rotation taking ENU vectors at (lat, lon) into ECEF (columns: east, north, up).
-pub fn ecef_from_enu(lat_rad: f64, lon_rad: f64) -> Matrix3<f64> {
-    let (sl, cl) = lat_rad.sin_cos();
-    let (so, co) = lon_rad.sin_cos();
-    Matrix3::new(-so, -sl * co, cl * co, co, -sl * so, cl * so, 0.0, cl, sl)
-}
-
-pub use crate::geo::normal_gravity_mps2;
 
 /// The true state of the aircraft (IMU reference point) at one instant.
 #[derive(Debug, Clone, Copy)]
@@ -178,18 +170,15 @@ impl Motion {
         manoeuvres: &[Manoeuvre],
     ) -> Motion {
         let lat0 = frame.origin.lat_deg.to_radians();
-        let e2 = WGS84_F * (2.0 - WGS84_F);
-        let den = 1.0 - e2 * lat0.sin().powi(2);
-        let n = WGS84_A_M / den.sqrt();
-        let m = WGS84_A_M * (1.0 - e2) / den.powf(1.5);
+        let radii = radii_of_curvature_powf_m(lat0);
         let (s, c) = w.from_deg.to_radians().sin_cos();
         Motion {
             path,
             gusts,
             frame,
             flying_up_m: altitude_m - frame.origin.height_m,
-            radius_east_m: n + altitude_m,
-            radius_north_m: m + altitude_m,
+            radius_east_m: radii.prime_vertical_m + altitude_m,
+            radius_north_m: radii.meridian_m + altitude_m,
             wind_mean_enu_mps: Vector3::new(-w.speed_mps * s, -w.speed_mps * c, 0.0),
             angle_of_attack_rad: aoa_deg.to_radians(),
             ecef_from_tan: ecef_from_enu(lat0, frame.origin.lon_deg.to_radians()),
@@ -276,23 +265,10 @@ pub fn imu_means(before: &TruthState, mid: &TruthState, after: &TruthState) -> (
     (rate, force)
 }
 
-/// Aerospace Euler angles (roll, pitch, heading in degrees; heading in [0, 360)) of body FRD
-/// relative to NED, from the FLU → ENU rotation.
-pub fn euler_deg(enu_from_body: &Matrix3<f64>) -> (f64, f64, f64) {
-    // NED = T·ENU, FRD = T'·FLU: C_ned_frd = T · C_enu_flu · T'.
-    let t = Matrix3::new(0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, -1.0);
-    let tp = Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, -1.0));
-    let c = t * enu_from_body * tp;
-    let heading = c[(1, 0)].atan2(c[(0, 0)]).to_degrees();
-    let pitch = (-c[(2, 0)]).clamp(-1.0, 1.0).asin().to_degrees();
-    let roll = c[(2, 1)].atan2(c[(2, 2)]).to_degrees();
-    let heading = if heading < 0.0 { heading + 360.0 } else { heading };
-    (roll, pitch, if heading >= 360.0 { 0.0 } else { heading })
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geo::frames::euler_deg_of_enu_from_flu;
     use crate::sim::run::motion;
     use crate::sim::Scenario;
 
@@ -320,8 +296,8 @@ mod tests {
             assert!((rate - rate_wide).norm() < 1e-5, "{rate} vs {rate_wide}");
         }
         // In the reversal the aircraft banks up to the limit; on the rows it stays near level.
-        let (roll_turn, _, _) = euler_deg(&m.state(120.0).enu_from_body);
-        let (roll_row, _, _) = euler_deg(&m.state(30.0).enu_from_body);
+        let (roll_turn, _, _) = euler_deg_of_enu_from_flu(&m.state(120.0).enu_from_body);
+        let (roll_row, _, _) = euler_deg_of_enu_from_flu(&m.state(30.0).enu_from_body);
         assert!(roll_turn.abs() > 15.0 && roll_turn.abs() < 27.0 && roll_row.abs() < 5.0, "{roll_turn} {roll_row}");
     }
 
@@ -334,8 +310,8 @@ mod tests {
         for t in [29.9, 32.1] {
             assert_eq!(base.state(t).enu_from_body, turned.state(t).enu_from_body, "t {t}");
         }
-        let (r0, p0, h0) = euler_deg(&base.state(31.0).enu_from_body);
-        let (r1, p1, h1) = euler_deg(&turned.state(31.0).enu_from_body);
+        let (r0, p0, h0) = euler_deg_of_enu_from_flu(&base.state(31.0).enu_from_body);
+        let (r1, p1, h1) = euler_deg_of_enu_from_flu(&turned.state(31.0).enu_from_body);
         // Near-level flight: the Euler angles move by about the peaks (cross-coupling ≲ 1°).
         assert!((r1 - r0 - 10.0).abs() < 1.0 && (p1 - p0 - 6.0).abs() < 1.0 && (h1 - h0 - 8.0).abs() < 1.0);
         // Smooth in: at the window's start the body rate is (nearly) the coordinated one.

@@ -18,7 +18,7 @@ use rayon::prelude::*;
 
 use super::gnss::Receiver;
 use super::ins_source::InsSource;
-use super::motion::{euler_deg, Gusts, Motion, TruthState};
+use super::motion::{Gusts, Motion, TruthState};
 use super::path::{FlightPath, PathDesign, SegmentKind};
 use super::scanner::Scanner;
 use super::scenario::{CompressionKey, Scenario};
@@ -26,6 +26,7 @@ use super::scene::Scene;
 use super::{domain, SimError};
 use crate::export::atomic::write_atomic;
 use crate::export::trajectory::{self, CsvNumbers, ParquetStatistics, Row};
+use crate::geo::frames::euler_deg_of_enu_from_flu;
 use crate::geo::{Geodetic, LocalFrame};
 use crate::tape::{
     Body, Compression, GnssConfig, Header, Imu, MissionConfig, NavSatFix, NavSatStatus, Quaternion, ScanLine,
@@ -387,7 +388,7 @@ impl<'a> Flight<'a> {
 
 /// The truth table's row of a true state at `stamp` (sigmas 0).
 fn truth_row(truth: &TruthState, stamp: UtcNs, gnss_used: bool) -> Row {
-    let (roll_deg, pitch_deg, heading_deg) = euler_deg(&truth.enu_from_body);
+    let (roll_deg, pitch_deg, heading_deg) = euler_deg_of_enu_from_flu(&truth.enu_from_body);
     let (g, v) = (truth.geodetic, truth.velocity_enu_mps);
     Row {
         time_s: stamp.as_secs_f64(),

@@ -10,7 +10,8 @@ use std::collections::HashMap;
 
 use nalgebra::Vector3;
 
-use crate::geo::{Geodetic, LocalFrame, WGS84_A_M, WGS84_F};
+use crate::geo::frames::radii_of_curvature_powf_m;
+use crate::geo::{Geodetic, LocalFrame};
 
 /// Cell size of the retroreflector lookup grid, m.
 const CELL_M: f64 = 64.0;
@@ -63,8 +64,7 @@ impl Scene {
         texture_seed: u64,
     ) -> Scene {
         let lat0 = frame.origin.lat_deg.to_radians();
-        let e2 = WGS84_F * (2.0 - WGS84_F);
-        let den = 1.0 - e2 * lat0.sin().powi(2);
+        let radii = radii_of_curvature_powf_m(lat0);
         let retros_m: Vec<[f64; 2]> = survey
             .iter()
             .map(|g| {
@@ -78,8 +78,8 @@ impl Scene {
         }
         Scene {
             height_up_m: terrain_height_m - frame.origin.height_m,
-            radius_east_m: WGS84_A_M / den.sqrt() + terrain_height_m,
-            radius_north_m: WGS84_A_M * (1.0 - e2) / den.powf(1.5) + terrain_height_m,
+            radius_east_m: radii.prime_vertical_m + terrain_height_m,
+            radius_north_m: radii.meridian_m + terrain_height_m,
             texture_seed,
             retros_m,
             retro_radius_m: retro_diameter_m / 2.0,

@@ -26,10 +26,11 @@ use rand_distr::StandardNormal;
 use rand_pcg::Pcg64;
 
 use super::imu::{ImuErrorFigures, ImuErrors, ImuSample};
-use super::motion::{imu_means, normal_gravity_mps2, Motion, TruthState};
+use super::motion::{imu_means, Motion, TruthState};
 use super::scenario::Scenario;
 use super::{domain, substream};
-use crate::geo::{WGS84_A_M, WGS84_F};
+use crate::geo::frames::{normal_gravity_mps2, radii_of_curvature_m};
+use crate::geo::WGS84_A_M;
 use crate::ins::EARTH_RATE_RADPS;
 
 /// The navigator's solution at one instant.
@@ -41,15 +42,6 @@ pub struct NavState {
     pub height_m: f64,
     pub vel_enu_mps: Vector3<f64>,
     pub enu_from_body: UnitQuaternion<f64>,
-}
-
-/// Meridian and prime-vertical radii of curvature plus height: (north, east), m.
-pub fn radii_m(lat_rad: f64, height_m: f64) -> (f64, f64) {
-    let e2 = WGS84_F * (2.0 - WGS84_F);
-    let den = 1.0 - e2 * lat_rad.sin().powi(2);
-    let prime = WGS84_A_M / den.sqrt();
-    let meridian = WGS84_A_M * (1.0 - e2) / (den * den.sqrt());
-    (meridian + height_m, prime + height_m)
 }
 
 /// Gains of the baro-inertial loop on δh = h_INS − h_baro: ḣ −= k₁δh, v̇_U −= k₂δh + c,
@@ -106,10 +98,10 @@ impl Navigator {
         let s = self.state;
         // Midpoint latitude, height and velocity, extrapolated from the last step.
         let v_pred = s.vel_enu_mps * 1.5 - self.previous_vel_enu_mps * 0.5;
-        let (rn0, _) = radii_m(s.lat_rad, s.height_m);
+        let (rn0, _) = radii_of_curvature_m(s.lat_rad).north_east_m(s.height_m);
         let lat_pred = s.lat_rad + 0.5 * dt_s * v_pred.y / rn0;
         let h_pred = s.height_m + 0.5 * dt_s * v_pred.z;
-        let (rn, re) = radii_m(lat_pred, h_pred);
+        let (rn, re) = radii_of_curvature_m(lat_pred).north_east_m(h_pred);
         let (sl, cl) = lat_pred.sin_cos();
         let earth_enu_radps = Vector3::new(0.0, EARTH_RATE_RADPS * cl, EARTH_RATE_RADPS * sl);
         let transport_enu_radps = Vector3::new(-v_pred.y / rn, v_pred.x / re, v_pred.x * sl / (cl * re));
@@ -142,7 +134,7 @@ impl Navigator {
         let climb = v_mid.z - if baro_height_m.is_some() { l.k1_per_s * dh } else { 0.0 };
         let height_m = s.height_m + climb * dt_s;
         let lat_mid = s.lat_rad + 0.5 * dt_s * v_mid.y / rn0;
-        let (rn, re) = radii_m(lat_mid, 0.5 * (s.height_m + height_m));
+        let (rn, re) = radii_of_curvature_m(lat_mid).north_east_m(0.5 * (s.height_m + height_m));
         let lat_rad = s.lat_rad + dt_s * v_mid.y / rn;
         let lon_rad = s.lon_rad + dt_s * v_mid.x / (re * lat_mid.cos());
 
@@ -297,7 +289,7 @@ impl<'a> StrapdownIns<'a> {
         let turn = alignment_rotation(&truth, &imu, a, &mut rng);
         let mut normal = || -> f64 { rng.sample(StandardNormal) };
         let lat = truth.geodetic.lat_deg.to_radians();
-        let (rn, re) = radii_m(lat, truth.geodetic.height_m);
+        let (rn, re) = radii_of_curvature_m(lat).north_east_m(truth.geodetic.height_m);
         let mut baro_rng = substream(seed, domain::BARO, 0);
         let baro_error_m = cfg.baro.sigma_m * baro_rng.sample::<f64, _>(StandardNormal);
         let baro0 = truth.geodetic.height_m + cfg.baro.datum_offset_m + baro_error_m;
@@ -413,7 +405,7 @@ mod tests {
         for _ in 0..epochs {
             let ep = ins.next_epoch();
             let t = &ep.truth;
-            let (rn, re) = radii_m(ep.nav.lat_rad, ep.nav.height_m);
+            let (rn, re) = radii_of_curvature_m(ep.nav.lat_rad).north_east_m(ep.nav.height_m);
             let lat = t.geodetic.lat_deg.to_radians();
             let dn = (ep.nav.lat_rad - lat) * rn;
             let de = (ep.nav.lon_rad - t.geodetic.lon_deg.to_radians()) * re * lat.cos();
