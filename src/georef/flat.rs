@@ -20,9 +20,9 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::ground::ecef_from_enu;
+use crate::geo::frames::{ecef_from_enu, radii_of_curvature_m};
 use crate::geo::Utm;
-use crate::geo::{Ecef, Geodetic, WGS84_A_M, WGS84_F};
+use crate::geo::{Ecef, Geodetic};
 
 /// Half-spacing of the six points the UTM polynomial is fitted to, m.
 pub const FIT_M: f64 = 150.0;
@@ -60,12 +60,9 @@ impl FlatPatch {
     /// The model for a scanner origin at geodetic `origin` over flat terrain at `terrain_height_m`.
     pub fn new(utm: &Utm, origin: &Geodetic, terrain_height_m: f64) -> Self {
         let (lat_deg, lon_deg) = (origin.lat_deg, origin.lon_deg);
-        let e2 = WGS84_F * (2.0 - WGS84_F);
-        let s = lat_deg.to_radians().sin();
-        let w2 = 1.0 - e2 * s * s;
-        let prime_vertical_m = WGS84_A_M / w2.sqrt();
-        let meridian_m = WGS84_A_M * (1.0 - e2) / (w2 * w2.sqrt());
-        let ecef_from_local = ecef_from_enu(lat_deg, lon_deg);
+        let radii = radii_of_curvature_m(lat_deg.to_radians());
+        let (prime_vertical_m, meridian_m) = (radii.prime_vertical_m, radii.meridian_m);
+        let ecef_from_local = ecef_from_enu(lat_deg.to_radians(), lon_deg.to_radians());
         let foot = Geodetic::new(lat_deg, lon_deg, terrain_height_m).to_ecef();
         let foot = Vector3::new(foot.x_m, foot.y_m, foot.z_m);
         let mut patch = FlatPatch {

@@ -16,6 +16,7 @@ use super::pose::{Pose, PoseSource};
 use super::scanner::ScannerGeometry;
 use super::terrain::{intersect, intersect_from, up_in_ecef, FlatTerrain, Hit, RayOrigin, Terrain};
 use super::GeorefError;
+use crate::geo::frames::ecef_from_enu;
 use crate::geo::Utm;
 
 /// The ground point of one raw sample in the output grid's CRS.
@@ -80,13 +81,6 @@ pub const LINES_PER_PATCH: usize = 16;
 /// 300 m on the Earth's curvature) and rounding, m.
 pub const LINE_BOX_MARGIN_M: f64 = 0.05;
 
-/// R_ecef_from_enu at a geodetic point: columns east, north, up.
-pub fn ecef_from_enu(lat_deg: f64, lon_deg: f64) -> Matrix3<f64> {
-    let (sp, cp) = lat_deg.to_radians().sin_cos();
-    let (sl, cl) = lon_deg.to_radians().sin_cos();
-    Matrix3::new(-sl, -sp * cl, cp * cl, cl, -sp * sl, cp * sl, 0.0, cp, sp)
-}
-
 /// Georeferences lines of one tape: scanner, terrain and output projection.
 pub struct LineGeoreferencer<'a> {
     pub scanner: &'a ScannerGeometry,
@@ -98,7 +92,7 @@ impl LineGeoreferencer<'_> {
     /// R_ecef_from_body and the scanner origin (ECEF) of a pose.
     fn frame(&self, pose: &Pose) -> (Matrix3<f64>, Vector3<f64>) {
         let p = pose.position.to_ecef();
-        let ecef_from_body = ecef_from_enu(pose.position.lat_deg, pose.position.lon_deg)
+        let ecef_from_body = ecef_from_enu(pose.position.lat_deg.to_radians(), pose.position.lon_deg.to_radians())
             * pose.enu_from_body.to_rotation_matrix().matrix();
         let origin = Vector3::new(p.x_m, p.y_m, p.z_m) + ecef_from_body * self.scanner.lever_arm_in_body_m;
         (ecef_from_body, origin)

@@ -17,7 +17,6 @@
 //! Must not: rasterize (that is `strips/`), read the tape's navigation streams (the trajectory
 //! comes from the smoother or the simulator's truth), or panic on data.
 
-pub(crate) mod attitude;
 pub(crate) mod blobs;
 pub(crate) mod disc;
 pub(crate) mod flat;
@@ -31,7 +30,6 @@ pub(crate) mod terrain;
 
 use std::path::PathBuf;
 
-pub use attitude::{enu_from_body_of_euler, euler_of_enu_from_body};
 pub use ground::{GroundPoint, LineGeoreferencer};
 pub use layout::{LayoutOptions, TapeLayout};
 pub use pose::{Pose, PoseSource, TrajectoryTable};

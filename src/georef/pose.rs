@@ -5,16 +5,16 @@
 //! Position is interpolated linearly in latitude, longitude and height between the two
 //! bracketing epochs (at 50 Hz and 1 g the chord error is below a millimetre); the attitude is
 //! interpolated by slerp between the epochs' unit quaternions R_enu_from_body (body FLU, see
-//! [`super::attitude`]), never by Euler angles; the sigmas linearly. Must not: extrapolate
+//! [`crate::geo::frames`]), never by Euler angles; the sigmas linearly. Must not: extrapolate
 //! beyond the table, or silently accept a table whose stamps do not increase.
 
 use std::path::Path;
 
 use nalgebra::UnitQuaternion;
 
-use super::attitude::enu_from_body_of_euler;
 use super::GeorefError;
 use crate::export::trajectory::{self, TableError};
+use crate::geo::frames::quat_enu_from_flu_of_euler_deg;
 use crate::geo::Geodetic;
 
 /// The pose of the IMU reference point at one stamp.
@@ -55,7 +55,7 @@ impl TrajectoryTable {
         let t = TrajectoryTable {
             time_s: rows.iter().map(|r| r.0).collect(),
             position: rows.iter().map(|r| r.1).collect(),
-            enu_from_body: rows.iter().map(|r| enu_from_body_of_euler(r.2[0], r.2[1], r.2[2])).collect(),
+            enu_from_body: rows.iter().map(|r| quat_enu_from_flu_of_euler_deg(r.2[0], r.2[1], r.2[2])).collect(),
             sigma_up_m: vec![0.0; rows.len()],
             sigma_tilt_rad: vec![0.0; rows.len()],
         };
@@ -92,7 +92,7 @@ impl TrajectoryTable {
             position: rows.iter().map(|r| Geodetic::new(r.lat_deg, r.lon_deg, r.height_m)).collect(),
             enu_from_body: rows
                 .iter()
-                .map(|r| enu_from_body_of_euler(r.roll_deg, r.pitch_deg, r.heading_deg))
+                .map(|r| quat_enu_from_flu_of_euler_deg(r.roll_deg, r.pitch_deg, r.heading_deg))
                 .collect(),
             sigma_up_m: rows.iter().map(|r| r.sigma_enu_m[2]).collect(),
             sigma_tilt_rad: rows.iter().map(|r| r.sigma_rph_deg[0].hypot(r.sigma_rph_deg[1]).to_radians()).collect(),
@@ -159,7 +159,7 @@ impl PoseSource for TrajectoryTable {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::georef::attitude::euler_of_enu_from_body;
+    use crate::geo::frames::euler_deg_of_quat_enu_from_flu;
     use nalgebra::Vector3;
 
     #[test]
@@ -168,11 +168,11 @@ mod tests {
         let p = Geodetic::new(32.8, -106.25, 1500.0);
         let t = TrajectoryTable::from_euler(&[(0.0, p, [0.0, 0.0, 350.0]), (1.0, p, [0.0, 0.0, 10.0])]).unwrap();
         let mid = t.pose_at(0.5).unwrap();
-        let (_, _, h) = euler_of_enu_from_body(&mid.enu_from_body);
+        let (_, _, h) = euler_deg_of_quat_enu_from_flu(&mid.enu_from_body);
         assert!(h.min(360.0 - h) < 1e-9, "heading {h}");
         // A constant-rate roll is reproduced exactly at a quarter of the step.
         let t = TrajectoryTable::from_euler(&[(0.0, p, [0.0, 0.0, 90.0]), (1.0, p, [20.0, 0.0, 90.0])]).unwrap();
-        let (r, pitch, h) = euler_of_enu_from_body(&t.pose_at(0.25).unwrap().enu_from_body);
+        let (r, pitch, h) = euler_deg_of_quat_enu_from_flu(&t.pose_at(0.25).unwrap().enu_from_body);
         assert!((r - 5.0).abs() < 1e-9 && pitch.abs() < 1e-9 && (h - 90.0).abs() < 1e-9);
         let fwd = t.pose_at(0.25).unwrap().enu_from_body * Vector3::x();
         assert!((fwd - Vector3::x()).norm() < 1e-12);

@@ -7,8 +7,8 @@
 //! fragments) are dropped and counted.
 //! Must not: read the tape (the caller passes the stamps).
 
-use super::attitude::euler_of_enu_from_body;
 use super::PoseSource;
+use crate::geo::frames::euler_deg_of_quat_enu_from_flu;
 
 /// A row: a half-open range of scan-line indices (tape line numbers) and its mean heading.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -32,10 +32,13 @@ fn angle_diff_deg(a: f64, b: f64) -> f64 {
 
 /// Cuts the lines (stamps in UTC seconds) into rows.
 pub fn find_rows(stamps_s: &[f64], poses: &dyn PoseSource, min_lines: usize) -> Vec<RowSpan> {
-    let heading: Vec<Option<f64>> =
-        stamps_s.iter().map(|&t| poses.pose_at(t).ok().map(|p| euler_of_enu_from_body(&p.enu_from_body).2)).collect();
+    let heading: Vec<Option<f64>> = stamps_s
+        .iter()
+        .map(|&t| poses.pose_at(t).ok().map(|p| euler_deg_of_quat_enu_from_flu(&p.enu_from_body).2))
+        .collect();
     let (t0, t1) = poses.span_s();
-    let heading_at = |t: f64| poses.pose_at(t.clamp(t0, t1)).ok().map(|p| euler_of_enu_from_body(&p.enu_from_body).2);
+    let heading_at =
+        |t: f64| poses.pose_at(t.clamp(t0, t1)).ok().map(|p| euler_deg_of_quat_enu_from_flu(&p.enu_from_body).2);
     let straight: Vec<bool> = stamps_s
         .iter()
         .map(|&t| match (heading_at(t - 0.5), heading_at(t + 0.5)) {

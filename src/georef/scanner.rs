@@ -8,7 +8,7 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::attitude::zyx;
+use crate::geo::frames::rotation_zyx;
 use crate::tape::ScannerConfig;
 
 /// The scanner, with every pixel's ray precomputed in the body frame.
@@ -27,7 +27,7 @@ pub struct ScannerGeometry {
 impl ScannerGeometry {
     /// The geometry of the tape's `dovetail.scanner` record.
     pub fn new(c: &ScannerConfig) -> Self {
-        let body_from_scanner = zyx(c.boresight_roll_rad, c.boresight_pitch_rad, c.boresight_yaw_rad);
+        let body_from_scanner = rotation_zyx(c.boresight_roll_rad, c.boresight_pitch_rad, c.boresight_yaw_rad);
         let pixels = c.pixels as usize;
         let rays_in_body =
             (0..pixels).map(|i| body_from_scanner * Self::ray_in_scanner(pixels, c.ifov_rad, i as f64 + 0.5)).collect();
