@@ -8,8 +8,8 @@
 use std::time::Instant;
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use dovetail::geo::frames::enu_from_flu_of_euler_rad;
 use dovetail::smooth::ingest::{GnssFix, GnssSetup, InsEpoch};
-use dovetail::smooth::solution::enu_from_flu_of_euler;
 use dovetail::smooth::{smooth_epochs, ProcessConfig};
 use dovetail::time::UtcNs;
 use nalgebra::{UnitQuaternion, Vector3};
@@ -38,7 +38,7 @@ fn flight(hours: f64) -> (Vec<InsEpoch>, Vec<GnssFix>) {
         e += v[0] * 0.02;
         nn += v[1] * 0.02;
         let roll = (70.0 * wr / 9.78).atan();
-        let r = enu_from_flu_of_euler(roll, 0.0, hr);
+        let r = enu_from_flu_of_euler_rad(roll, 0.0, hr);
         let q = UnitQuaternion::from_matrix(&r);
         let f = r.transpose() * Vector3::new(70.0 * wr * hr.cos(), -70.0 * wr * hr.sin(), 9.78);
         let lat = lat0 + nn / 6_386_000.0;

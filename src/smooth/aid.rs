@@ -26,7 +26,8 @@ use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 
 use crate::time::UtcNs;
 
-use super::model::{position_and_lever_rows, wgs84_metres_per_rad, Measurement, NodePoint, N};
+use super::model::{position_and_lever_rows, Measurement, NodePoint, N};
+use crate::geo::metres_per_rad;
 
 /// One retroreflector sighting as the filter takes it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -54,7 +55,7 @@ const MIN_DOWN: f64 = 0.05;
 /// The measurement of `fix` at node point `p`: rows north, east (m). `None` when the ray does
 /// not point down.
 pub fn measurement(p: &NodePoint, fix: &RetroFix) -> Option<Measurement> {
-    let (m_lat, m_lon) = wgs84_metres_per_rad(p.nav.lat_rad, p.nav.height_m);
+    let (m_lat, m_lon) = metres_per_rad(p.nav.lat_rad, p.nav.height_m);
     let c = &p.enu_from_flu;
     let a_enu_m = c * Vector3::from(fix.scanner_lever_arm_flu_m);
     let u_enu = c * Vector3::from(fix.ray_flu).normalize();
@@ -121,7 +122,7 @@ mod tests {
         let ray = [0.0, -theta.sin(), -theta.cos()];
         let lever = [0.4, 0.0, -0.3];
         let (lat0, lon0, h0) = (32.8f64.to_radians(), (-106.25f64).to_radians(), 1175.0);
-        let (m_lat, m_lon) = wgs84_metres_per_rad(lat0, h0 + 152.0);
+        let (m_lat, m_lon) = metres_per_rad(lat0, h0 + 152.0);
         // The IMU where the ray through the scanner origin meets S exactly.
         let agl = 152.4;
         let origin_from_s = Vector3::new(0.0, agl * theta.tan(), agl); // north of S, above it

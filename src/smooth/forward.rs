@@ -297,7 +297,7 @@ pub fn initial_from_fixes(system: &System, epochs: &[InsEpoch], fixes: &[GnssFix
     let (z0, t0) = median(&head);
     let later: Vec<&GnssFix> =
         inside.iter().filter(|f| (20.0..=30.0).contains(&f.t.seconds_since(f0.t))).take(11).copied().collect();
-    let (m_lat, m_lon) = super::model::wgs84_metres_per_rad(epochs[0].lat_rad, epochs[0].height_m);
+    let (m_lat, m_lon) = crate::geo::metres_per_rad(epochs[0].lat_rad, epochs[0].height_m);
     for (k, (s, m)) in [(LAT, m_lat), (LON, m_lon), (HEIGHT, 1.0)].into_iter().enumerate() {
         let v = (2.0 * z0[k] / m).powi(2);
         p[(s, s)] = p[(s, s)].max(v);
@@ -428,7 +428,7 @@ impl Pass<'_> {
         let t = self.nodes[i].t;
         let span_s = t.seconds_since(r.since).max(1.0);
         let point = node_point(self.epochs, &self.nodes[i]);
-        let (m_lat, m_lon) = super::model::wgs84_metres_per_rad(point.nav.lat_rad, point.nav.height_m);
+        let (m_lat, m_lon) = crate::geo::metres_per_rad(point.nav.lat_rad, point.nav.height_m);
         let mut variances = Vec::new();
         for (k, (s, m)) in [(LAT, m_lat), (LON, m_lon), (HEIGHT, 1.0)].into_iter().enumerate() {
             variances.push((s, (r.largest_m[k] / m).powi(2)));

@@ -29,14 +29,13 @@
 //! Must not: read files, or touch the horizontal channels (they are pure inertial in every
 //! INS this tool meets; a 1 Hz recorded solution would make their sums too coarse).
 
-use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use nalgebra::Vector3;
 
-use crate::geo::normal_gravity_mps2;
+use crate::geo::frames::{metres_per_rad, normal_gravity_mps2, quat_from_xyzw};
 use crate::ins::EARTH_RATE_RADPS;
 use crate::time::UtcNs;
 
 use super::ingest::InsEpoch;
-use super::model::wgs84_metres_per_rad;
 
 /// Running sums of the vertical channel's non-inertial corrections, one per epoch.
 #[derive(Debug, Clone, Default)]
@@ -53,10 +52,9 @@ pub struct VerticalInputs {
 
 /// The inertial vertical acceleration of an epoch's recorded state, m/s² (module doc).
 fn inertial_up_mps2(e: &InsEpoch) -> f64 {
-    let [x, y, z, w] = e.q_enu_from_flu;
-    let enu_from_flu = UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z));
+    let enu_from_flu = quat_from_xyzw(e.q_enu_from_flu);
     let f_up = (enu_from_flu * Vector3::from(e.accel_flu_mps2)).z;
-    let (m, n_cos) = wgs84_metres_per_rad(e.lat_rad, e.height_m);
+    let (m, n_cos) = metres_per_rad(e.lat_rad, e.height_m);
     let n = n_cos / e.lat_rad.cos();
     let [ve, vn, _] = e.v_enu_mps;
     f_up - normal_gravity_mps2(e.lat_rad, e.height_m)

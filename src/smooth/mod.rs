@@ -27,7 +27,7 @@ pub(crate) mod output;
 pub(crate) mod report;
 pub(crate) mod run;
 pub(crate) mod sightings;
-pub mod solution;
+pub(crate) mod solution;
 pub mod truth;
 pub(crate) mod tune;
 

@@ -21,9 +21,9 @@
 //! WGS-84 on δlat, δlon, 1 on δh, [a×] on ψ and −1 on the GNSS states; the white part of the
 //! fix variance goes to R. Must not: run the filter or touch files.
 
-use nalgebra::{DMatrix, DVector, Matrix3, Quaternion, UnitQuaternion, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix3, UnitQuaternion, Vector3};
 
-use crate::geo::{WGS84_A_M, WGS84_F};
+use crate::geo::frames::{metres_per_rad, quat_from_xyzw};
 use crate::ins::extended::{ExtendedModel, NavPoint3};
 use crate::ins::state::*;
 use crate::ins::{EARTH_RADIUS_M, GRAVITY_MPS2};
@@ -78,21 +78,9 @@ pub fn position_and_lever_rows(
     h[(up, PSI_E)] -= l.y;
 }
 
-/// WGS-84 meridian and prime-vertical radii plus height: metres per radian of latitude and of
-/// longitude, at latitude `lat_rad` and height `height_m`.
-pub fn wgs84_metres_per_rad(lat_rad: f64, height_m: f64) -> (f64, f64) {
-    let e2 = WGS84_F * (2.0 - WGS84_F);
-    let s = lat_rad.sin();
-    let w = (1.0 - e2 * s * s).sqrt();
-    let m = WGS84_A_M * (1.0 - e2) / (w * w * w) + height_m;
-    let n = WGS84_A_M / w + height_m;
-    (m, n * lat_rad.cos())
-}
-
 /// The INS attitude as a rotation matrix enu_from_body (FLU).
 pub fn enu_from_flu(e: &InsEpoch) -> Matrix3<f64> {
-    let [x, y, z, w] = e.q_enu_from_flu;
-    UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z)).to_rotation_matrix().into_inner()
+    quat_from_xyzw(e.q_enu_from_flu).to_rotation_matrix().into_inner()
 }
 
 /// A node's linearization point: the INS point and attitude (interpolated between epochs
@@ -317,7 +305,7 @@ impl System {
 
     /// The measurement of `fix` at node point `p`.
     pub fn measurement(&self, p: &NodePoint, fix: &GnssFix) -> Measurement {
-        let (m_lat, m_lon) = wgs84_metres_per_rad(p.nav.lat_rad, p.nav.height_m);
+        let (m_lat, m_lon) = metres_per_rad(p.nav.lat_rad, p.nav.height_m);
         let a = p.enu_from_flu * self.lever_arm_flu_m; // antenna from IMU point, ENU, m
         let z = DVector::from_row_slice(&[
             (p.nav.lat_rad - fix.lat_deg.to_radians()) * m_lat + a.y,

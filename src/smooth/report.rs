@@ -377,7 +377,7 @@ pub fn plots(sm: &Smoothed, t0: f64) -> Vec<Figure> {
     let poses = &sm.solution.poses;
     let ts = |i: usize| poses[i].t.as_secs_f64() - t0;
     let n = poses.len();
-    let (m_lat, m_lon) = super::model::wgs84_metres_per_rad(poses[0].lat_rad, poses[0].height_m);
+    let (m_lat, m_lon) = crate::geo::metres_per_rad(poses[0].lat_rad, poses[0].height_m);
     let fsig = |i: usize, k: usize| {
         let f = &sm.estimates[i].filtered_sigma;
         match k {

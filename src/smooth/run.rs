@@ -376,7 +376,7 @@ fn against_truth(path: &Path, sm: &Smoothed, t0: f64) -> Result<(TruthReport, Ve
 /// The initial 1σ the filter started from, in the report's units.
 fn initial_sigma(sigma: &[f64], first: &InsEpoch) -> InitialSigma {
     use crate::ins::state::*;
-    let (m_lat, m_lon) = super::model::wgs84_metres_per_rad(first.lat_rad, first.height_m);
+    let (m_lat, m_lon) = crate::geo::metres_per_rad(first.lat_rad, first.height_m);
     InitialSigma {
         north_m: sigma[LAT] * m_lat,
         east_m: sigma[LON] * m_lon,

@@ -12,7 +12,6 @@ use super::SmoothError;
 
 /// The smoothed solution as a pose source for georeferencing (vertical and tilt sigmas too).
 pub fn trajectory_table(s: &Solution) -> crate::georef::TrajectoryTable {
-    use nalgebra::{Quaternion, UnitQuaternion};
     let p = &s.poses;
     crate::georef::TrajectoryTable {
         time_s: p.iter().map(|x| x.t.as_secs_f64()).collect(),
@@ -20,13 +19,7 @@ pub fn trajectory_table(s: &Solution) -> crate::georef::TrajectoryTable {
             .iter()
             .map(|x| crate::geo::Geodetic::new(x.lat_rad.to_degrees(), x.lon_rad.to_degrees(), x.height_m))
             .collect(),
-        enu_from_body: p
-            .iter()
-            .map(|x| {
-                let [i, j, k, w] = x.q_enu_from_flu;
-                UnitQuaternion::from_quaternion(Quaternion::new(w, i, j, k))
-            })
-            .collect(),
+        enu_from_body: p.iter().map(|x| x.attitude()).collect(),
         sigma_up_m: p.iter().map(|x| x.sigma_enu_m[2]).collect(),
         sigma_tilt_rad: p.iter().map(|x| x.sigma_rph_rad[0].hypot(x.sigma_rph_rad[1])).collect(),
     }

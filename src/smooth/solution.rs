@@ -5,7 +5,8 @@
 //! of the INS's (computed) frame relative to the true local-level frame, so the INS reports
 //! enu_from_body_INS = Rot(−ψ) · enu_from_body_true ≈ (I − [ψ×]) enu_from_body_true, and the
 //! correction is enu_from_body = Rot(+ψ̂) · enu_from_body_INS (Rot(v) = exp([v×])).
-//! Euler angles are those of the outputs contract (body FRD relative to NED, Z-Y-X); their
+//! Euler angles are those of the outputs contract (body FRD relative to NED, Z-Y-X,
+//! `geo::frames::euler_rad_of_enu_from_flu`); their
 //! 1σ come from the ψ covariance through J = E(roll, pitch) · diag(1, −1, −1) · body_from_enu
 //! (E the body-rate-to-Euler-rate matrix; a left ψ perturbation is a right body one).
 //!
@@ -13,34 +14,12 @@
 
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 
+use crate::geo::frames::{euler_rad_of_enu_from_flu, flu_from_frd, frd_of_flu, metres_per_rad};
 use crate::time::UtcNs;
 
 use super::backward::{packed, EpochEstimate};
 use super::ingest::InsEpoch;
-use super::model::{enu_from_flu, wgs84_metres_per_rad};
-
-/// ENU ↔ NED axes swap (its own inverse) and FLU ↔ FRD (diag(1, −1, −1), its own inverse).
-fn ned_from_enu() -> Matrix3<f64> {
-    Matrix3::new(0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, -1.0)
-}
-fn flu_from_frd() -> Matrix3<f64> {
-    Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, -1.0))
-}
-
-/// Roll, pitch, heading (rad; heading in [0, 2π)) of an enu_from_body (FLU) rotation.
-pub fn euler_rad(enu_from_flu: &Matrix3<f64>) -> [f64; 3] {
-    let c = ned_from_enu() * enu_from_flu * flu_from_frd();
-    let heading = c[(1, 0)].atan2(c[(0, 0)]).rem_euclid(std::f64::consts::TAU);
-    let pitch = (-c[(2, 0)]).clamp(-1.0, 1.0).asin();
-    let roll = c[(2, 1)].atan2(c[(2, 2)]);
-    [roll, pitch, heading]
-}
-
-/// The enu_from_body (FLU) rotation of roll, pitch, heading (rad) — the inverse of [`euler_rad`].
-pub fn enu_from_flu_of_euler(roll_rad: f64, pitch_rad: f64, heading_rad: f64) -> Matrix3<f64> {
-    let c = Rotation3::from_euler_angles(roll_rad, pitch_rad, heading_rad).into_inner();
-    ned_from_enu() * c * flu_from_frd()
-}
+use super::model::enu_from_flu;
 
 /// One row of the corrected trajectory (the trajectory table plus what SBET needs).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -50,8 +29,11 @@ pub struct Pose {
     pub lon_rad: f64,
     pub height_m: f64,
     pub vel_enu_mps: [f64; 3],
-    /// Corrected attitude, unit quaternion (x, y, z, w) of enu_from_body (FLU).
-    pub q_enu_from_flu: [f64; 4],
+    /// Corrected attitude enu_from_body (FLU), a unit quaternion.
+    pub q_enu_from_flu: UnitQuaternion<f64>,
+    /// The contract's Euler angles of the same attitude (`geo::frames`), computed once from
+    /// the corrected rotation matrix (before it became the quaternion) and kept for the
+    /// trajectory table and SBET.
     pub roll_rad: f64,
     pub pitch_rad: f64,
     pub heading_rad: f64,
@@ -66,20 +48,25 @@ pub struct Pose {
 }
 
 impl Pose {
+    /// The attitude enu_from_body (FLU), re-normalized (as every reader of the pose always
+    /// did; keeping that keeps the outputs byte for byte).
+    pub fn attitude(&self) -> UnitQuaternion<f64> {
+        UnitQuaternion::from_quaternion(self.q_enu_from_flu.into_inner())
+    }
+
     /// The attitude as a rotation matrix enu_from_body (FLU).
     pub fn enu_from_flu(&self) -> Matrix3<f64> {
-        let [x, y, z, w] = self.q_enu_from_flu;
-        UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z)).to_rotation_matrix().into_inner()
+        self.attitude().to_rotation_matrix().into_inner()
     }
 }
 
 /// Applies the smoothed error of one epoch.
 pub fn correct(e: &InsEpoch, s: &EpochEstimate, gnss_used: bool) -> Pose {
     let lat = e.lat_rad - s.dpos[0];
-    let (m_lat, m_lon) = wgs84_metres_per_rad(lat, e.height_m);
+    let (m_lat, m_lon) = metres_per_rad(lat, e.height_m);
     let r_ins = enu_from_flu(e);
     let r = Rotation3::new(Vector3::from(s.psi_rad)).into_inner() * r_ins;
-    let [roll, pitch, heading] = euler_rad(&r);
+    let [roll, pitch, heading] = euler_rad_of_enu_from_flu(&r);
     let q = UnitQuaternion::from_matrix(&r);
     // Euler 1σ from the ψ block of the covariance.
     let (sr, cr, tp, cp) = (roll.sin(), roll.cos(), pitch.tan(), pitch.cos().max(1e-9));
@@ -88,23 +75,21 @@ pub fn correct(e: &InsEpoch, s: &EpochEstimate, gnss_used: bool) -> Pose {
     let p_psi = Matrix3::from_fn(|a, b| s.cov6[packed(3 + a, 3 + b)]);
     let p_euler = j * p_psi * j.transpose();
     let sd = |v: f64| v.max(0.0).sqrt();
-    let f = Vector3::from(e.accel_flu_mps2);
-    let w = Vector3::from(e.gyro_flu_radps);
     Pose {
         t: e.t,
         lat_rad: lat,
         lon_rad: e.lon_rad - s.dpos[1],
         height_m: e.height_m - s.dpos[2],
         vel_enu_mps: [0, 1, 2].map(|i| e.v_enu_mps[i] - s.dvel_enu_mps[i]),
-        q_enu_from_flu: [q.i, q.j, q.k, q.w],
+        q_enu_from_flu: q,
         roll_rad: roll,
         pitch_rad: pitch,
         heading_rad: heading,
         sigma_enu_m: [sd(s.cov6[packed(1, 1)]) * m_lon, sd(s.cov6[packed(0, 0)]) * m_lat, sd(s.cov6[packed(2, 2)])],
         sigma_vel_enu_mps: s.vel_var.map(sd),
         sigma_rph_rad: [sd(p_euler[(0, 0)]), sd(p_euler[(1, 1)]), sd(p_euler[(2, 2)])],
-        gyro_frd_radps: [w.x, -w.y, -w.z],
-        accel_frd_mps2: [f.x, -f.y, -f.z],
+        gyro_frd_radps: frd_of_flu(e.gyro_flu_radps),
+        accel_frd_mps2: frd_of_flu(e.accel_flu_mps2),
         gnss_used,
     }
 }
@@ -136,14 +121,14 @@ impl Solution {
         let qa = UnitQuaternion::from_matrix(&a.enu_from_flu());
         let qb = UnitQuaternion::from_matrix(&b.enu_from_flu());
         let q = qa.try_slerp(&qb, u, 1e-12).unwrap_or(qa);
-        let [roll, pitch, heading] = euler_rad(&q.to_rotation_matrix().into_inner());
+        let [roll, pitch, heading] = euler_rad_of_enu_from_flu(&q.to_rotation_matrix().into_inner());
         Some(Pose {
             t,
             lat_rad: lerp(a.lat_rad, b.lat_rad),
             lon_rad: lerp(a.lon_rad, b.lon_rad),
             height_m: lerp(a.height_m, b.height_m),
             vel_enu_mps: l3(a.vel_enu_mps, b.vel_enu_mps),
-            q_enu_from_flu: [q.i, q.j, q.k, q.w],
+            q_enu_from_flu: q,
             roll_rad: roll,
             pitch_rad: pitch,
             heading_rad: heading,
@@ -154,25 +139,5 @@ impl Solution {
             accel_frd_mps2: l3(a.accel_frd_mps2, b.accel_frd_mps2),
             gnss_used: false,
         })
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn euler_round_trips_and_follows_the_contract() {
-        for &(r, p, h) in &[(0.1, -0.2, 0.3), (-0.5, 0.4, 5.9), (0.0, 0.0, std::f64::consts::FRAC_PI_2)] {
-            let m = enu_from_flu_of_euler(r, p, h);
-            let [r2, p2, h2] = euler_rad(&m);
-            assert!((r - r2).abs() < 1e-12 && (p - p2).abs() < 1e-12 && (h - h2).abs() < 1e-12);
-        }
-        // Heading 90° (east): body forward (FLU x) points east.
-        let m = enu_from_flu_of_euler(0.0, 0.0, std::f64::consts::FRAC_PI_2);
-        assert!((m * Vector3::x() - Vector3::x()).norm() < 1e-12);
-        // Nose up: forward has a positive up component. Right wing down: body left (FLU y) points up.
-        assert!((enu_from_flu_of_euler(0.0, 0.1, 0.0) * Vector3::x()).z > 0.0);
-        assert!((enu_from_flu_of_euler(0.1, 0.0, 0.0) * Vector3::y()).z > 0.0);
     }
 }

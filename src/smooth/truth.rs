@@ -12,10 +12,9 @@ use nalgebra::{DMatrix, Rotation3};
 use serde::Serialize;
 
 use super::backward::{packed, EpochEstimate};
-use super::model::wgs84_metres_per_rad;
-use super::solution::enu_from_flu_of_euler;
 use super::SmoothError;
 use crate::export::trajectory::Row;
+use crate::geo::frames::{enu_from_flu_of_euler_rad, metres_per_rad};
 
 pub use crate::export::trajectory::Table;
 
@@ -74,7 +73,7 @@ pub fn compare(traj: &Table, truth: &Table) -> Comparison {
         let rb = &tt[k];
         let g = |r: &Row| [r.lat_deg, r.lon_deg, r.height_m, r.roll_deg, r.pitch_deg, r.heading_deg];
         let (a, b) = (g(ra), g(rb));
-        let (m_lat, m_lon) = wgs84_metres_per_rad(b[0].to_radians(), b[2]);
+        let (m_lat, m_lon) = metres_per_rad(b[0].to_radians(), b[2]);
         let e = [
             wrap_deg(a[1] - b[1]).to_radians() * m_lon,
             (a[0] - b[0]).to_radians() * m_lat,
@@ -121,13 +120,13 @@ pub fn nees(traj: &Table, truth: &Table, cmp: &Comparison, est: &[EpochEstimate]
     for (&i, (t, e)) in cmp.rows.iter().zip(&cmp.errors) {
         let k = tt.partition_point(|x| x.time_s < t - 1e-3);
         let r = |r: &Row| {
-            enu_from_flu_of_euler(r.roll_deg.to_radians(), r.pitch_deg.to_radians(), r.heading_deg.to_radians())
+            enu_from_flu_of_euler_rad(r.roll_deg.to_radians(), r.pitch_deg.to_radians(), r.heading_deg.to_radians())
         };
         let rot = Rotation3::from_matrix(&(r(&traj.rows[i]) * r(&tt[k]).transpose()));
         let att = rot.scaled_axis();
         let s = &est[i];
         let lat = tt[k].lat_deg.to_radians();
-        let (m_lat, m_lon) = wgs84_metres_per_rad(lat, tt[k].height_m);
+        let (m_lat, m_lon) = metres_per_rad(lat, tt[k].height_m);
         // Error in the covariance's units: δlat, δlon rad, δh m, ψ rad.
         let v = DMatrix::from_column_slice(6, 1, &[e[1] / m_lat, e[0] / m_lon, e[2], att.x, att.y, att.z]);
         let p = DMatrix::from_fn(6, 6, |a, b| s.cov6[packed(a, b)]);

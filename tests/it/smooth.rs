@@ -8,13 +8,12 @@
 
 use std::path::Path;
 
+use dovetail::geo::frames::{enu_from_flu_of_euler_rad, euler_rad_of_enu_from_flu, metres_per_rad};
 use dovetail::ins::extended::{ExtendedModel, NavPoint3, VerticalConfig};
 use dovetail::ins::params::LasernavParams;
 use dovetail::ins::state::*;
 use dovetail::ins::{EARTH_RADIUS_M, GRAVITY_MPS2};
 use dovetail::kf::expm::Method;
-use dovetail::smooth::model::wgs84_metres_per_rad;
-use dovetail::smooth::solution::{enu_from_flu_of_euler, euler_rad};
 use dovetail::tape::metadata::GnssConfig;
 use dovetail::tape::{
     Body, Header, Imu, NavSatFix, NavSatStatus, Quaternion, TapeMetadata, TapeWriter, Twist, TwistStamped, Vector3,
@@ -77,7 +76,7 @@ struct Epoch {
 fn truth(n: usize) -> Vec<Epoch> {
     let dt = 1.0 / RATE_HZ;
     let (mut e, mut nn) = (0.0, 0.0);
-    let (m_lat, m_lon) = wgs84_metres_per_rad(LAT0_DEG.to_radians(), H0_M);
+    let (m_lat, m_lon) = metres_per_rad(LAT0_DEG.to_radians(), H0_M);
     (0..n)
         .map(|k| {
             let t = k as f64 * dt;
@@ -106,7 +105,7 @@ fn truth(n: usize) -> Vec<Epoch> {
                 lon: LON0_DEG.to_radians() + e / m_lon,
                 h: H0_M,
                 v,
-                r: enu_from_flu_of_euler(roll, 0.0, h),
+                r: enu_from_flu_of_euler_rad(roll, 0.0, h),
                 f_enu,
                 roll,
                 heading: h,
@@ -215,7 +214,7 @@ fn write_flight(dir: &Path, fl: &Flight) -> [f64; 3] {
             twist: Twist { linear: v(e.v + V3::new(x[VE], x[VN], x[VU])), ..Default::default() },
         };
         w.write(&Body::InsVelocity(vel)).unwrap();
-        let [r0, p0, h0] = euler_rad(&r_ins);
+        let [r0, p0, h0] = euler_rad_of_enu_from_flu(&r_ins);
         let d = |a: f64, b: f64| ((a - b).to_degrees() + 180.0).rem_euclid(360.0) - 180.0;
         for (s, dv) in ins_err.iter_mut().zip([d(r0, e.roll), d(p0, 0.0), d(h0, e.heading)]) {
             *s += dv * dv;
@@ -252,7 +251,7 @@ fn write_flight(dir: &Path, fl: &Flight) -> [f64; 3] {
                 err[0] += 10.0;
                 err[1] -= 10.0;
             }
-            let (m_lat, m_lon) = wgs84_metres_per_rad(lat, a.h);
+            let (m_lat, m_lon) = metres_per_rad(lat, a.h);
             let dropped = fl.dropout_s.is_some_and(|(s, e)| ts >= s && ts < e);
             let mut cov = [0.0; 9];
             cov[0] = sh * sh;
@@ -449,7 +448,7 @@ fn unaided_attitude_rms(tape: &Path, truth: &Path) -> [f64; 3] {
     for (k, e) in ing.epochs.iter().enumerate() {
         let row = &t.rows[k];
         assert!((e.t.as_secs_f64() - row.time_s).abs() < 1e-6);
-        let got = euler_rad(&dovetail::smooth::model::enu_from_flu(e));
+        let got = euler_rad_of_enu_from_flu(&dovetail::smooth::model::enu_from_flu(e));
         for j in 0..3 {
             let want = [row.roll_deg, row.pitch_deg, row.heading_deg][j];
             let d = (got[j].to_degrees() - want + 180.0).rem_euclid(360.0) - 180.0;
@@ -558,7 +557,7 @@ fn horizontal_error_at(
 ) -> (f64, f64) {
     use dovetail::georef::PoseSource;
     let (a, b) = (traj.pose_at(t).unwrap().position, truth.pose_at(t).unwrap().position);
-    let (m_lat, m_lon) = wgs84_metres_per_rad(b.lat_deg.to_radians(), b.height_m);
+    let (m_lat, m_lon) = metres_per_rad(b.lat_deg.to_radians(), b.height_m);
     let (de, dn) = ((a.lon_deg - b.lon_deg).to_radians() * m_lon, (a.lat_deg - b.lat_deg).to_radians() * m_lat);
     let k = traj.time_s.partition_point(|&x| x <= t).saturating_sub(1);
     (de.hypot(dn), (de / sig[0][k]).powi(2) + (dn / sig[1][k]).powi(2))
