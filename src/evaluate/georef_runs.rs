@@ -109,7 +109,7 @@ fn build(variant: Variant, smoothed: &[Row], ins: &[Row], row_starts_s: &[f64]) 
             .iter()
             .map(|r| {
                 let [ve, vn, _] = r.vel_enu_mps;
-                let course_deg = ve.atan2(vn).to_degrees().rem_euclid(360.0);
+                let course_deg = crate::geo::heading_deg_of(ve, vn);
                 Row { roll_deg: 0.0, pitch_deg: 0.0, heading_deg: course_deg, ..*r }
             })
             .collect(),

@@ -183,8 +183,7 @@ pub fn fill_horizontal(f: &mut DMatrix<f64>, p: &NavPoint) -> Result<(), InsErro
 
 /// Metres per radian of latitude and of longitude at a point: (R, R cos L).
 pub fn metres_per_rad(lat_rad: f64, height_m: f64) -> (f64, f64) {
-    let r = EARTH_RADIUS_M + height_m;
-    (r, r * lat_rad.cos())
+    crate::geo::frames::metres_per_rad_on_sphere(EARTH_RADIUS_M, lat_rad, height_m)
 }
 
 /// H (2×n) of a horizontal position fix in metres, rows (north, east), for a state vector of

@@ -176,9 +176,10 @@ impl Builder {
         let north_scale = if diameter_m > 0.0 { self.row_spacing_m / diameter_m } else { 0.0 };
         let start = if from_east_bound { 0.0 } else { std::f64::consts::PI };
         for k in 0..seconds {
-            let heading = start + rate * (k as f64 + 0.5); // angle of v from east, CCW
-            let (v_e, v_n) = (v * heading.cos(), v * heading.sin());
-            let (f_e, f_n) = (-v * rate * heading.sin(), v * rate * heading.cos());
+            // Not a heading (clockwise from north): the angle of v from east, counter-clockwise.
+            let from_east_ccw_rad = start + rate * (k as f64 + 0.5);
+            let (v_e, v_n) = (v * from_east_ccw_rad.cos(), v * from_east_ccw_rad.sin());
+            let (f_e, f_n) = (-v * rate * from_east_ccw_rad.sin(), v * rate * from_east_ccw_rad.cos());
             let point = NavPoint {
                 lat_rad: self.lat0,
                 height_m: self.height_m,
