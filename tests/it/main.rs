@@ -8,6 +8,7 @@ mod support;
 mod browser;
 mod evaluate;
 mod external;
+mod frames;
 mod georef;
 mod golden;
 mod ins;
