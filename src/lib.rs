@@ -10,7 +10,8 @@
 //! (the trajectory table, the QC report, plots, GeoTIFF helpers); `pipeline` runs the chain
 //! over many tapes (batch, nightly, Slurm). Beside them: `plan` (the mission planner), `study`
 //! (the covariance trade study), `sim` (the flight simulator), `evaluate` (the briefing's seven
-//! questions answered by measurement, from all of them), `geo` (WGS-84, gravity, UTM),
+//! questions answered by measurement, from all of them), `geo` (WGS-84, the one home of frames —
+//! ECEF/ENU/NED, body FLU/FRD, Euler angles ↔ quaternions, radii, gravity — and UTM),
 //! `time` (one time type), `choice` (names a user picks), `file_error` (the one error of a
 //! configuration file). Each module's `mod.rs` is its public front; the rest is `pub(crate)`.
 //! The binary (`src/main.rs`) only calls `cli::main`, which parses arguments and maps
