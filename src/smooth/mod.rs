@@ -32,7 +32,7 @@ pub(crate) mod raw;
 pub(crate) mod report;
 pub(crate) mod run;
 pub(crate) mod sightings;
-pub mod solution;
+pub(crate) mod solution;
 pub mod truth;
 pub(crate) mod tune;
 
