@@ -27,7 +27,7 @@
 
 use nalgebra::{UnitQuaternion, Vector3};
 
-use crate::geo::{normal_gravity_mps2, WGS84_A_M, WGS84_F};
+use crate::geo::{normal_gravity_mps2, radii_of_curvature_m, WGS84_A_M};
 use crate::time::UtcNs;
 
 use super::EARTH_RATE_RADPS;
@@ -130,9 +130,7 @@ impl VerticalLoop {
 
 /// Meridian and prime-vertical radii of curvature plus height, m.
 fn radii_m(lat_rad: f64, height_m: f64) -> (f64, f64) {
-    let e2 = WGS84_F * (2.0 - WGS84_F);
-    let den = 1.0 - e2 * lat_rad.sin().powi(2);
-    (WGS84_A_M * (1.0 - e2) / (den * den.sqrt()) + height_m, WGS84_A_M / den.sqrt() + height_m)
+    radii_of_curvature_m(lat_rad).north_east_m(height_m)
 }
 
 /// Mechanizes `samples` (already corrected) from `start` (at the first sample's stamp): one

@@ -135,7 +135,7 @@ fn as_epochs(states: &[NavState], imu: &[ImuSample]) -> Vec<InsEpoch> {
 /// Applies the smoothed first-node errors `x` (computed minus true) to the start and the
 /// sensor corrections; returns the size of the start's correction.
 fn correct(start: &mut NavState, sensors: &mut SensorCorrections, x: &[f64]) -> AlignmentStep {
-    let (m_lat, m_lon) = super::model::wgs84_metres_per_rad(start.lat_rad, start.height_m);
+    let (m_lat, m_lon) = crate::geo::metres_per_rad(start.lat_rad, start.height_m);
     start.lat_rad -= x[LAT];
     start.lon_rad -= x[LON];
     start.height_m -= x[HEIGHT];
@@ -204,7 +204,7 @@ fn start_from_gnss(imu: &[InsEpoch], fixes: &[GnssFix], gnss: &GnssSetup) -> Opt
     let early: Vec<&GnssFix> = fixes.iter().filter(|f| f.t >= t0 && f.t.seconds_since(t0) <= 30.0).collect();
     let (a, b) = (early.first()?, early.get(4.min(early.len() - 1)).filter(|b| b.t > early[0].t)?);
     let (lat, h) = (a.lat_deg.to_radians(), a.height_m);
-    let (m_lat, m_lon) = super::model::wgs84_metres_per_rad(lat, h);
+    let (m_lat, m_lon) = crate::geo::metres_per_rad(lat, h);
     let dt = b.t.seconds_since(a.t);
     let v = Vector3::new(
         (b.lon_deg - a.lon_deg).to_radians() * m_lon / dt,
@@ -216,7 +216,7 @@ fn start_from_gnss(imu: &[InsEpoch], fixes: &[GnssFix], gnss: &GnssSetup) -> Opt
     let roll = f.y.atan2(f.z);
     let pitch = f.x.atan2(f.y.hypot(f.z));
     let heading = v.x.atan2(v.y);
-    let c = super::solution::enu_from_flu_of_euler(roll, pitch, heading);
+    let c = crate::geo::frames::enu_from_flu_of_euler_rad(roll, pitch, heading);
     let q = UnitQuaternion::from_matrix(&c);
     // The fix is the antenna's, at a.t: back to the IMU point and to the first IMU stamp.
     let arm_enu = q * Vector3::from(gnss.lever_arm_flu_m);
