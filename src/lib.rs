@@ -9,8 +9,9 @@
 //! georeferenced, aligned strips and the mosaic; `export` writes what people and tools read
 //! (the trajectory table, the QC report, plots, GeoTIFF helpers); `pipeline` runs the chain
 //! over many tapes (batch, nightly, Slurm). Beside them: `plan` (the mission planner), `study`
-//! (the covariance trade study), `sim` (the flight simulator), `evaluate` (the briefing's seven
-//! questions answered by measurement, from all of them), `geo` (WGS-84, gravity, UTM),
+//! (the covariance trade study), `sim` (the flight simulator), `import` (tapes from a logger's
+//! IMU, GNSS and INS files), `evaluate` (the briefing's seven questions answered by measurement,
+//! from all of them), `geo` (WGS-84, gravity, UTM),
 //! `time` (one time type), `choice` (names a user picks), `file_error` (the one error of a
 //! configuration file). Each module's `mod.rs` is its public front; the rest is `pub(crate)`.
 //! The binary (`src/main.rs`) only calls `cli::main`, which parses arguments and maps
@@ -32,6 +33,7 @@ pub mod file_error;
 pub mod geo;
 pub mod georef;
 pub(crate) mod hash;
+pub mod import;
 pub mod ins;
 pub mod kf;
 pub mod navaid;

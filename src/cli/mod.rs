@@ -18,6 +18,7 @@ pub fn choice<T: crate::choice::Choice + Clone + Send + Sync>() -> impl clap::bu
 pub(crate) mod compare;
 pub(crate) mod evaluate;
 pub(crate) mod georef;
+pub(crate) mod import;
 pub(crate) mod ins;
 pub(crate) mod inspect;
 pub(crate) mod kf;
@@ -72,6 +73,8 @@ pub enum Command {
     Plan(plan::PlanArgs),
     /// Inspect a flight tape: channels, rates, gaps, metadata and every problem found.
     Inspect(inspect::InspectArgs),
+    /// Build a tape from an IMU CSV, GNSS (CSV or NMEA GGA) and an optional INS solution CSV.
+    Import(import::ImportArgs),
     /// Simulate a survey flight with known truth: tape, truth table, survey and plan.
     Simulate(simulate::SimulateArgs),
     /// Post-process a tape: forward filter + RTS smoother → trajectory, SBET, report.
@@ -119,6 +122,7 @@ pub fn main() -> i32 {
         Command::Study(a) => study::run(a),
         Command::Plan(a) => plan::run(a),
         Command::Inspect(a) => inspect::run(a),
+        Command::Import(a) => import::run(a),
         Command::Simulate(a) => simulate::run(a),
         Command::Process(a) => process::run(a),
         Command::Compare(a) => compare::run(a),

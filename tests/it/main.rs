@@ -10,6 +10,7 @@ mod evaluate;
 mod external;
 mod georef;
 mod golden;
+mod import;
 mod ins;
 mod kf;
 mod metadata_fuzz;
