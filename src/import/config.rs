@@ -8,9 +8,11 @@
 
 use std::path::{Path, PathBuf};
 
-use serde::Deserialize;
-
+use super::sections::{File, GnssSection, ImuSection, InsSection, TimeSection};
 use crate::file_error::FileError;
+use crate::tape::MissionConfig;
+
+pub use super::sections::{GnssColumns, ImuColumns, InsColumns};
 
 const KIND: &str = "import file";
 
@@ -22,189 +24,6 @@ pub const GPS_MINUS_UTC_S: i64 = 18;
 
 /// 1980-01-06T00:00:00Z, the GPS epoch, as UTC seconds since 1970.
 const GPS_EPOCH_UNIX_S: i64 = 315_964_800;
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct File {
-    #[serde(default)]
-    time: TimeSection,
-    imu: ImuSection,
-    gnss: GnssSection,
-    ins: Option<InsSection>,
-    mission: Option<MissionSection>,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-struct TimeSection {
-    format: String,
-    gps_week: Option<i64>,
-    gps_minus_utc_s: i64,
-    offset_s: f64,
-}
-
-impl Default for TimeSection {
-    fn default() -> Self {
-        TimeSection { format: "unix_s".into(), gps_week: None, gps_minus_utc_s: GPS_MINUS_UTC_S, offset_s: 0.0 }
-    }
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct ImuSection {
-    file: PathBuf,
-    #[serde(default = "default_quantity")]
-    quantity: String,
-    gyro_unit: String,
-    accel_unit: String,
-    #[serde(default = "default_frame")]
-    frame: String,
-    #[serde(default = "default_axes")]
-    axes: [String; 3],
-    #[serde(default = "default_g")]
-    g_mps2: f64,
-    #[serde(default)]
-    columns: ImuColumns,
-}
-
-fn default_quantity() -> String {
-    "rates".into()
-}
-fn default_frame() -> String {
-    "FLU".into()
-}
-fn default_axes() -> [String; 3] {
-    ["x".into(), "y".into(), "z".into()]
-}
-fn default_g() -> f64 {
-    STANDARD_GRAVITY_MPS2
-}
-
-/// The IMU CSV's column names.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct ImuColumns {
-    pub time: String,
-    pub gyro: [String; 3],
-    pub accel: [String; 3],
-}
-
-impl Default for ImuColumns {
-    fn default() -> Self {
-        let names = |p: &str| ["x", "y", "z"].map(|a| format!("{p}_{a}"));
-        ImuColumns { time: "time_s".into(), gyro: names("gyro"), accel: names("accel") }
-    }
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct GnssSection {
-    file: PathBuf,
-    format: Option<String>,
-    lever_arm_m: [f64; 3],
-    #[serde(default = "default_frame")]
-    lever_arm_frame: String,
-    sigma_horizontal_m: f64,
-    sigma_vertical_m: f64,
-    #[serde(default = "default_status")]
-    status: String,
-    date: Option<String>,
-    uere_m: Option<f64>,
-    #[serde(default = "default_vertical_ratio")]
-    vertical_over_horizontal: f64,
-    #[serde(default = "yes")]
-    require_checksum: bool,
-    #[serde(default)]
-    columns: GnssColumns,
-}
-
-fn default_status() -> String {
-    "standalone".into()
-}
-fn default_vertical_ratio() -> f64 {
-    1.5
-}
-fn yes() -> bool {
-    true
-}
-
-/// The GNSS CSV's column names (`sigma_*` and `status` are used when the header has them).
-#[derive(Debug, Clone, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct GnssColumns {
-    pub time: String,
-    pub lat: String,
-    pub lon: String,
-    pub height: String,
-    pub sigma: [String; 3],
-    pub status: String,
-}
-
-impl Default for GnssColumns {
-    fn default() -> Self {
-        GnssColumns {
-            time: "time_s".into(),
-            lat: "lat_deg".into(),
-            lon: "lon_deg".into(),
-            height: "height_m".into(),
-            sigma: ["sigma_east_m".into(), "sigma_north_m".into(), "sigma_up_m".into()],
-            status: "status".into(),
-        }
-    }
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct InsSection {
-    file: PathBuf,
-    #[serde(default = "default_velocity_frame")]
-    velocity_frame: String,
-    #[serde(default = "default_attitude_unit")]
-    attitude_unit: String,
-    #[serde(default)]
-    columns: InsColumns,
-}
-
-fn default_velocity_frame() -> String {
-    "ENU".into()
-}
-fn default_attitude_unit() -> String {
-    "deg".into()
-}
-
-/// The INS solution CSV's column names (velocity east, north, up — or north, east, down with
-/// `velocity_frame = "NED"`; attitude roll, pitch, heading).
-#[derive(Debug, Clone, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct InsColumns {
-    pub time: String,
-    pub lat: String,
-    pub lon: String,
-    pub height: String,
-    pub velocity: [String; 3],
-    pub attitude: [String; 3],
-}
-
-impl Default for InsColumns {
-    fn default() -> Self {
-        InsColumns {
-            time: "time_s".into(),
-            lat: "lat_deg".into(),
-            lon: "lon_deg".into(),
-            height: "height_m".into(),
-            velocity: ["vel_e_mps".into(), "vel_n_mps".into(), "vel_u_mps".into()],
-            attitude: ["roll_deg".into(), "pitch_deg".into(), "heading_deg".into()],
-        }
-    }
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct MissionSection {
-    name: Option<String>,
-    terrain_height_m: f64,
-    utm_epsg: Option<u32>,
-}
 
 /// How a CSV's time column counts: its value `v` (s) is the UTC instant
 /// `base_ns + v·1e9` (the GPS formats subtract the leap seconds in `base_ns`).
@@ -282,8 +101,8 @@ pub struct ImportConfig {
     pub imu: ImuConfig,
     pub gnss: GnssImport,
     pub ins: Option<InsImport>,
-    /// `dovetail.mission`: name, terrain height m, UTM EPSG.
-    pub mission: Option<(String, f64, Option<u32>)>,
+    /// The `dovetail.mission` record.
+    pub mission: Option<MissionConfig>,
 }
 
 fn invalid(path: &Path, detail: String) -> FileError {
@@ -386,7 +205,11 @@ impl ImportConfig {
             }
             Some(m) => {
                 let stem = origin.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-                Some((m.name.clone().unwrap_or(stem), m.terrain_height_m, m.utm_epsg))
+                Some(MissionConfig {
+                    name: m.name.clone().unwrap_or(stem),
+                    terrain_height_m: m.terrain_height_m,
+                    utm_epsg: m.utm_epsg,
+                })
             }
         };
         Ok(ImportConfig { path: origin.to_path_buf(), time, imu, gnss, ins, mission })
@@ -526,17 +349,18 @@ fn gnss_config(path: &Path, dir: &Path, s: &GnssSection) -> Result<GnssImport, F
 }
 
 fn ins_config(path: &Path, dir: &Path, s: &InsSection) -> Result<InsImport, FileError> {
-    let velocity_ned =
-        match s.velocity_frame.as_str() {
-            "ENU" => false,
-            "NED" => true,
-            other => return Err(invalid(
+    let velocity_ned = match s.velocity_frame.as_str() {
+        "ENU" => false,
+        "NED" => true,
+        other => {
+            return Err(invalid(
                 path,
                 format!(
                     "`ins.velocity_frame` = {other:?}: use \"ENU\" (east, north, up) or \"NED\" (north, east, down)"
                 ),
-            )),
-        };
+            ))
+        }
+    };
     let attitude_to_rad = unit(
         path,
         "ins.attitude_unit",

@@ -14,7 +14,8 @@ pub(crate) mod config;
 pub(crate) mod gnss_csv;
 pub(crate) mod imu_csv;
 pub(crate) mod ins_csv;
-pub mod nmea;
+pub mod nmea; // public for the tests: `nmea::checksum` makes their sentences
+pub(crate) mod sections;
 pub(crate) mod table;
 pub(crate) mod write;
 
@@ -25,7 +26,7 @@ pub use config::{GnssFormat, ImportConfig, ImuQuantity, STANDARD_GRAVITY_MPS2};
 pub use write::IMPORT_RECORD;
 
 use crate::file_error::FileError;
-use crate::tape::{GnssConfig, MissionConfig, TapeError};
+use crate::tape::{GnssConfig, TapeError};
 use write::{Epoch, Records};
 
 /// Why an import failed. Every variant names the file; data errors the line and column, and
@@ -189,11 +190,7 @@ pub fn import(c: &ImportConfig, out: &Path) -> Result<ImportReport, ImportError>
             sigma_horizontal_m: c.gnss.sigma_horizontal_m,
             sigma_vertical_m: c.gnss.sigma_vertical_m,
         },
-        mission: c.mission.as_ref().map(|(name, terrain_height_m, utm_epsg)| MissionConfig {
-            name: name.clone(),
-            terrain_height_m: *terrain_height_m,
-            utm_epsg: *utm_epsg,
-        }),
+        mission: c.mission.clone(),
         import: import_record(c, orientation),
     };
     write::write_tape(out, &epochs, &fixes, records)?;

@@ -118,7 +118,7 @@ fn parse_gga(fields: &[&str]) -> Result<Gga, String> {
 
 /// Splits `line` at its `$…*hh` sentence and checks the checksum; `Ok(None)` for a line
 /// without a sentence.
-fn sentence<'a>(line: &'a str, require_checksum: bool) -> Result<Option<&'a str>, String> {
+fn sentence(line: &str, require_checksum: bool) -> Result<Option<&str>, String> {
     let Some(start) = line.find('$') else { return Ok(None) };
     let text = line[start + 1..].trim_end();
     match text.rsplit_once('*') {

@@ -126,9 +126,9 @@ impl Table {
                 return Err(self.error(
                     column,
                     format!(
-                        "time {text} {what} the time of line {prev_line} ({:.9} s); times must increase strictly: \
+                        "time {text} {what} the time of line {prev_line} ({} s); times must increase strictly: \
                          sort the file by time and remove repeated rows",
-                        (prev_ns - base.base_ns) as f64 * 1e-9
+                        fmt_seconds(prev_ns - base.base_ns)
                     ),
                 ));
             }
@@ -141,6 +141,19 @@ impl Table {
 /// An error at `line`, `column` of `path`.
 pub(crate) fn data(path: &Path, line: u64, column: &str, detail: String) -> ImportError {
     ImportError::Data { path: path.to_path_buf(), line, column: column.to_string(), detail }
+}
+
+/// ns as decimal seconds, exactly, trailing zeros of the fraction dropped.
+pub(crate) fn fmt_seconds(ns: i64) -> String {
+    let sign = if ns < 0 { "-" } else { "" };
+    let (whole, fraction) = (ns.unsigned_abs() / 1_000_000_000, ns.unsigned_abs() % 1_000_000_000);
+    let fraction = format!("{fraction:09}");
+    let fraction = fraction.trim_end_matches('0');
+    if fraction.is_empty() {
+        format!("{sign}{whole}")
+    } else {
+        format!("{sign}{whole}.{fraction}")
+    }
 }
 
 /// Decimal seconds → ns, exactly for up to 9 fraction digits (more are rounded); an exponent
@@ -173,7 +186,7 @@ pub(crate) fn parse_seconds_ns(text: &str) -> Option<i64> {
 
 #[cfg(test)]
 mod tests {
-    use super::parse_seconds_ns;
+    use super::{fmt_seconds, parse_seconds_ns};
 
     #[test]
     fn seconds_parse_to_the_nanosecond() {
@@ -182,6 +195,10 @@ mod tests {
         assert_eq!(parse_seconds_ns(" 12 "), Some(12_000_000_000));
         assert_eq!(parse_seconds_ns("-0.5"), Some(-500_000_000));
         assert_eq!(parse_seconds_ns(".0000000015"), Some(2));
+        for ns in [1_717_254_000_020_000_000, 12_000_000_000, -500_000_000, 2] {
+            assert_eq!(parse_seconds_ns(&fmt_seconds(ns)), Some(ns));
+        }
+        assert_eq!(fmt_seconds(1_717_254_000_020_000_000), "1717254000.02");
         assert_eq!(parse_seconds_ns("1.5e3"), Some(1_500_000_000_000));
         for bad in ["", ".", "1.2.3", "abc", "nan", "1,5", "inf"] {
             assert_eq!(parse_seconds_ns(bad), None, "{bad}");

@@ -63,7 +63,9 @@ fn export(tape: &Path, dir: &Path) -> PathBuf {
     let mut ins =
         String::from("time_s,lat_deg,lon_deg,height_m,vel_e_mps,vel_n_mps,vel_u_mps,roll_deg,pitch_deg,heading_deg\n");
     let mut gnss = String::from("time_s,lat_deg,lon_deg,height_m,sigma_east_m,sigma_north_m,sigma_up_m,status\n");
-    let mut pending: BTreeMap<i64, (Option<[f64; 3]>, Option<[f64; 3]>, Option<[f64; 3]>)> = BTreeMap::new();
+    // Per stamp: the INS fix, velocity and Euler angles, until all three are there.
+    type Parts = (Option<[f64; 3]>, Option<[f64; 3]>, Option<[f64; 3]>);
+    let mut pending: BTreeMap<i64, Parts> = BTreeMap::new();
     for msg in t.messages().unwrap() {
         let s = msg.stamp.0;
         match &msg.body {
@@ -451,7 +453,9 @@ fn a_small_import_reads_back_clean_and_without_a_solution_the_imu_rows_are_the_e
 
 #[test]
 fn bad_inputs_are_errors_naming_the_file_line_column_and_what_to_do() {
-    let cases: [(&str, &dyn Fn(&Path), &[&str]); 7] = [
+    /// A case: its name, how it spoils the small import, what the message must contain.
+    type Case<'a> = (&'a str, &'a dyn Fn(&Path), &'a [&'a str]);
+    let cases: [Case; 7] = [
         (
             "unknown unit",
             &|d| {
