@@ -11,6 +11,7 @@ mod external;
 mod frames;
 mod georef;
 mod golden;
+mod import;
 mod ins;
 mod kf;
 mod metadata_fuzz;
