@@ -77,6 +77,14 @@ struct Partial {
 impl Ingested {
     /// Reads the tape at `path`.
     pub fn read(path: &Path) -> Result<Ingested, SmoothError> {
+        Ingested::read_for(path, false)
+    }
+
+    /// Reads the tape at `path`; `imu_only`: every `/ins/imu` message is an epoch, with or
+    /// without the recorded solution's `/ins/fix` and `/ins/velocity` (NaN where missing) —
+    /// what `--ins raw` needs of a tape that carries the raw IMU alone (`dovetail import`
+    /// without an INS solution file).
+    pub fn read_for(path: &Path, imu_only: bool) -> Result<Ingested, SmoothError> {
         let options = ReadOptions { log_problems: true, ..ReadOptions::default() };
         let tape = Tape::open(path, &options)?;
         let gnss = tape.gnss_config().map(|g| GnssSetup {
@@ -163,6 +171,26 @@ impl Ingested {
         }
         out.data_loss = stream.data_loss();
         out.problems = stream.problems().iter().take(50).map(|p| p.to_string()).collect();
+        if imu_only {
+            let nan = f64::NAN;
+            for (key, p) in pending.iter() {
+                if let Some((q, w, f)) = p.imu {
+                    let (lat, lon, h) = p.fix.unwrap_or((nan, nan, nan));
+                    out.epochs.push(InsEpoch {
+                        t: UtcNs(*key),
+                        lat_rad: lat,
+                        lon_rad: lon,
+                        height_m: h,
+                        v_enu_mps: p.vel.unwrap_or([nan; 3]),
+                        q_enu_from_flu: q,
+                        gyro_flu_radps: w,
+                        accel_flu_mps2: f,
+                    });
+                    count(&mut out, "imu_only_epochs");
+                }
+            }
+            pending.retain(|_, p| p.imu.is_none());
+        }
         let incomplete = pending.len() as u64;
         if incomplete > 0 {
             out.counts.insert("incomplete_epochs".to_string(), incomplete);
@@ -174,15 +202,21 @@ impl Ingested {
         if out.epochs.len() < 2 {
             return Err(SmoothError::Input {
                 path: path.to_path_buf(),
-                detail: format!("the tape holds {} complete INS epochs; at least 2 are needed", out.epochs.len()),
+                detail: format!(
+                    "the tape holds {} {} INS epochs; at least 2 are needed",
+                    out.epochs.len(),
+                    if imu_only { "IMU" } else { "complete" }
+                ),
             });
         }
         let bad = out.epochs.iter().position(|e| {
-            ![e.lat_rad, e.lon_rad, e.height_m]
+            let imu = e.gyro_flu_radps.iter().chain(&e.accel_flu_mps2).all(|v| v.is_finite());
+            let solution = [e.lat_rad, e.lon_rad, e.height_m]
                 .iter()
                 .chain(&e.v_enu_mps)
                 .chain(&e.q_enu_from_flu)
-                .all(|v| v.is_finite())
+                .all(|v| v.is_finite());
+            !imu || (!imu_only && !solution)
         });
         if let Some(i) = bad {
             return Err(SmoothError::Input {

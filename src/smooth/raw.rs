@@ -96,8 +96,9 @@ fn height_reference(epochs: &[InsEpoch], fixes: &[GnssFix], gnss: &GnssSetup) ->
         .iter()
         .map(|f| {
             let i = epochs.partition_point(|e| e.t < f.t).min(epochs.len() - 1);
+            // A tape without the INS's attitude: the lever arm's body z as the up component.
             let up = (quaternion(epochs[i].q_enu_from_flu) * arm).z;
-            (f.t, f.height_m - up)
+            (f.t, f.height_m - if up.is_finite() { up } else { arm.z })
         })
         .collect();
     let points = (0..raw.len())
@@ -238,6 +239,7 @@ pub fn smooth_raw(
     gnss: &GnssSetup,
     recorded: &[InsEpoch],
     fixes: &[GnssFix],
+    tape: &std::path::Path,
 ) -> Result<(Smoothed, Vec<InsEpoch>, RawImuReport), SmoothError> {
     let first = &recorded[0];
     let recorded_start = NavState {
@@ -248,10 +250,23 @@ pub fn smooth_raw(
         vel_enu_mps: Vector3::from(first.v_enu_mps),
         enu_from_flu: quaternion(first.q_enu_from_flu),
     };
+    let recorded_ok = [first.lat_rad, first.lon_rad, first.height_m]
+        .iter()
+        .chain(&first.v_enu_mps)
+        .chain(&first.q_enu_from_flu)
+        .all(|v| v.is_finite());
     let mut start = match config.raw_alignment {
+        Alignment::Recorded if !recorded_ok => {
+            return Err(SmoothError::Input {
+                path: tape.to_path_buf(),
+                detail: "the first IMU epoch has no recorded INS solution (/ins/fix, /ins/velocity) to start \
+                         from: give --align gnss (the start from the GNSS fixes and the accelerometers)"
+                    .into(),
+            })
+        }
         Alignment::Recorded => recorded_start,
         Alignment::Gnss => start_from_gnss(recorded, fixes, gnss).ok_or_else(|| SmoothError::Input {
-            path: std::path::PathBuf::from("(GNSS fixes)"),
+            path: tape.to_path_buf(),
             detail: "--align gnss needs at least two GNSS fixes within the first 30 s of the IMU record".into(),
         })?,
     };

@@ -204,7 +204,7 @@ pub fn process(options: &ProcessOptions) -> Result<Outcome, SmoothError> {
     let config = &options.config;
     let mut warnings = Vec::new();
     let survey = survey(options)?;
-    let mut ing = Ingested::read(&options.tape)?;
+    let mut ing = Ingested::read_for(&options.tape, config.ins == super::InsSource::Raw)?;
     if !config.use_gnss && !ing.fixes.is_empty() {
         warnings.push(format!("GNSS aiding is off: {} fixes on the tape are not used", ing.fixes.len()));
         ing.fixes.clear();
@@ -218,7 +218,7 @@ pub fn process(options: &ProcessOptions) -> Result<Outcome, SmoothError> {
     let mut sm = match config.ins {
         super::InsSource::Solution => smooth_epochs(config, &gnss, &ing.epochs, &ing.fixes)?,
         super::InsSource::Raw => {
-            let (sm, mechanized, section) = super::raw::smooth_raw(config, &gnss, &ing.epochs, &ing.fixes)?;
+            let (sm, mechanized, section) = super::raw::smooth_raw(config, &gnss, &ing.epochs, &ing.fixes, &options.tape)?;
             ing.epochs = mechanized;
             raw_imu = Some(section);
             sm

@@ -552,3 +552,55 @@ fn nmea_past_midnight_is_the_next_day_and_an_invalid_fix_is_a_no_fix() {
     assert!((fixes[2].latitude + 33.5).abs() < 1e-12 && (fixes[2].longitude + 70.25).abs() < 1e-12);
     assert_eq!(fixes[0].position_covariance_type, 0, "no uere_m: the configured sigmas apply");
 }
+
+#[test]
+fn a_logger_s_imu_and_gnss_alone_are_processed_with_the_raw_imu_and_an_alignment_from_the_gnss() {
+    // The raw IMU and the GNSS fixes of the simulated flight, no INS solution: the tape has
+    // nothing to start from but the fixes, and `--ins raw --align gnss` must still give the
+    // flight to centimetres.
+    let sim = flight().join("sim");
+    let dir = tempfile::tempdir().unwrap();
+    let config = export(&sim.join("tape.mcap"), &dir.path().join("csv"));
+    let text = std::fs::read_to_string(&config).unwrap().replace("[ins]\nfile = \"ins.csv\"\n", "");
+    std::fs::write(&config, text).unwrap();
+    let tape = dir.path().join("imu-gnss.mcap");
+    let report = import(&config, &tape);
+    assert_eq!(report["orientation"], "none", "{report}");
+    let out = dir.path().join("raw");
+    let args = |align: &str| {
+        support::run(&[
+            "process",
+            tape.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--truth",
+            sim.join("truth.parquet").to_str().unwrap(),
+            "--ins",
+            "raw",
+            "--align",
+            align,
+            "--json",
+        ])
+    };
+    // Without a recorded solution there is nothing to start from but the GNSS: said so.
+    let o = args("recorded");
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("imu-gnss.mcap") && stderr.contains("--align gnss"), "{stderr}");
+    let o = args("gnss");
+    assert!(matches!(o.status.code(), Some(0) | Some(3)), "{}", String::from_utf8_lossy(&o.stderr));
+    let r = support::json_stdout(&o);
+    let c = &r["truth"]["comparison"];
+    let f = |v: &serde_json::Value| v.as_f64().unwrap();
+    eprintln!(
+        "IMU + GNSS alone, --ins raw --align gnss: horizontal {:.4} m, up {:.4} m, roll/pitch/heading {:.5}/{:.5}/{:.5}°",
+        f(&c["horizontal_rms_m"]),
+        f(&c["rms"][2]),
+        f(&c["rms"][3]),
+        f(&c["rms"][4]),
+        f(&c["rms"][5])
+    );
+    assert_eq!(r["counts"]["fixes_rejected"], 0, "{}", r["gating"]["rejected"]);
+    assert!(f(&c["horizontal_rms_m"]) <= 0.08 && f(&c["rms"][2]) <= 0.1, "{c}");
+    assert!(f(&c["rms"][3]) <= 0.0025 && f(&c["rms"][4]) <= 0.0025 && f(&c["rms"][5]) <= 0.005, "{c}");
+}
