@@ -22,6 +22,9 @@ pub struct PipelineFile {
     pub tape: TapeOverrides,
     #[serde(default)]
     pub aiding: Aiding,
+    /// `[processing]`: which navigation solution is smoothed (left out when the defaults).
+    #[serde(default, skip_serializing_if = "Processing::is_default")]
+    pub processing: Processing,
     #[serde(default)]
     pub grid: Grid,
     #[serde(default)]
@@ -77,6 +80,24 @@ pub struct TapeOverrides {
 /// `[model]`: the LASERNAV II parameter file and the smoother's noise and robustness figures
 /// to fix (`smooth::tune::ModelOverrides`, the keys of `dovetail process --model`).
 pub type ModelSection = crate::smooth::tune::ModelOverrides;
+
+/// `[processing]`: `ins = "solution"` (the INS's recorded solution, the default) or `"raw"`
+/// (the raw IMU mechanized by dovetail, `dovetail process --ins raw`), and where a raw
+/// processing starts, `align = "recorded"` or `"gnss"` (`--align`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Processing {
+    #[serde(default)]
+    pub ins: crate::smooth::InsSource,
+    #[serde(default)]
+    pub align: crate::smooth::raw::Alignment,
+}
+
+impl Processing {
+    fn is_default(&self) -> bool {
+        *self == Processing::default()
+    }
+}
 
 #[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]

@@ -63,6 +63,8 @@ fn process_config(p: &Pipeline, tape: &Path) -> Result<ProcessConfig, PipelineEr
     config.use_gnss = p.config.aiding.gnss;
     config.use_retro = p.config.aiding.retro;
     config.gate_tail_probability = p.config.aiding.gate_probability;
+    config.ins = p.config.processing.ins;
+    config.raw_alignment = p.config.processing.align;
     Ok(config)
 }
 

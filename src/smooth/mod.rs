@@ -28,7 +28,7 @@ pub(crate) mod inputs;
 pub(crate) mod measure;
 pub mod model;
 pub(crate) mod output;
-pub(crate) mod raw;
+pub mod raw;
 pub(crate) mod report;
 pub(crate) mod run;
 pub(crate) mod sightings;

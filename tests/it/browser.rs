@@ -11,7 +11,7 @@ use std::process::Command;
 use super::support;
 
 /// Runs the sample pipeline into `dir/sample`, with `extra` appended to the pipeline file.
-fn sample_into(dir: &Path, extra: &str) -> PathBuf {
+pub(crate) fn sample_into(dir: &Path, extra: &str) -> PathBuf {
     let out = dir.join("sample");
     let text = std::fs::read_to_string(support::repo_file("pipelines/sample-nightly.toml")).unwrap();
     let text = text

@@ -163,3 +163,27 @@ fn raw_imu_aligns_in_flight_from_the_gnss_alone_from_a_5_degree_crab() {
     assert!(rms(5) <= 0.004 && max_heading <= 0.01, "heading after 2 minutes: RMS {}°, max {max_heading}°", rms(5));
     assert!(rms(3) <= 0.002 && rms(4) <= 0.002, "roll/pitch after 2 minutes: {} / {}°", rms(3), rms(4));
 }
+
+#[test]
+fn a_pipeline_with_processing_ins_raw_smooths_the_raw_imu_and_georeferences_with_it() {
+    // The sample pipeline with `[processing] ins = "raw"`: the report says what was estimated,
+    // and the strips are georeferenced with the raw-IMU trajectory, to within a pixel of the
+    // survey as with the recorded solution's.
+    let dir = tempfile::tempdir().unwrap();
+    let out = super::browser::sample_into(dir.path(), "[processing]\nins = \"raw\"\n");
+    let report: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("tape/report.json")).unwrap()).unwrap();
+    assert_eq!(report["raw_imu"]["passes"], 3, "{}", report["raw_imu"]);
+    assert_eq!(report["raw_imu"]["alignment_seed"], "recorded");
+    let horizontal = f(&report["truth"]["comparison"]["horizontal_rms_m"]);
+    let retro = report["qc"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|q| q["check"].as_str().unwrap().starts_with("retroreflector residual"))
+        .unwrap_or_else(|| panic!("no retroreflector check in {}", report["qc"]))
+        .clone();
+    eprintln!("sample with --ins raw: horizontal {horizontal:.4} m; {retro}");
+    assert!(horizontal < 0.1, "horizontal RMS {horizontal} m");
+    assert_eq!(retro["verdict"], "pass", "{retro}");
+}
