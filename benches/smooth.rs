@@ -117,17 +117,17 @@ fn bench(c: &mut Criterion) {
         let (epochs, fixes) = flight_at(hours, 200);
         let t = Instant::now();
         let (sm, _, report) =
-            dovetail::smooth::raw::smooth_raw(&raw_config, &gnss, &epochs, &fixes, std::path::Path::new("bench"))
+            dovetail::smooth::raw::smooth_raw(&raw_config, &gnss, epochs, &fixes, std::path::Path::new("bench"))
                 .expect("raw smoother");
         println!(
             "smooth --ins raw: {hours} h of 200 Hz IMU ({} epochs, {} passes): {:.2} s, peak resident memory VmHWM \
              {:.0} MB (targets: 1 h ≤ 10 s, 4 h ≤ 2048 MB)",
-            epochs.len(),
+            sm.estimates.len(),
             report.passes,
             t.elapsed().as_secs_f64(),
             vm_hwm_mb()
         );
-        drop((sm, epochs, fixes));
+        drop((sm, fixes));
     }
     let (epochs, fixes) = flight(10.0 / 60.0);
     let mut g = c.benchmark_group("smooth");

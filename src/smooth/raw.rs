@@ -112,6 +112,13 @@ fn height_reference(epochs: &[InsEpoch], fixes: &[GnssFix], gnss: &GnssSetup) ->
     HeightReference { points, max_gap_s: REFERENCE_GAP_S }
 }
 
+/// Every how many epochs a pass before the last smooths: the IMU rate over 50 Hz, rounded.
+fn decimation(epochs: &[InsEpoch]) -> usize {
+    let span = epochs[epochs.len() - 1].t.seconds_since(epochs[0].t);
+    let rate_hz = (epochs.len() - 1) as f64 / span.max(1e-9);
+    ((rate_hz / 50.0).round() as usize).max(1)
+}
+
 /// The mechanized solution as the smoother's epochs (the corrected IMU alongside).
 fn as_epochs(states: &[NavState], imu: &[ImuSample]) -> Vec<InsEpoch> {
     states
@@ -237,11 +244,11 @@ fn start_from_gnss(imu: &[InsEpoch], fixes: &[GnssFix], gnss: &GnssSetup) -> Opt
 pub fn smooth_raw(
     config: &ProcessConfig,
     gnss: &GnssSetup,
-    recorded: &[InsEpoch],
+    recorded: Vec<InsEpoch>,
     fixes: &[GnssFix],
     tape: &std::path::Path,
 ) -> Result<(Smoothed, Vec<InsEpoch>, RawImuReport), SmoothError> {
-    let first = &recorded[0];
+    let first = recorded[0];
     let recorded_start = NavState {
         t: first.t,
         lat_rad: first.lat_rad,
@@ -265,20 +272,24 @@ pub fn smooth_raw(
             })
         }
         Alignment::Recorded => recorded_start,
-        Alignment::Gnss => start_from_gnss(recorded, fixes, gnss).ok_or_else(|| SmoothError::Input {
+        Alignment::Gnss => start_from_gnss(&recorded, fixes, gnss).ok_or_else(|| SmoothError::Input {
             path: tape.to_path_buf(),
             detail: "--align gnss needs at least two GNSS fixes within the first 30 s of the IMU record".into(),
         })?,
     };
-    let reference = height_reference(recorded, fixes, gnss);
+    let reference = height_reference(&recorded, fixes, gnss);
+    // The raw IMU alone is kept (the recorded solution is not needed past this point).
+    let raw: Vec<ImuSample> = samples(&recorded, &SensorCorrections::default());
+    drop(recorded);
     let mut sensors = SensorCorrections::default();
     let mut alignment = Vec::new();
     let mut pass = 0;
     loop {
         pass += 1;
-        let imu = samples(recorded, &sensors);
+        let imu: Vec<ImuSample> = raw.iter().map(|s| sensors.apply(s)).collect();
         let states = strapdown::mechanize(&imu, &start, &reference, VerticalLoop::new(VERTICAL_LOOP_RADPS));
         let epochs = as_epochs(&states, &imu);
+        drop((states, imu));
         let last = pass == PASSES || fixes.is_empty();
         let mut c = config.clone();
         c.self_tune &= last;
@@ -298,7 +309,33 @@ pub fn smooth_raw(
             }
             _ => {}
         }
-        let sm = smooth_epochs(&c, gnss, &epochs, fixes)?;
+        // A pass before the last only has to find the start's and the sensors' errors: above
+        // 50 Hz it smooths every k-th epoch of the full-rate mechanization (the nodes are
+        // 0.2 s apart either way; the last pass smooths every epoch).
+        let k = decimation(&epochs);
+        let sm = if k == 1 {
+            smooth_epochs(&c, gnss, &epochs, fixes)?
+        } else {
+            let thinned: Vec<InsEpoch> = epochs.iter().step_by(k).copied().collect();
+            if last {
+                // The noise figures from the thinned epochs too (the tuning's passes have their
+                // nodes at the fixes; the IMU rate adds nothing to them), then every epoch.
+                let tuning = if c.self_tune && !fixes.is_empty() {
+                    let (tuned, tuning) = super::tune::tune(&c, gnss, &thinned, fixes)?;
+                    c = tuned;
+                    Some(tuning)
+                } else {
+                    None
+                };
+                c.self_tune = false;
+                drop(thinned);
+                let mut sm = smooth_epochs(&c, gnss, &epochs, fixes)?;
+                sm.tuning = tuning;
+                sm
+            } else {
+                smooth_epochs(&c, gnss, &thinned, fixes)?
+            }
+        };
         let (x, sigma) = sm.stats.first_node.clone().unwrap_or_default();
         if last || x.is_empty() {
             // The best estimate: the corrections applied plus what the last pass still saw.

@@ -218,7 +218,8 @@ pub fn process(options: &ProcessOptions) -> Result<Outcome, SmoothError> {
     let mut sm = match config.ins {
         super::InsSource::Solution => smooth_epochs(config, &gnss, &ing.epochs, &ing.fixes)?,
         super::InsSource::Raw => {
-            let (sm, mechanized, section) = super::raw::smooth_raw(config, &gnss, &ing.epochs, &ing.fixes, &options.tape)?;
+            let recorded = std::mem::take(&mut ing.epochs);
+            let (sm, mechanized, section) = super::raw::smooth_raw(config, &gnss, recorded, &ing.fixes, &options.tape)?;
             ing.epochs = mechanized;
             raw_imu = Some(section);
             sm
