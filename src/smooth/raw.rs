@@ -37,6 +37,9 @@ pub const PASSES: usize = 3;
 /// Time constant of the vertical loop against the GNSS height: poles at −1/50 s.
 const VERTICAL_LOOP_RADPS: f64 = 0.02;
 
+/// Propagation interval of the passes before the last, s.
+const INTERMEDIATE_PROPAGATION_S: f64 = 1.0;
+
 /// 1σ of the tilt and heading of a start from the GNSS alone, rad (11°).
 const GNSS_ALIGNMENT_SIGMA_RAD: f64 = 0.2;
 
@@ -279,7 +282,7 @@ pub fn smooth_raw(
     };
     let reference = height_reference(&recorded, fixes, gnss);
     // The raw IMU alone is kept (the recorded solution is not needed past this point).
-    let raw: Vec<ImuSample> = samples(&recorded, &SensorCorrections::default());
+    let mut raw: Vec<ImuSample> = samples(&recorded, &SensorCorrections::default());
     drop(recorded);
     let mut sensors = SensorCorrections::default();
     let mut alignment = Vec::new();
@@ -291,8 +294,17 @@ pub fn smooth_raw(
         let epochs = as_epochs(&states, &imu);
         drop((states, imu));
         let last = pass == PASSES || fixes.is_empty();
+        if last {
+            // No pass after this one mechanizes again.
+            drop(std::mem::take(&mut raw));
+        }
         let mut c = config.clone();
         c.self_tune &= last;
+        if !last {
+            // A pass before the last needs the first node's errors only: nodes a second apart
+            // (the fixes' own spacing) instead of the output pass's 0.2 s.
+            c.propagation_interval_s = c.propagation_interval_s.max(INTERMEDIATE_PROPAGATION_S);
+        }
         // The start's attitude uncertainty: a GNSS alignment knows neither the bank of a
         // coordinated flight (the accelerometers cannot see it) nor the crab angle (the GNSS
         // course is not the heading) — 1σ 0.2 rad, 11°; a later pass, twice what the pass
