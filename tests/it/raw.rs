@@ -186,4 +186,9 @@ fn a_pipeline_with_processing_ins_raw_smooths_the_raw_imu_and_georeferences_with
     eprintln!("sample with --ins raw: horizontal {horizontal:.4} m; {retro}");
     assert!(horizontal < 0.1, "horizontal RMS {horizontal} m");
     assert_eq!(retro["verdict"], "pass", "{retro}");
+    // report.html shows the alignment and the sensor errors as tables.
+    let html = std::fs::read_to_string(out.join("tape/report.html")).unwrap();
+    for title in ["Raw IMU: in-flight alignment", "Raw IMU: sensor errors estimated", "gyro_bias_x"] {
+        assert!(html.contains(title), "report.html has no {title:?}");
+    }
 }
