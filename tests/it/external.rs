@@ -40,3 +40,59 @@ fn external_dropout_12_meets_the_smoother_targets() {
 fn external_dropout_16_meets_the_smoother_targets() {
     meets_the_targets("strapdown-dropout-16");
 }
+
+/// `--ins raw` on an external tape: the report's comparison against the truth.
+fn raw_figures(name: &str) -> Option<serde_json::Value> {
+    let dir = external_dir()?.join(name);
+    let out = tempfile::tempdir().unwrap();
+    let o = support::run(&[
+        "process",
+        dir.join("tape.mcap").to_str().unwrap(),
+        "--out",
+        out.path().to_str().unwrap(),
+        "--truth",
+        dir.join("truth.parquet").to_str().unwrap(),
+        "--ins",
+        "raw",
+        "--json",
+    ]);
+    assert!(matches!(o.status.code(), Some(0) | Some(3)), "{name}: {}", String::from_utf8_lossy(&o.stderr));
+    Some(support::json_stdout(&o))
+}
+
+#[test]
+fn external_tapes_with_the_raw_imu_lose_no_fix_and_hold_centimetres() {
+    // What `--ins raw` holds on the other simulator's IMU: every fix used, no mismatch, the
+    // position within issue 14's 5 cm / 8 cm. (Its attitude and sigmas do not yet hold there:
+    // the ignored test below.)
+    for name in ["strapdown-rows-15", "strapdown-dropout-12", "strapdown-dropout-16"] {
+        let Some(r) = raw_figures(name) else { return };
+        let c = &r["truth"]["comparison"];
+        let f = |v: &serde_json::Value| v.as_f64().unwrap();
+        eprintln!(
+            "{name} --ins raw: horizontal {:.4} m, up {:.4} m, roll/pitch/heading {:.5}/{:.5}/{:.5}°, NEES in band {:.3}",
+            f(&c["horizontal_rms_m"]),
+            f(&c["rms"][2]),
+            f(&c["rms"][3]),
+            f(&c["rms"][4]),
+            f(&c["rms"][5]),
+            f(&r["truth"]["nees"]["fraction_in_band"])
+        );
+        assert_eq!(r["counts"]["fixes_rejected"], 0, "{name}: {}", r["gating"]["rejected"]);
+        assert_eq!(r["model_mismatch"].as_array().map_or(0, |a| a.len()), 0, "{name}");
+        assert!(f(&c["horizontal_rms_m"]) <= 0.05 && f(&c["rms"][2]) <= 0.08, "{name}: {c}");
+    }
+}
+
+#[test]
+#[ignore = "issue 18, open: --ins raw on the other simulator's IMU reaches pitch 0.0071° with NEES in band on 5 % of epochs (rows-15; 0.0027° / 85 % on dropout-16), where the recorded solution gives 0.0014° / 94 %"]
+fn external_tapes_with_the_raw_imu_meet_the_attitude_targets_with_honest_sigmas() {
+    for name in ["strapdown-rows-15", "strapdown-dropout-12", "strapdown-dropout-16"] {
+        let Some(r) = raw_figures(name) else { return };
+        let c = &r["truth"]["comparison"];
+        let f = |v: &serde_json::Value| v.as_f64().unwrap();
+        assert!(f(&c["rms"][3]) <= 0.002 && f(&c["rms"][4]) <= 0.002, "{name}: roll/pitch {} / {}", c["rms"][3], c["rms"][4]);
+        assert!(f(&c["rms"][5]) <= 0.004, "{name}: heading {}", c["rms"][5]);
+        assert!(f(&r["truth"]["nees"]["fraction_in_band"]) >= 0.9, "{name}: NEES {}", r["truth"]["nees"]);
+    }
+}
