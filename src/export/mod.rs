@@ -8,6 +8,7 @@ pub(crate) mod map;
 pub(crate) mod plot;
 pub(crate) mod qc;
 pub(crate) mod report;
+mod report_raw;
 mod report_tables;
 pub(crate) mod sawtooth;
 pub(crate) mod text;

@@ -67,6 +67,38 @@ pub struct Ingested {
     pub data_loss: bool,
 }
 
+/// The `/ins/imu` messages without the recorded solution's fix and velocity, as epochs with
+/// NaN there (`Ingested::read_for` with `imu_only`); they leave `pending`.
+fn imu_only_epochs(out: &mut Ingested, pending: &mut HashMap<i64, Partial>) {
+    let nan = f64::NAN;
+    for (key, p) in pending.iter() {
+        if let Some((q, w, f)) = p.imu {
+            let (lat, lon, h) = p.fix.unwrap_or((nan, nan, nan));
+            out.epochs.push(InsEpoch {
+                t: UtcNs(*key),
+                lat_rad: lat,
+                lon_rad: lon,
+                height_m: h,
+                v_enu_mps: p.vel.unwrap_or([nan; 3]),
+                q_enu_from_flu: q,
+                gyro_flu_radps: w,
+                accel_flu_mps2: f,
+            });
+            *out.counts.entry("imu_only_epochs".to_string()).or_insert(0) += 1;
+        }
+    }
+    pending.retain(|_, p| p.imu.is_none());
+}
+
+/// An epoch the smoother can use: finite IMU values, and a finite recorded solution unless
+/// only the IMU is needed.
+fn usable(e: &InsEpoch, imu_only: bool) -> bool {
+    let imu = e.gyro_flu_radps.iter().chain(&e.accel_flu_mps2).all(|v| v.is_finite());
+    let solution =
+        [e.lat_rad, e.lon_rad, e.height_m].iter().chain(&e.v_enu_mps).chain(&e.q_enu_from_flu).all(|v| v.is_finite());
+    imu && (imu_only || solution)
+}
+
 #[derive(Default)]
 struct Partial {
     imu: Option<([f64; 4], [f64; 3], [f64; 3])>,
@@ -172,24 +204,7 @@ impl Ingested {
         out.data_loss = stream.data_loss();
         out.problems = stream.problems().iter().take(50).map(|p| p.to_string()).collect();
         if imu_only {
-            let nan = f64::NAN;
-            for (key, p) in pending.iter() {
-                if let Some((q, w, f)) = p.imu {
-                    let (lat, lon, h) = p.fix.unwrap_or((nan, nan, nan));
-                    out.epochs.push(InsEpoch {
-                        t: UtcNs(*key),
-                        lat_rad: lat,
-                        lon_rad: lon,
-                        height_m: h,
-                        v_enu_mps: p.vel.unwrap_or([nan; 3]),
-                        q_enu_from_flu: q,
-                        gyro_flu_radps: w,
-                        accel_flu_mps2: f,
-                    });
-                    count(&mut out, "imu_only_epochs");
-                }
-            }
-            pending.retain(|_, p| p.imu.is_none());
+            imu_only_epochs(&mut out, &mut pending);
         }
         let incomplete = pending.len() as u64;
         if incomplete > 0 {
@@ -209,15 +224,7 @@ impl Ingested {
                 ),
             });
         }
-        let bad = out.epochs.iter().position(|e| {
-            let imu = e.gyro_flu_radps.iter().chain(&e.accel_flu_mps2).all(|v| v.is_finite());
-            let solution = [e.lat_rad, e.lon_rad, e.height_m]
-                .iter()
-                .chain(&e.v_enu_mps)
-                .chain(&e.q_enu_from_flu)
-                .all(|v| v.is_finite());
-            !imu || (!imu_only && !solution)
-        });
+        let bad = out.epochs.iter().position(|e| !usable(e, imu_only));
         if let Some(i) = bad {
             return Err(SmoothError::Input {
                 path: path.to_path_buf(),

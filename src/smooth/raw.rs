@@ -115,6 +115,39 @@ fn height_reference(epochs: &[InsEpoch], fixes: &[GnssFix], gnss: &GnssSetup) ->
     HeightReference { points, max_gap_s: REFERENCE_GAP_S }
 }
 
+/// One pass's smoothing of the mechanized `epochs`. A pass before the last only has to find
+/// the start's and the sensors' errors: above 50 Hz it smooths every k-th epoch (the nodes are
+/// as far apart either way); the last tunes on those (the tuning's nodes are at the fixes; the
+/// IMU rate adds nothing to it), then smooths every epoch.
+fn smooth_pass(
+    mut c: ProcessConfig,
+    gnss: &GnssSetup,
+    epochs: &[InsEpoch],
+    fixes: &[GnssFix],
+    last: bool,
+) -> Result<Smoothed, SmoothError> {
+    let k = decimation(epochs);
+    if k == 1 {
+        return smooth_epochs(&c, gnss, epochs, fixes);
+    }
+    let thinned: Vec<InsEpoch> = epochs.iter().step_by(k).copied().collect();
+    if !last {
+        return smooth_epochs(&c, gnss, &thinned, fixes);
+    }
+    let tuning = if c.self_tune && !fixes.is_empty() {
+        let (tuned, tuning) = super::tune::tune(&c, gnss, &thinned, fixes)?;
+        c = tuned;
+        Some(tuning)
+    } else {
+        None
+    };
+    c.self_tune = false;
+    drop(thinned);
+    let mut sm = smooth_epochs(&c, gnss, epochs, fixes)?;
+    sm.tuning = tuning;
+    Ok(sm)
+}
+
 /// Every how many epochs a pass before the last smooths: the IMU rate over 50 Hz, rounded.
 fn decimation(epochs: &[InsEpoch]) -> usize {
     let span = epochs[epochs.len() - 1].t.seconds_since(epochs[0].t);
@@ -321,33 +354,7 @@ pub fn smooth_raw(
             }
             _ => {}
         }
-        // A pass before the last only has to find the start's and the sensors' errors: above
-        // 50 Hz it smooths every k-th epoch of the full-rate mechanization (the nodes are
-        // 0.2 s apart either way; the last pass smooths every epoch).
-        let k = decimation(&epochs);
-        let sm = if k == 1 {
-            smooth_epochs(&c, gnss, &epochs, fixes)?
-        } else {
-            let thinned: Vec<InsEpoch> = epochs.iter().step_by(k).copied().collect();
-            if last {
-                // The noise figures from the thinned epochs too (the tuning's passes have their
-                // nodes at the fixes; the IMU rate adds nothing to them), then every epoch.
-                let tuning = if c.self_tune && !fixes.is_empty() {
-                    let (tuned, tuning) = super::tune::tune(&c, gnss, &thinned, fixes)?;
-                    c = tuned;
-                    Some(tuning)
-                } else {
-                    None
-                };
-                c.self_tune = false;
-                drop(thinned);
-                let mut sm = smooth_epochs(&c, gnss, &epochs, fixes)?;
-                sm.tuning = tuning;
-                sm
-            } else {
-                smooth_epochs(&c, gnss, &thinned, fixes)?
-            }
-        };
+        let sm = smooth_pass(c, gnss, &epochs, fixes, last)?;
         let (x, sigma) = sm.stats.first_node.clone().unwrap_or_default();
         if last || x.is_empty() {
             // The best estimate: the corrections applied plus what the last pass still saw.
