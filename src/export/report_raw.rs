@@ -53,4 +53,3 @@ pub(crate) fn raw_imu(out: &mut String, r: &ProcessReport) {
         esc(raw.note)
     );
 }
-

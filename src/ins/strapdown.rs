@@ -149,7 +149,8 @@ pub fn mechanize(
     let mut accel_correction_up = 0.0;
     for w in samples.windows(2) {
         let dt = w[1].t.seconds_since(w[0].t);
-        let (a1, a2) = (Vector3::from(w[0].gyro_flu_radps) * (0.5 * dt), Vector3::from(w[1].gyro_flu_radps) * (0.5 * dt));
+        let (a1, a2) =
+            (Vector3::from(w[0].gyro_flu_radps) * (0.5 * dt), Vector3::from(w[1].gyro_flu_radps) * (0.5 * dt));
         let (u1, u2) =
             (Vector3::from(w[0].accel_flu_mps2) * (0.5 * dt), Vector3::from(w[1].accel_flu_mps2) * (0.5 * dt));
         let phi = a1 + a2 + a1.cross(&a2) * 0.5;
@@ -228,7 +229,8 @@ mod tests {
     fn an_imu_at_rest_stays_where_it_is() {
         let lat = 35f64.to_radians();
         let (samples, start) = at_rest(lat, 600.0);
-        let reference = HeightReference { points: vec![(UtcNs(0), 100.0), (UtcNs(601_000_000_000), 100.0)], max_gap_s: 1e9 };
+        let reference =
+            HeightReference { points: vec![(UtcNs(0), 100.0), (UtcNs(601_000_000_000), 100.0)], max_gap_s: 1e9 };
         let out = mechanize(&samples, &start, &reference, VerticalLoop::new(0.02));
         let last = out.last().unwrap();
         let (rn, re) = radii_m(lat, 100.0);

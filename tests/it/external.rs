@@ -91,7 +91,12 @@ fn external_tapes_with_the_raw_imu_meet_the_attitude_targets_with_honest_sigmas(
         let Some(r) = raw_figures(name) else { return };
         let c = &r["truth"]["comparison"];
         let f = |v: &serde_json::Value| v.as_f64().unwrap();
-        assert!(f(&c["rms"][3]) <= 0.002 && f(&c["rms"][4]) <= 0.002, "{name}: roll/pitch {} / {}", c["rms"][3], c["rms"][4]);
+        assert!(
+            f(&c["rms"][3]) <= 0.002 && f(&c["rms"][4]) <= 0.002,
+            "{name}: roll/pitch {} / {}",
+            c["rms"][3],
+            c["rms"][4]
+        );
         assert!(f(&c["rms"][5]) <= 0.004, "{name}: heading {}", c["rms"][5]);
         assert!(f(&r["truth"]["nees"]["fraction_in_band"]) >= 0.9, "{name}: NEES {}", r["truth"]["nees"]);
     }

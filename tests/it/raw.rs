@@ -124,7 +124,8 @@ fn raw_imu_aligns_in_flight_from_the_gnss_alone_from_a_5_degree_crab() {
     // accelerometers misses whatever bank the first second holds.
     let dir = tempfile::tempdir().unwrap();
     std::fs::copy(support::repo_file("pipelines/plan-approx-10x10-gps.toml"), dir.path().join("plan.toml")).unwrap();
-    let scenario = "plan = \"plan.toml\"\nname = \"crab\"\n[flight]\nrows = 2\ntransit_in_s = 30.0\ntransit_out_s = 10.0\n\
+    let scenario =
+        "plan = \"plan.toml\"\nname = \"crab\"\n[flight]\nrows = 2\ntransit_in_s = 30.0\ntransit_out_s = 10.0\n\
                     [wind]\nspeed_mps = 7.8\nfrom_deg = 0.0\n\
                     [gnss]\nmode = \"post_processed\"\nsigma_horizontal_m = 0.03\nsigma_vertical_m = 0.045\n\
                     white_fraction = 0.75\n[scanner]\npixels = 2\nline_rate_hz = 1.0\n";
@@ -171,8 +172,7 @@ fn a_pipeline_with_processing_ins_raw_smooths_the_raw_imu_and_georeferences_with
     // survey as with the recorded solution's.
     let dir = tempfile::tempdir().unwrap();
     let out = super::browser::sample_into(dir.path(), "[processing]\nins = \"raw\"\n");
-    let report: Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("tape/report.json")).unwrap()).unwrap();
+    let report: Value = serde_json::from_str(&std::fs::read_to_string(out.join("tape/report.json")).unwrap()).unwrap();
     assert_eq!(report["raw_imu"]["passes"], 3, "{}", report["raw_imu"]);
     assert_eq!(report["raw_imu"]["alignment_seed"], "recorded");
     let horizontal = f(&report["truth"]["comparison"]["horizontal_rms_m"]);
