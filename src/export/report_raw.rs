@@ -4,11 +4,8 @@
 use std::fmt::Write;
 
 use super::html::{esc, table, Cell};
+use super::report_tables::h3;
 use crate::smooth::report::ProcessReport;
-
-fn h3(out: &mut String, title: &str) {
-    let _ = writeln!(out, "<h3>{}</h3>", esc(title));
-}
 
 /// `--ins raw`: each pass's correction of the start (the in-flight alignment) and the sensor
 /// errors estimated.

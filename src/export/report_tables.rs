@@ -10,7 +10,7 @@ use super::html::{esc, pairs, table, Cell};
 use crate::smooth::report::ProcessReport;
 use crate::strips::GeorefSummary;
 
-fn h3(out: &mut String, title: &str) {
+pub(super) fn h3(out: &mut String, title: &str) {
     let _ = writeln!(out, "<h3>{}</h3>", esc(title));
 }
 

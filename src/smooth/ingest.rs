@@ -92,7 +92,7 @@ fn imu_only_epochs(out: &mut Ingested, pending: &mut HashMap<i64, Partial>) {
 
 /// An epoch the smoother can use: finite IMU values, and a finite recorded solution unless
 /// only the IMU is needed.
-fn usable(e: &InsEpoch, imu_only: bool) -> bool {
+pub(super) fn usable(e: &InsEpoch, imu_only: bool) -> bool {
     let imu = e.gyro_flu_radps.iter().chain(&e.accel_flu_mps2).all(|v| v.is_finite());
     let solution =
         [e.lat_rad, e.lon_rad, e.height_m].iter().chain(&e.v_enu_mps).chain(&e.q_enu_from_flu).all(|v| v.is_finite());

@@ -20,9 +20,10 @@
 //! error, which the tuner would take for noise). Must not: read the recorded solution past its
 //! first epoch, or the truth.
 
-use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use nalgebra::{UnitQuaternion, Vector3};
 use serde::Serialize;
 
+use crate::geo::frames::quat_from_xyzw;
 use crate::ins::state::*;
 use crate::ins::strapdown::{self, HeightReference, ImuSample, NavState, SensorCorrections, VerticalLoop};
 
@@ -79,14 +80,17 @@ pub struct AlignmentStep {
     pub azimuth_rad: f64,
 }
 
-fn quaternion(q: [f64; 4]) -> UnitQuaternion<f64> {
-    UnitQuaternion::from_quaternion(Quaternion::new(q[3], q[0], q[1], q[2]))
-}
+/// The body-fixed instrument states of the smoother, per body axis x, y, z: gyro drifts,
+/// accelerometer biases, accelerometer scale factors.
+const GYRO_BIAS_STATES: [usize; 3] = [DRIFT_E, DRIFT_N, DRIFT_A];
+const ACCEL_BIAS_STATES: [usize; 3] = [ACC_E, ACC_N, ACC_U];
+const ACCEL_SCALE_STATES: [usize; 3] = [SF_X, SF_Y, SF_Z];
 
-fn samples(epochs: &[InsEpoch], c: &SensorCorrections) -> Vec<ImuSample> {
+/// The epochs' IMU values as recorded.
+fn samples(epochs: &[InsEpoch]) -> Vec<ImuSample> {
     epochs
         .iter()
-        .map(|e| c.apply(&ImuSample { t: e.t, gyro_flu_radps: e.gyro_flu_radps, accel_flu_mps2: e.accel_flu_mps2 }))
+        .map(|e| ImuSample { t: e.t, gyro_flu_radps: e.gyro_flu_radps, accel_flu_mps2: e.accel_flu_mps2 })
         .collect()
 }
 
@@ -100,7 +104,7 @@ fn height_reference(epochs: &[InsEpoch], fixes: &[GnssFix], gnss: &GnssSetup) ->
         .map(|f| {
             let i = epochs.partition_point(|e| e.t < f.t).min(epochs.len() - 1);
             // A tape without the INS's attitude: the lever arm's body z as the up component.
-            let up = (quaternion(epochs[i].q_enu_from_flu) * arm).z;
+            let up = (quat_from_xyzw(epochs[i].q_enu_from_flu) * arm).z;
             (f.t, f.height_m - if up.is_finite() { up } else { arm.z })
         })
         .collect();
@@ -188,9 +192,9 @@ fn correct(start: &mut NavState, sensors: &mut SensorCorrections, x: &[f64]) -> 
     let psi = Vector3::new(x[PSI_E], x[PSI_N], x[PSI_A]);
     start.enu_from_flu = UnitQuaternion::from_scaled_axis(psi) * start.enu_from_flu;
     for k in 0..3 {
-        sensors.gyro_bias_flu_radps[k] += x[[DRIFT_E, DRIFT_N, DRIFT_A][k]];
-        sensors.accel_bias_flu_mps2[k] += x[[ACC_E, ACC_N, ACC_U][k]];
-        sensors.accel_scale_flu[k] += x[[SF_X, SF_Y, SF_Z][k]];
+        sensors.gyro_bias_flu_radps[k] += x[GYRO_BIAS_STATES[k]];
+        sensors.accel_bias_flu_mps2[k] += x[ACCEL_BIAS_STATES[k]];
+        sensors.accel_scale_flu[k] += x[ACCEL_SCALE_STATES[k]];
     }
     sensors.accel_misalignment_xz_yz_rad[0] += x[MA_XZ];
     sensors.accel_misalignment_xz_yz_rad[1] += x[MA_YZ];
@@ -209,17 +213,15 @@ fn sensor_table(c: &SensorCorrections, sigma: &[f64]) -> Vec<SensorEstimate> {
     const GYRO: [&str; 3] = ["gyro_bias_x", "gyro_bias_y", "gyro_bias_z"];
     const ACCEL: [&str; 3] = ["accel_bias_x", "accel_bias_y", "accel_bias_z"];
     const SCALE: [&str; 3] = ["accel_scale_x", "accel_scale_y", "accel_scale_z"];
-    for k in 0..3 {
-        let i = [DRIFT_E, DRIFT_N, DRIFT_A][k];
-        out.push(SensorEstimate { name: GYRO[k], unit: "rad/s", value: c.gyro_bias_flu_radps[k], sigma: sigma[i] });
-    }
-    for k in 0..3 {
-        let i = [ACC_E, ACC_N, ACC_U][k];
-        out.push(SensorEstimate { name: ACCEL[k], unit: "m/s^2", value: c.accel_bias_flu_mps2[k], sigma: sigma[i] });
-    }
-    for k in 0..3 {
-        let i = [SF_X, SF_Y, SF_Z][k];
-        out.push(SensorEstimate { name: SCALE[k], unit: "1", value: c.accel_scale_flu[k], sigma: sigma[i] });
+    let triads = [
+        (GYRO, "rad/s", c.gyro_bias_flu_radps, GYRO_BIAS_STATES),
+        (ACCEL, "m/s^2", c.accel_bias_flu_mps2, ACCEL_BIAS_STATES),
+        (SCALE, "1", c.accel_scale_flu, ACCEL_SCALE_STATES),
+    ];
+    for (names, unit, values, states) in triads {
+        for k in 0..3 {
+            out.push(SensorEstimate { name: names[k], unit, value: values[k], sigma: sigma[states[k]] });
+        }
     }
     let m = c.accel_misalignment_xz_yz_rad;
     out.push(SensorEstimate { name: "accel_misalignment_xz", unit: "rad", value: m[0], sigma: sigma[MA_XZ] });
@@ -291,15 +293,10 @@ pub fn smooth_raw(
         lon_rad: first.lon_rad,
         height_m: first.height_m,
         vel_enu_mps: Vector3::from(first.v_enu_mps),
-        enu_from_flu: quaternion(first.q_enu_from_flu),
+        enu_from_flu: quat_from_xyzw(first.q_enu_from_flu),
     };
-    let recorded_ok = [first.lat_rad, first.lon_rad, first.height_m]
-        .iter()
-        .chain(&first.v_enu_mps)
-        .chain(&first.q_enu_from_flu)
-        .all(|v| v.is_finite());
     let mut start = match config.raw_alignment {
-        Alignment::Recorded if !recorded_ok => {
+        Alignment::Recorded if !super::ingest::usable(&first, false) => {
             return Err(SmoothError::Input {
                 path: tape.to_path_buf(),
                 detail: "the first IMU epoch has no recorded INS solution (/ins/fix, /ins/velocity) to start \
@@ -315,10 +312,10 @@ pub fn smooth_raw(
     };
     let reference = height_reference(&recorded, fixes, gnss);
     // The raw IMU alone is kept (the recorded solution is not needed past this point).
-    let mut raw: Vec<ImuSample> = samples(&recorded, &SensorCorrections::default());
+    let mut raw: Vec<ImuSample> = samples(&recorded);
     drop(recorded);
     let mut sensors = SensorCorrections::default();
-    let mut alignment = Vec::new();
+    let mut alignment: Vec<AlignmentStep> = Vec::new();
     let mut pass = 0;
     loop {
         pass += 1;
@@ -348,7 +345,6 @@ pub fn smooth_raw(
                 c.initial_azimuth_rad = c.initial_azimuth_rad.max(GNSS_ALIGNMENT_SIGMA_RAD);
             }
             (_, Some(step)) => {
-                let step: &AlignmentStep = step;
                 c.initial_tilt_rad = c.initial_tilt_rad.max(2.0 * step.tilt_rad);
                 c.initial_azimuth_rad = c.initial_azimuth_rad.max(2.0 * step.azimuth_rad);
             }
