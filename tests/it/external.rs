@@ -6,6 +6,7 @@
 
 use std::path::PathBuf;
 
+use super::robust::f;
 use super::support;
 
 /// The external tapes' folder, or `None` (with a note) outside CI when it is missing.
@@ -45,17 +46,8 @@ fn external_dropout_16_meets_the_smoother_targets() {
 fn raw_figures(name: &str) -> Option<serde_json::Value> {
     let dir = external_dir()?.join(name);
     let out = tempfile::tempdir().unwrap();
-    let o = support::run(&[
-        "process",
-        dir.join("tape.mcap").to_str().unwrap(),
-        "--out",
-        out.path().to_str().unwrap(),
-        "--truth",
-        dir.join("truth.parquet").to_str().unwrap(),
-        "--ins",
-        "raw",
-        "--json",
-    ]);
+    let (tape, truth) = (dir.join("tape.mcap"), dir.join("truth.parquet"));
+    let o = super::robust::process_output_with(&tape, &truth, out.path(), &["--ins", "raw"]);
     assert!(matches!(o.status.code(), Some(0) | Some(3)), "{name}: {}", String::from_utf8_lossy(&o.stderr));
     Some(support::json_stdout(&o))
 }
@@ -68,7 +60,6 @@ fn external_tapes_with_the_raw_imu_lose_no_fix_and_hold_centimetres() {
     for name in ["strapdown-rows-15", "strapdown-dropout-12", "strapdown-dropout-16"] {
         let Some(r) = raw_figures(name) else { return };
         let c = &r["truth"]["comparison"];
-        let f = |v: &serde_json::Value| v.as_f64().unwrap();
         eprintln!(
             "{name} --ins raw: horizontal {:.4} m, up {:.4} m, roll/pitch/heading {:.5}/{:.5}/{:.5}°, NEES in band {:.3}",
             f(&c["horizontal_rms_m"]),
@@ -90,7 +81,6 @@ fn external_tapes_with_the_raw_imu_meet_the_attitude_targets_with_honest_sigmas(
     for name in ["strapdown-rows-15", "strapdown-dropout-12", "strapdown-dropout-16"] {
         let Some(r) = raw_figures(name) else { return };
         let c = &r["truth"]["comparison"];
-        let f = |v: &serde_json::Value| v.as_f64().unwrap();
         assert!(
             f(&c["rms"][3]) <= 0.002 && f(&c["rms"][4]) <= 0.002,
             "{name}: roll/pitch {} / {}",

@@ -567,21 +567,9 @@ fn a_logger_s_imu_and_gnss_alone_are_processed_with_the_raw_imu_and_an_alignment
     let report = import(&config, &tape);
     assert_eq!(report["orientation"], "none", "{report}");
     let out = dir.path().join("raw");
-    let args = |align: &str| {
-        support::run(&[
-            "process",
-            tape.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--truth",
-            sim.join("truth.parquet").to_str().unwrap(),
-            "--ins",
-            "raw",
-            "--align",
-            align,
-            "--json",
-        ])
-    };
+    let truth = sim.join("truth.parquet");
+    let args =
+        |align: &str| super::robust::process_output_with(&tape, &truth, &out, &["--ins", "raw", "--align", align]);
     // Without a recorded solution there is nothing to start from but the GNSS: said so.
     let o = args("recorded");
     let stderr = String::from_utf8_lossy(&o.stderr);
@@ -591,7 +579,7 @@ fn a_logger_s_imu_and_gnss_alone_are_processed_with_the_raw_imu_and_an_alignment
     assert!(matches!(o.status.code(), Some(0) | Some(3)), "{}", String::from_utf8_lossy(&o.stderr));
     let r = support::json_stdout(&o);
     let c = &r["truth"]["comparison"];
-    let f = |v: &serde_json::Value| v.as_f64().unwrap();
+    let f = super::robust::f;
     eprintln!(
         "IMU + GNSS alone, --ins raw --align gnss: horizontal {:.4} m, up {:.4} m, roll/pitch/heading {:.5}/{:.5}/{:.5}°",
         f(&c["horizontal_rms_m"]),

@@ -9,28 +9,13 @@ use std::path::Path;
 
 use serde_json::Value;
 
-use super::robust::{simulate_point, Point};
+use super::robust::{f, process_output_with, simulate_point, Point};
 use super::support;
 
-fn f(v: &Value) -> f64 {
-    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
-}
-
-/// `dovetail process TAPE --ins INS [--align ALIGN] --truth … --json`.
+/// `dovetail process TAPE --ins INS --align ALIGN --truth … --json`.
 fn process(sim: &Path, out: &Path, ins: &str, align: &str) -> Value {
-    let o = support::run(&[
-        "process",
-        sim.join("tape.mcap").to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--truth",
-        sim.join("truth.parquet").to_str().unwrap(),
-        "--ins",
-        ins,
-        "--align",
-        align,
-        "--json",
-    ]);
+    let (tape, truth) = (sim.join("tape.mcap"), sim.join("truth.parquet"));
+    let o = process_output_with(&tape, &truth, out, &["--ins", ins, "--align", align]);
     assert!(matches!(o.status.code(), Some(0) | Some(3)), "{}", String::from_utf8_lossy(&o.stderr));
     support::json_stdout(&o)
 }

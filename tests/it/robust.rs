@@ -26,17 +26,16 @@ pub struct Known {
 
 /// `dovetail process TAPE --out OUT --truth TRUTH --aid AID --json`, as it ran.
 pub fn process_output(tape: &Path, truth: &Path, out: &Path, aid: &str) -> std::process::Output {
-    support::run(&[
-        "process",
-        tape.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--truth",
-        truth.to_str().unwrap(),
-        "--aid",
-        aid,
-        "--json",
-    ])
+    process_output_with(tape, truth, out, &["--aid", aid])
+}
+
+/// `dovetail process TAPE --out OUT --truth TRUTH --json` with `options` besides, as it ran.
+pub fn process_output_with(tape: &Path, truth: &Path, out: &Path, options: &[&str]) -> std::process::Output {
+    let mut args =
+        vec!["process", tape.to_str().unwrap(), "--out", out.to_str().unwrap(), "--truth", truth.to_str().unwrap()];
+    args.extend_from_slice(options);
+    args.push("--json");
+    support::run(&args)
 }
 
 /// The report of [`process_output`], which must have finished (exit 0 or 3).
@@ -52,7 +51,8 @@ pub fn process(tape: &Path, truth: &Path, out: &Path, aid: &str) -> serde_json::
     support::json_stdout(&o)
 }
 
-fn f(v: &serde_json::Value) -> f64 {
+/// A JSON number of a report.
+pub fn f(v: &serde_json::Value) -> f64 {
     v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
 }
 
