@@ -191,14 +191,17 @@ fn correct(start: &mut NavState, sensors: &mut SensorCorrections, x: &[f64]) -> 
     // enu_from_body computed = (I − [ψ×]) true: the true attitude turns back by ψ.
     let psi = Vector3::new(x[PSI_E], x[PSI_N], x[PSI_A]);
     start.enu_from_flu = UnitQuaternion::from_scaled_axis(psi) * start.enu_from_flu;
+    // The accelerometer states are the errors (δv̇ = C·δf); the gyro states are their
+    // negatives: with this ψ (computed = (I − [ψ×]) true) a gyro error δω turns the
+    // computed attitude by ψ̇ = −C·δω, and the model writes ψ̇ = +C·x (ins::model).
     for k in 0..3 {
-        sensors.gyro_bias_flu_radps[k] += x[GYRO_BIAS_STATES[k]];
+        sensors.gyro_bias_flu_radps[k] -= x[GYRO_BIAS_STATES[k]];
         sensors.accel_bias_flu_mps2[k] += x[ACCEL_BIAS_STATES[k]];
         sensors.accel_scale_flu[k] += x[ACCEL_SCALE_STATES[k]];
     }
     sensors.accel_misalignment_xz_yz_rad[0] += x[MA_XZ];
     sensors.accel_misalignment_xz_yz_rad[1] += x[MA_YZ];
-    sensors.gyro_scale_z += x[SG_Z];
+    sensors.gyro_scale_z -= x[SG_Z];
     AlignmentStep {
         horizontal_m: (x[LAT] * m_lat).hypot(x[LON] * m_lon),
         up_m: x[HEIGHT].abs(),

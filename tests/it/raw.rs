@@ -103,6 +103,28 @@ fn raw_imu_side_by_side_with_the_recorded_solution_on_strapdown_tapes() {
 }
 
 #[test]
+fn raw_imu_recovers_poor_gyros_biases_with_their_sign() {
+    // Grid point 2 of tests/it/robust.rs (gyros 3× the specification): the x gyro's drawn bias
+    // (−1.04e-7 rad/s with seed 102) is five times the estimate's σ, so a correction applied
+    // with the wrong sign — the model's drift states are minus the gyro errors — ends 1.4× the
+    // tolerance off, where the right one lands at 0.6×.
+    let dir = tempfile::tempdir().unwrap();
+    let p = Point(10.0, 3600.0, 30.0, 3.0, 0.10, 0.25, 102);
+    let sim = simulate_point(dir.path(), "raw-2", &p);
+    let raw = process(&sim, &dir.path().join("raw"), "raw", "recorded");
+    let flight: Value = serde_json::from_str(&std::fs::read_to_string(sim.join("flight.json")).unwrap()).unwrap();
+    let recovery = bias_recovery(&raw, &flight, p.3);
+    eprintln!("raw-2: (estimate − simulated) / 3σ: {recovery:.2?}");
+    for (what, z) in &recovery {
+        assert!(z.abs() <= 1.0, "raw-2: {what} off by {z} × its 3σ");
+    }
+    let sensors = raw["raw_imu"]["sensors"].as_array().unwrap();
+    let x = sensors.iter().find(|s| s["name"] == "gyro_bias_x").unwrap();
+    let truth = f(&flight["imu_errors"]["gyro_bias_flu_radps"][0]);
+    assert!(f(&x["value"]) * truth > 0.0, "gyro_bias_x {} against the simulated {truth}", x["value"]);
+}
+
+#[test]
 fn raw_imu_aligns_in_flight_from_the_gnss_alone_from_a_5_degree_crab() {
     // A 7.8 m/s wind from the north across the east–west rows: the aircraft crabs by ≈ 5°, so
     // a heading taken from the GNSS course is ≈ 5° off, and the roll levelled from the
