@@ -4,7 +4,7 @@
 //!
 //! A 12-state model (six position/velocity pairs, each a random walk in velocity, dt 0.1 s)
 //! with 2 measured components, and a measurement CSV of K rows (a fixed pseudo-random walk,
-//! no seed to vary). For K = 20,000 and 100,000 it runs the binary three ways, best of three:
+//! no seed to vary). For K = 20,000 and 100,000 it runs the binary three ways, best of five:
 //! `--smooth` with the readable summary (target ≥ 300k epochs/s), `--smooth --out FILE`
 //! (JSON streamed: target ≥ 100 MB/s written) and `--out FILE` without the smoother (memory
 //! flat in K: peak resident memory printed, from `/proc/PID/status` VmHWM polled until exit).
@@ -96,8 +96,9 @@ fn timed(args: &[&str]) -> (Duration, f64) {
     (start.elapsed(), peak_kb / 1024.0)
 }
 
-fn best_of_three(args: &[&str]) -> (Duration, f64) {
-    (0..3).map(|_| timed(args)).min_by_key(|r| r.0).expect("three runs")
+/// The least disturbed of five runs (this 2-core VM's neighbours can halve a single run).
+fn best_of_five(args: &[&str]) -> (Duration, f64) {
+    (0..5).map(|_| timed(args)).min_by_key(|r| r.0).expect("five runs")
 }
 
 fn main() {
@@ -115,10 +116,10 @@ fn main() {
         std::fs::write(&z, measurements(k)).expect("measurements written");
         let out = dir.join("out.json");
         let (m, z, o) = (model_path.to_str().unwrap(), z.to_str().unwrap(), out.to_str().unwrap());
-        let (t_sum, mem_sum) = best_of_three(&["kf", "run", m, "--measurements", z, "--smooth"]);
-        let (t_json, mem_json) = best_of_three(&["kf", "run", m, "--measurements", z, "--smooth", "--out", o]);
+        let (t_sum, mem_sum) = best_of_five(&["kf", "run", m, "--measurements", z, "--smooth"]);
+        let (t_json, mem_json) = best_of_five(&["kf", "run", m, "--measurements", z, "--smooth", "--out", o]);
         let bytes = std::fs::metadata(&out).map(|m| m.len()).unwrap_or(0) as f64;
-        let (t_flat, mem_flat) = best_of_three(&["kf", "run", m, "--measurements", z, "--out", o]);
+        let (t_flat, mem_flat) = best_of_five(&["kf", "run", m, "--measurements", z, "--out", o]);
         let rate = k as f64 / t_sum.as_secs_f64();
         rates.push(rate);
         println!(

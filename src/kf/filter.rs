@@ -200,7 +200,9 @@ pub fn predict_into<T: Scalar>(
 ) {
     mul_vec_into(&mut out.x, &sys.phi, &prior.x);
     congruence_hermitian_into(&mut out.p, &sys.phi, &prior.p, scratch);
-    out.p += &sys.qd;
+    for (p, q) in out.p.as_mut_slice().iter_mut().zip(sys.qd.as_slice()) {
+        *p += *q;
+    }
 }
 
 /// An updated estimate and, when anything was applied, (NIS, components used).
@@ -221,7 +223,7 @@ pub fn update<T: Scalar>(
 }
 
 /// [`update`] into a preallocated `post`, with scratch `ws`.
-fn update_present<T: Scalar>(
+pub(crate) fn update_present<T: Scalar>(
     sys: &Discrete<T>,
     step: usize,
     pred: &Estimate<T>,
@@ -307,6 +309,12 @@ impl<T: Scalar> UpdateWorkspace<T> {
             e: DMatrix::zeros(n, n),
             s_inv_y: DMatrix::zeros(m, 1),
         }
+    }
+
+    /// The last update's gain K (n×m), the Cholesky factor L of its S (m×m) and S⁻¹y (m×1),
+    /// for the present components of that update.
+    pub(crate) fn gain(&self) -> (&DMatrix<T>, &DMatrix<T>, &DMatrix<T>) {
+        (&self.k, &self.l, &self.s_inv_y)
     }
 
     fn fit(&mut self, n: usize, m: usize) {

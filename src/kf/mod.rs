@@ -2,10 +2,11 @@
 //!
 //! Transition matrices (Padé, Taylor, closed form), discrete process noise (Van Loan), steady
 //! state (Lyapunov), definiteness, controllability/observability ranks, the Joseph-form filter
-//! and RTS smoother, seeded sample functions, Welch spectra and the briefing's four validation
-//! cases. Everything is generic over real and complex scalars ([`scalar::Scalar`]).
+//! and RTS smoother (and its first step by the modified Bryson–Frazier adjoint pass), seeded
+//! sample functions, Welch spectra and the briefing's four validation cases. Everything is generic over real and complex scalars ([`scalar::Scalar`]).
 //! Must not: read files other than model and measurement files, or print (the CLI does that).
 
+pub mod bryson_frazier;
 pub(crate) mod definite;
 pub mod discretize;
 pub mod expm;

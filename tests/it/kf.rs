@@ -493,3 +493,76 @@ fn committed_sample_measurements_regenerate_from_their_seed() {
     let committed = std::fs::read(repo_file("sample-data/kf/case2-z.csv")).unwrap();
     assert!(made == committed, "sample-data/kf/case2-z.csv no longer regenerates from seed 1991");
 }
+
+/// The `x_i = …  σ = …` lines under `heading` in a `kf run` summary.
+fn summary_block(text: &str, heading: &str) -> Vec<(f64, f64)> {
+    text.lines()
+        .skip_while(|l| !l.starts_with(heading))
+        .skip(1)
+        .take_while(|l| l.starts_with("  x"))
+        .map(|l| {
+            let (x, s) = l.split_once("σ =").expect("σ on the line");
+            let x = x.split_once('=').expect("x = …").1.trim().parse::<f64>().expect("x");
+            (x, s.trim().parse::<f64>().expect("σ"))
+        })
+        .collect()
+}
+
+#[test]
+fn the_summary_s_smoothed_first_step_is_the_json_s_rts_smoother_s() {
+    // The summary comes from the adjoint (Bryson–Frazier) pass, the JSON from the stored RTS
+    // pass: the same smoother, so they agree to the 8 digits printed; the filtered x(K|K) is
+    // the same forward pass's and prints identically.
+    let dir = tempfile::tempdir().unwrap();
+    for k in 1..=3 {
+        let sim = dir.path().join(format!("sim{k}"));
+        let out = run(&["kf", "simulate", &case(k), "--steps", "400", "--seed", "5", "--out", sim.to_str().unwrap()]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let z = sim.join("z.csv");
+        // Some rows and components missing, so steps without an update and partial ones occur.
+        let text = std::fs::read_to_string(&z).unwrap();
+        let thinned: Vec<String> = text
+            .lines()
+            .enumerate()
+            .map(|(i, l)| match i {
+                0 => l.to_string(),
+                i if i % 9 == 4 => l.split(',').map(|_| "").collect::<Vec<_>>().join(","),
+                i if i % 5 == 2 => {
+                    let mut cells: Vec<&str> = l.split(',').collect();
+                    cells[0] = "";
+                    cells.join(",")
+                }
+                _ => l.to_string(),
+            })
+            .collect();
+        std::fs::write(&z, thinned.join("\n") + "\n").unwrap();
+        let base = ["kf", "run", &case(k), "--measurements", z.to_str().unwrap(), "--smooth"];
+        let summary = run(&base);
+        assert!(summary.status.success(), "{}", String::from_utf8_lossy(&summary.stderr));
+        let summary = String::from_utf8_lossy(&summary.stdout).to_string();
+        let json = json_stdout(&run(&[&base[..], &["--json"]].concat()));
+        let first = summary_block(&summary, "smoothed x(1|K)");
+        let x = json["smoothed"]["x"][0].as_array().unwrap();
+        let p = matrix(&json["smoothed"]["P"][0]);
+        assert_eq!(first.len(), x.len(), "case {k}: {summary}");
+        for (i, (xs, ss)) in first.iter().enumerate() {
+            let (xj, sj) = (x[i].as_f64().unwrap(), p[i][i].sqrt());
+            let close = |a: f64, b: f64| (a - b).abs() <= 1e-7 * b.abs().max(1e-300);
+            assert!(
+                close(*xs, xj) && close(*ss, sj),
+                "case {k}, x{}: summary {xs:e} σ {ss:e}, RTS {xj:e} σ {sj:e}",
+                i + 1
+            );
+        }
+        let last = summary_block(&summary, "filtered x(K|K)");
+        let xf = json["filtered"]["x"].as_array().unwrap().last().unwrap().as_array().unwrap();
+        for (i, (xs, _)) in last.iter().enumerate() {
+            assert_eq!(
+                format!("{:.7E}", xs),
+                format!("{:.7E}", xf[i].as_f64().unwrap()),
+                "case {k}: filtered x{}",
+                i + 1
+            );
+        }
+    }
+}

@@ -17,6 +17,7 @@ use super::{measurements, ModelArgs};
 use crate::exit;
 use crate::export::sawtooth::Sawtooth;
 use crate::export::text::{json_matrix, sci};
+use crate::kf::bryson_frazier::first_smoothed;
 use crate::kf::filter::{forward, forward_each, smooth, smooth_each, Estimate, Stored};
 use crate::kf::model::{Discrete, Model};
 use crate::kf::scalar::{Scalar, C64};
@@ -88,8 +89,11 @@ fn run_t<T: Scalar>(a: &RunArgs, m: &Model) -> Result<i32> {
     }
     let p0 = s.p0()?;
     let filtering = || format!("filtering {}", a.measurements.display());
-    // The run is stored only where a later pass needs it: the smoother, the sawtooth.
-    let run = if a.smooth || a.sawtooth.is_some() {
+    let emits = a.common.json || a.common.out.is_some();
+    // The run is stored only where a later pass needs it: the sawtooth, the smoothed estimates
+    // of every step for the JSON. The summary's x(1|K) comes from the adjoint pass, which keeps
+    // the gains alone (`kf::bryson_frazier`).
+    let run = if (a.smooth && emits) || a.sawtooth.is_some() {
         Some(forward(&d, &s.x0, p0, &table.rows).with_context(filtering)?)
     } else {
         None
@@ -98,7 +102,6 @@ fn run_t<T: Scalar>(a: &RunArgs, m: &Model) -> Result<i32> {
         let (predicted, filtered) = (run.predicted(), run.filtered());
         write_sawtooth(dir, d.dt_s, &predicted, &filtered, &format!("Sawtooth covariance: {}", m.file.display()))?;
     }
-    let emits = a.common.json || a.common.out.is_some();
     // The smoothed estimates are held for the JSON only (the backward pass gives them last to
     // first); the summary needs x(1|K) alone.
     let smoothed = match (&run, a.smooth && emits) {
@@ -109,13 +112,26 @@ fn run_t<T: Scalar>(a: &RunArgs, m: &Model) -> Result<i32> {
     if a.common.emit_json_stream(&stream)? {
         return Ok(exit::SUCCESS);
     }
-    // The summary, from the stored run, or from one pass that stores nothing.
+    // The summary: from the stored run, from the adjoint pass (smoothing), or from one pass
+    // that stores nothing.
     let mut last = Estimate::zeros(s.x0.len());
     let mut nis: Vec<Option<(f64, usize)>> = Vec::new();
+    let mut first = None;
     match &run {
         Some(run) => {
             run.load_into(Stored::Filtered, run.len() - 1, &mut last);
             nis.extend_from_slice(&run.nis);
+            if a.smooth {
+                smooth_each(&d, run, |k, e| {
+                    if k == 0 {
+                        first = Some(e.clone());
+                    }
+                })?;
+            }
+        }
+        None if a.smooth => {
+            let fs = first_smoothed(&d, &s.x0, p0, &table.rows).with_context(filtering)?;
+            (last, nis, first) = (fs.last_filtered, fs.nis, Some(fs.first));
         }
         None => forward_each(&d, &s.x0, p0, &table.rows, |_, _, post, n| {
             nis.push(n);
@@ -134,16 +150,8 @@ fn run_t<T: Scalar>(a: &RunArgs, m: &Model) -> Result<i32> {
         );
     }
     print_estimate("filtered x(K|K)", &last);
-    if let (Some(run), true) = (&run, a.smooth) {
-        let mut first = None;
-        smooth_each(&d, run, |k, e| {
-            if k == 0 {
-                first = Some(e.clone());
-            }
-        })?;
-        if let Some(first) = first {
-            print_estimate("smoothed x(1|K)", &first);
-        }
+    if let Some(first) = first {
+        print_estimate("smoothed x(1|K)", &first);
     }
     println!("(per-step values: --json or --out FILE)");
     Ok(exit::SUCCESS)

@@ -265,14 +265,18 @@ pub fn congruence<T: Scalar>(a: &DMatrix<T>, p: &DMatrix<T>) -> DMatrix<T> {
 /// covariance picks up in a product.
 pub fn hermitian_part_in_place<T: Scalar>(p: &mut DMatrix<T>) {
     let n = p.nrows();
+    let o = p.as_mut_slice();
+    // Column j above the diagonal against row j left of it (in the columns before j, a stride
+    // of n apart), without index arithmetic or bounds checks per element.
     for j in 0..n {
-        for i in 0..j {
-            let v = (p[(i, j)] + p[(j, i)].conjugate()).scale(0.5);
-            p[(i, j)] = v;
-            p[(j, i)] = v.conjugate();
+        let (left, right) = o.split_at_mut(j * n);
+        let col = &mut right[..n];
+        for (upper, lower) in col[..j].iter_mut().zip(left[j..].iter_mut().step_by(n)) {
+            let v = (*upper + lower.conjugate()).scale(0.5);
+            *upper = v;
+            *lower = v.conjugate();
         }
-        let d = p[(j, j)].real();
-        p[(j, j)] = T::from_real(d);
+        col[j] = T::from_real(col[j].real());
     }
 }
 
@@ -316,11 +320,17 @@ pub fn congruence_hermitian_into<T: Scalar>(
     mul_adj_part(out, scratch, a, Part::Lower);
     let r = out.nrows();
     let o = out.as_mut_slice();
+    // Column j below the diagonal mirrored into row j right of it: the column is read from the
+    // part before column j + 1, the row written into the part after it with a stride of r (no
+    // index arithmetic or bounds checks per element: this runs three times per `kf run` step).
     for j in 0..r {
-        let d = o[j * r + j].real();
-        o[j * r + j] = T::from_real(d);
-        for i in j + 1..r {
-            o[i * r + j] = o[j * r + i].conjugate();
+        let (left, right) = o.split_at_mut((j + 1) * r);
+        let col = &mut left[j * r..];
+        col[j] = T::from_real(col[j].real());
+        // Empty past the last column (where `right` has no column j + 1 either).
+        let row = right.get_mut(j..).unwrap_or_default();
+        for (dst, src) in row.iter_mut().step_by(r).zip(&col[j + 1..]) {
+            *dst = src.conjugate();
         }
     }
 }
