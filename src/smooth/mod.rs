@@ -89,7 +89,12 @@ pub struct ProcessConfig {
     /// The INS's baro-inertial loop: natural frequency rad/s and damping (None: pure inertial
     /// vertical channel, as `ExtendedModel` alone).
     pub baro_loop: Option<(f64, f64)>,
-    /// Initial 1σ after alignment: position m, velocity m/s, tilt rad, azimuth rad.
+    /// Initial 1σ after alignment: position m, velocity m/s, tilt rad, azimuth rad. The
+    /// azimuth's default is an INS of unknown alignment's, not the LASERNAV II's 0.3 mrad: a
+    /// gyrocompass leaves drift_E/(Ω cos L) (0.3 mrad for the specified 0.004 °/h, 2 mrad for
+    /// a gyro drawn 5× worse, more for a tactical unit), straight flight shows none of it
+    /// (the velocity does not turn with the heading), and a prior 7σ too tight cost 0.057° of
+    /// heading RMS on a tape with 3.6 mrad (docs/smoother.md). The first turn observes it.
     pub initial_position_m: f64,
     pub initial_velocity_mps: f64,
     pub initial_tilt_rad: f64,
@@ -160,7 +165,7 @@ impl Default for ProcessConfig {
             initial_position_m: 1.0,
             initial_velocity_mps: 0.01,
             initial_tilt_rad: 0.06e-3,
-            initial_azimuth_rad: 0.3e-3,
+            initial_azimuth_rad: 10e-3,
             gnss_correlation_time_s: 300.0,
             gnss_white_fraction: 0.75,
             gate_tail_probability: 1e-6,
@@ -185,57 +190,12 @@ impl Default for ProcessConfig {
     }
 }
 
-/// χ² quantile with `dof` degrees of freedom at probability `p` (Wilson–Hilferty, accurate to
-/// ≲ 1% for dof ≥ 3 in the upper tail; the gate does not need more).
+/// χ² quantile with `dof` degrees of freedom at probability `p` (`statrs`: the inverse of the
+/// regularized incomplete gamma function — exact in both tails, where Wilson–Hilferty's cube
+/// put the 2.5 % point of 3 dof at 0.181 instead of 0.216).
 pub fn chi2_quantile(dof: usize, p: f64) -> f64 {
-    let k = dof as f64;
-    let z = normal_quantile(p);
-    let a = 2.0 / (9.0 * k);
-    k * (1.0 - a + z * a.sqrt()).powi(3)
-}
-
-/// Standard normal quantile (Acklam's rational approximation, |ε| < 1.2e-9).
-pub fn normal_quantile(p: f64) -> f64 {
-    // Acklam's coefficients with the digits he published, to be checked against the source.
-    #[allow(clippy::excessive_precision)]
-    const A: [f64; 6] = [
-        -3.969683028665376e+01,
-        2.209460984245205e+02,
-        -2.759285104469687e+02,
-        1.383577518672690e+02,
-        -3.066479806614716e+01,
-        2.506628277459239e+00,
-    ];
-    const B: [f64; 5] = [
-        -5.447609879822406e+01,
-        1.615858368580409e+02,
-        -1.556989798598866e+02,
-        6.680131188771972e+01,
-        -1.328068155288572e+01,
-    ];
-    const C: [f64; 6] = [
-        -7.784894002430293e-03,
-        -3.223964580411365e-01,
-        -2.400758277161838e+00,
-        -2.549732539343734e+00,
-        4.374664141464968e+00,
-        2.938163982698783e+00,
-    ];
-    const D: [f64; 4] = [7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e+00, 3.754408661907416e+00];
-    let tail = |q: f64| {
-        (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5])
-            / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
-    };
-    if p < 0.02425 {
-        tail((-2.0 * p.ln()).sqrt())
-    } else if p > 1.0 - 0.02425 {
-        -tail((-2.0 * (1.0 - p).ln()).sqrt())
-    } else {
-        let q = p - 0.5;
-        let r = q * q;
-        (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q
-            / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
-    }
+    use statrs::distribution::{ChiSquared, ContinuousCDF};
+    ChiSquared::new(dof.max(1) as f64).expect("a positive number of degrees of freedom").inverse_cdf(p)
 }
 
 #[cfg(test)]
@@ -244,9 +204,13 @@ mod tests {
 
     #[test]
     fn chi2_quantiles_match_tables() {
-        // Tables (Abramowitz & Stegun 26.8): χ²₃(0.999) = 16.266, χ²₆(0.975) = 14.449, χ²₆(0.025) = 1.2373.
-        assert!((chi2_quantile(3, 0.999) - 16.266).abs() < 0.3, "{}", chi2_quantile(3, 0.999));
-        assert!((chi2_quantile(6, 0.975) - 14.449).abs() < 0.05);
-        assert!((chi2_quantile(6, 0.025) - 1.2373).abs() < 0.05, "{}", chi2_quantile(6, 0.025));
+        // Tables (Abramowitz & Stegun 26.8): χ²₃(0.999) = 16.266, χ²₆(0.975) = 14.449,
+        // χ²₆(0.025) = 1.2373, χ²₃(0.025) = 0.2158, χ²₃(0.975) = 9.348.
+        for (dof, p, table) in
+            [(3, 0.999, 16.266), (6, 0.975, 14.449), (6, 0.025, 1.2373), (3, 0.025, 0.2158), (3, 0.975, 9.348)]
+        {
+            let q = chi2_quantile(dof, p);
+            assert!((q - table).abs() < 1e-3 * table.max(1.0), "χ²_{dof}({p}) = {q}, table {table}");
+        }
     }
 }

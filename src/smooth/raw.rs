@@ -43,6 +43,9 @@ const INTERMEDIATE_PROPAGATION_S: f64 = 1.0;
 
 /// 1σ of the tilt and heading of a start from the GNSS alone, rad (11°).
 const GNSS_ALIGNMENT_SIGMA_RAD: f64 = 0.2;
+/// The azimuth 1σ floor of a pass that starts from the start a pass before it corrected: the
+/// LASERNAV II alignment's 0.3 mrad (the first pass starts from the configured, wide figure).
+const CORRECTED_AZIMUTH_FLOOR_RAD: f64 = 0.3e-3;
 
 /// The loop opens where the GNSS height reference has a gap longer than this, s.
 const REFERENCE_GAP_S: f64 = 5.0;
@@ -349,7 +352,8 @@ pub fn smooth_raw(
             }
             (_, Some(step)) => {
                 c.initial_tilt_rad = c.initial_tilt_rad.max(2.0 * step.tilt_rad);
-                c.initial_azimuth_rad = c.initial_azimuth_rad.max(2.0 * step.azimuth_rad);
+                // The start is now this pass's own alignment, not the recorded INS's.
+                c.initial_azimuth_rad = (2.0 * step.azimuth_rad).max(CORRECTED_AZIMUTH_FLOOR_RAD);
             }
             _ => {}
         }

@@ -240,7 +240,10 @@ pub struct RetroSighting {
 pub struct TruthReport {
     pub comparison: Comparison,
     pub components: [&'static str; 6],
+    /// Position and attitude (6 dof).
     pub nees: Nees,
+    /// Position alone (3 dof): what issue 14 holds to its band.
+    pub position_nees: Nees,
 }
 
 /// Position and attitude NEES against truth.

@@ -375,13 +375,29 @@ fn against_truth(path: &Path, sm: &Smoothed, t0: f64) -> Result<(TruthReport, Ve
     let truth = super::truth::read(path)?;
     let traj = table_of(&sm.solution);
     let cmp = compare(&traj, &truth);
-    let ne = nees(&traj, &truth, &cmp, &sm.estimates);
-    let (lo, hi) = (chi2_quantile(6, 0.025), chi2_quantile(6, 0.975));
-    let inside = ne.iter().filter(|(_, q)| *q >= lo && *q <= hi).count() as f64 / ne.len().max(1) as f64;
-    let mean = ne.iter().map(|x| x.1).sum::<f64>() / ne.len().max(1) as f64;
+    let both = nees(&traj, &truth, &cmp, &sm.estimates);
+    let ne: Vec<(f64, f64)> = both.iter().map(|&(t, q, _)| (t, q)).collect();
+    let position: Vec<f64> = both.iter().map(|&(_, _, q3)| q3).collect();
     let figures = truth_plots(&cmp, sm, t0, &ne);
-    let nees = Nees { dof: 6, band_95: [lo, hi], fraction_in_band: inside, mean, epochs: ne.len() };
-    Ok((TruthReport { comparison: cmp, components: super::truth::COMPONENTS, nees }, figures))
+    let nees = Nees::of(6, ne.iter().map(|x| x.1));
+    let position_nees = Nees::of(3, position.into_iter());
+    Ok((TruthReport { comparison: cmp, components: super::truth::COMPONENTS, nees, position_nees }, figures))
+}
+
+impl Nees {
+    /// The statistics of `values`, χ² samples of `dof` degrees of freedom for a consistent
+    /// estimator: the share inside the two-sided 95 % band, the mean.
+    fn of(dof: u32, values: impl Iterator<Item = f64>) -> Nees {
+        let (lo, hi) = (chi2_quantile(dof as usize, 0.025), chi2_quantile(dof as usize, 0.975));
+        let (mut inside, mut sum, mut epochs) = (0usize, 0.0, 0usize);
+        for q in values {
+            inside += usize::from(q >= lo && q <= hi);
+            sum += q;
+            epochs += 1;
+        }
+        let n = epochs.max(1) as f64;
+        Nees { dof, band_95: [lo, hi], fraction_in_band: inside as f64 / n, mean: sum / n, epochs }
+    }
 }
 
 /// The initial 1σ the filter started from, in the report's units.

@@ -112,9 +112,10 @@ pub fn compare(traj: &Table, truth: &Table) -> Comparison {
 }
 
 /// NEES of the smoothed position and attitude at each matched row (6 dof), from the truth
-/// row `k` and trajectory row `i` of the comparison. The attitude error is the rotation
-/// vector of enu_from_body_smoothed · body_from_enu_true.
-pub fn nees(traj: &Table, truth: &Table, cmp: &Comparison, est: &[EpochEstimate]) -> Vec<(f64, f64)> {
+/// row `k` and trajectory row `i` of the comparison, and of the position alone (3 dof, the
+/// covariance's position block): (time, 6-dof NEES, position NEES). The attitude error is the
+/// rotation vector of enu_from_body_smoothed · body_from_enu_true.
+pub fn nees(traj: &Table, truth: &Table, cmp: &Comparison, est: &[EpochEstimate]) -> Vec<(f64, f64, f64)> {
     let tt = &truth.rows;
     let mut out = Vec::with_capacity(cmp.rows.len());
     for (&i, (t, e)) in cmp.rows.iter().zip(&cmp.errors) {
@@ -133,7 +134,11 @@ pub fn nees(traj: &Table, truth: &Table, cmp: &Comparison, est: &[EpochEstimate]
         let Ok(l) = crate::kf::linalg::cholesky(&p, 0.0) else { continue };
         let w = crate::kf::linalg::cholesky_solve(&l, &v);
         let q: f64 = v.iter().zip(w.iter()).map(|(a, b)| a * b).sum();
-        out.push((*t, q));
+        let (v3, p3) = (v.rows(0, 3).into_owned(), p.view((0, 0), (3, 3)).into_owned());
+        let Ok(l3) = crate::kf::linalg::cholesky(&p3, 0.0) else { continue };
+        let w3 = crate::kf::linalg::cholesky_solve(&l3, &v3);
+        let q3: f64 = v3.iter().zip(w3.iter()).map(|(a, b)| a * b).sum();
+        out.push((*t, q, q3));
     }
     out
 }
