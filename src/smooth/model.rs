@@ -21,7 +21,7 @@
 //! WGS-84 on δlat, δlon, 1 on δh, [a×] on ψ and −1 on the GNSS states; the white part of the
 //! fix variance goes to R. Must not: run the filter or touch files.
 
-use nalgebra::{DMatrix, DVector, Matrix3, UnitQuaternion, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 
 use crate::geo::frames::{metres_per_rad, quat_from_xyzw};
 use crate::ins::extended::{ExtendedModel, NavPoint3};
@@ -118,8 +118,7 @@ impl NodePoint {
         let pa = Self::at_epoch(a);
         let pb = Self::at_epoch(b);
         let lerp = |x: f64, y: f64| x + (y - x) * u;
-        let qa = UnitQuaternion::from_matrix(&pa.enu_from_flu);
-        let qb = UnitQuaternion::from_matrix(&pb.enu_from_flu);
+        let (qa, qb) = (quat_from_xyzw(a.q_enu_from_flu), quat_from_xyzw(b.q_enu_from_flu));
         let q = qa.try_slerp(&qb, u, 1e-12).unwrap_or(qa);
         let near = if u < 0.5 { pa } else { pb };
         let enu_from_flu = q.to_rotation_matrix().into_inner();

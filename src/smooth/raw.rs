@@ -20,7 +20,7 @@
 //! error, which the tuner would take for noise). Must not: read the recorded solution past its
 //! first epoch, or the truth.
 
-use nalgebra::{UnitQuaternion, Vector3};
+use nalgebra::{Rotation3, UnitQuaternion, Vector3};
 use serde::Serialize;
 
 use crate::geo::frames::quat_from_xyzw;
@@ -269,7 +269,7 @@ fn start_from_gnss(imu: &[InsEpoch], fixes: &[GnssFix], gnss: &GnssSetup) -> Opt
     let pitch = f.x.atan2(f.y.hypot(f.z));
     let heading = v.x.atan2(v.y);
     let c = crate::geo::frames::enu_from_flu_of_euler_rad(roll, pitch, heading);
-    let q = UnitQuaternion::from_matrix(&c);
+    let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(c));
     // The fix is the antenna's, at a.t: back to the IMU point and to the first IMU stamp.
     let arm_enu = q * Vector3::from(gnss.lever_arm_flu_m);
     let back = a.t.seconds_since(t0);

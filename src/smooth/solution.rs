@@ -67,7 +67,9 @@ pub fn correct(e: &InsEpoch, s: &EpochEstimate, gnss_used: bool) -> Pose {
     let r_ins = enu_from_flu(e);
     let r = Rotation3::new(Vector3::from(s.psi_rad)).into_inner() * r_ins;
     let [roll, pitch, heading] = euler_rad_of_enu_from_flu(&r);
-    let q = UnitQuaternion::from_matrix(&r);
+    // Closed form (r is orthonormal to rounding): `from_matrix`'s iterative fit took a quarter
+    // of a 200 Hz raw run.
+    let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r));
     // Euler 1σ from the ψ block of the covariance.
     let (sr, cr, tp, cp) = (roll.sin(), roll.cos(), pitch.tan(), pitch.cos().max(1e-9));
     let e_rate = Matrix3::new(1.0, sr * tp, cr * tp, 0.0, cr, -sr, 0.0, sr / cp, cr / cp);
@@ -118,8 +120,7 @@ impl Solution {
         let u = t.seconds_since(a.t) / b.t.seconds_since(a.t);
         let lerp = |x: f64, y: f64| x + (y - x) * u;
         let l3 = |x: [f64; 3], y: [f64; 3]| [0, 1, 2].map(|i| lerp(x[i], y[i]));
-        let qa = UnitQuaternion::from_matrix(&a.enu_from_flu());
-        let qb = UnitQuaternion::from_matrix(&b.enu_from_flu());
+        let (qa, qb) = (a.attitude(), b.attitude());
         let q = qa.try_slerp(&qb, u, 1e-12).unwrap_or(qa);
         let [roll, pitch, heading] = euler_rad_of_enu_from_flu(&q.to_rotation_matrix().into_inner());
         Some(Pose {

@@ -123,7 +123,7 @@ pub fn nees(traj: &Table, truth: &Table, cmp: &Comparison, est: &[EpochEstimate]
         let r = |r: &Row| {
             enu_from_flu_of_euler_rad(r.roll_deg.to_radians(), r.pitch_deg.to_radians(), r.heading_deg.to_radians())
         };
-        let rot = Rotation3::from_matrix(&(r(&traj.rows[i]) * r(&tt[k]).transpose()));
+        let rot = Rotation3::from_matrix_unchecked(r(&traj.rows[i]) * r(&tt[k]).transpose());
         let att = rot.scaled_axis();
         let s = &est[i];
         let lat = tt[k].lat_deg.to_radians();
