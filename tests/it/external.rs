@@ -76,7 +76,7 @@ fn external_tapes_with_the_raw_imu_lose_no_fix_and_hold_centimetres() {
 }
 
 #[test]
-#[ignore = "issue 18, open: --ins raw on the other simulator's IMU reaches pitch 0.0071° with NEES in band on 5 % of epochs (rows-15; 0.0027° / 85 % on dropout-16), where the recorded solution gives 0.0014° / 94 %"]
+#[ignore = "issue 18, open: --ins raw on the other simulator's IMU reaches pitch 0.0054° with NEES in band on 10 % of epochs (rows-15; 0.0020° / 84 % on dropout-16), where the recorded solution gives 0.0014° / 94 %"]
 fn external_tapes_with_the_raw_imu_meet_the_attitude_targets_with_honest_sigmas() {
     for name in ["strapdown-rows-15", "strapdown-dropout-12", "strapdown-dropout-16"] {
         let Some(r) = raw_figures(name) else { return };
