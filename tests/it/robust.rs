@@ -73,9 +73,11 @@ pub fn check(name: &str, tape: &Path, truth: &Path, known: Option<Known>) {
     let vel_unaided: Vec<f64> = (0..3).map(|k| f(&cu["velocity_rms_mps"][k])).collect();
     let horizontal = f(&c["horizontal_rms_m"]);
     // Issue 14 holds the position NEES (3 dof) to its band; the position-and-attitude one
-    // (6 dof) falls below its band where the sigmas are larger than the errors: the tuned gyro
-    // noise absorbs what the 25 states do not model (the gyros' misalignment turns the heading
-    // by ≈ 0.1 mrad in a procedure turn) — conservative, not overconfident.
+    // (6 dof) falls below its band where the sigmas are larger than the errors: the reported
+    // roll and pitch σ include the IMU's 20 µrad mounting misalignment, which this simulator's
+    // truth does not have (their (error/σ)² averages 0.01–0.06), and the tuned gyro noise
+    // absorbs what the 25 states do not model (the gyros' misalignment turns the heading by
+    // ≈ 0.1 mrad in a procedure turn) — conservative, not overconfident.
     let nees_in_band = f(&r["truth"]["position_nees"]["fraction_in_band"]);
     let nees6_in_band = f(&r["truth"]["nees"]["fraction_in_band"]);
     let t0 = f(&r["gaps"].as_array().and_then(|g| g.first()).map_or(serde_json::json!(0.0), |g| {
