@@ -2,8 +2,7 @@
 //! smoother (Bierman 1977, *Factorization Methods for Discrete Sequential Estimation*, §X.2;
 //! the adjoint form of the same fixed-interval smoother as the RTS one in `filter`).
 //!
-//! The forward pass is `filter::forward_each`'s, step for step (the same predict and update
-//! calls), and keeps per step only the gain K, S⁻¹H and S⁻¹y of its update (solved with the
+//! The forward pass is `filter::forward_each`'s own loop (`forward_each_with_gain`), and keeps per step only the gain K, S⁻¹H and S⁻¹y of its update (solved with the
 //! update's own Cholesky factor of S; no inverse is formed). The backward pass
 //! runs the adjoint variables from the last step to the second, with Ψ_k = Φ(I − K_k H):
 //! Λ_k = Hᴴ S_k⁻¹ H + Ψ_kᴴ Λ_k+1 Ψ_k and λ_k = −Hᴴ S_k⁻¹ y_k + Ψ_kᴴ λ_k+1, and ends with
@@ -15,7 +14,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::filter::{predict_into, update_present, Estimate, UpdateWorkspace};
+use super::filter::{forward_each_with_gain, Estimate, UpdateWorkspace};
 use super::linalg::{
     adjoint, cholesky_solve_in_place, congruence_hermitian_into, hermitian_part_in_place, mul_adj_into, mul_into,
     mul_vec_into,
@@ -185,28 +184,21 @@ pub fn first_smoothed<T: Scalar>(
     let m = sys.h.nrows();
     let mut gains = Gains { n, m, data: Vec::with_capacity(z.len() * (2 * n * m + m)), s_inv_h: DMatrix::zeros(m, n) };
     let mut nis = Vec::with_capacity(z.len());
-    let mut prior = Estimate { x: x0.clone(), p: p0.clone() };
-    let (mut pred, mut post) = (Estimate::zeros(n), Estimate::zeros(n));
     let mut first_filtered = None;
-    let mut scratch = DMatrix::<T>::zeros(n, n);
-    let mut ws = UpdateWorkspace::new(n, m);
+    let mut last_filtered = Estimate { x: x0.clone(), p: p0.clone() };
     let mut present = Vec::with_capacity(m);
-    // The loop of `filter::forward_each`, so every estimate is that pass's to the bit.
-    for (k0, zk) in z.iter().enumerate() {
-        predict_into(sys, &prior, &mut scratch, &mut pred);
-        let step_nis = update_present(sys, k0 + 1, &pred, zk, &mut ws, &mut post)?;
+    forward_each_with_gain(sys, x0, p0, z, |k0, _, post, step_nis, ws| {
         present.clear();
         if step_nis.is_some() {
-            present.extend(zk.iter().enumerate().filter_map(|(i, v)| v.map(|_| i)));
+            present.extend(z[k0].iter().enumerate().filter_map(|(i, v)| v.map(|_| i)));
         }
-        gains.push(&present, &ws, &sys.h);
+        gains.push(&present, ws, &sys.h);
         nis.push(step_nis);
         if k0 == 0 {
             first_filtered = Some(post.clone());
         }
-        std::mem::swap(&mut prior, &mut post);
-    }
-    let last_filtered = prior;
+        last_filtered.clone_from(post);
+    })?;
     let Some(first_filtered) = first_filtered else {
         return Ok(FirstSmoothed { first: last_filtered.clone(), last_filtered, nis });
     };
@@ -222,6 +214,7 @@ pub fn first_smoothed<T: Scalar>(
         adj.back(&sys.phi);
     }
     // Φᴴ Λ_2 Φ and Φᴴ λ_2: the adjoint variables after the update of step 1.
+    let mut scratch = DMatrix::<T>::zeros(n, n);
     let mut lambda_p = DMatrix::<T>::zeros(n, n);
     congruence_hermitian_into(&mut lambda_p, &adj.phi_adj, &adj.lambda_p, &mut scratch);
     let mut lambda_x = DVector::<T>::zeros(n);

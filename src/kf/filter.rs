@@ -223,7 +223,7 @@ pub fn update<T: Scalar>(
 }
 
 /// [`update`] into a preallocated `post`, with scratch `ws`.
-pub(crate) fn update_present<T: Scalar>(
+fn update_present<T: Scalar>(
     sys: &Discrete<T>,
     step: usize,
     pred: &Estimate<T>,
@@ -394,6 +394,18 @@ pub fn forward_each<T: Scalar>(
     z: &[Vec<Option<T>>],
     mut each: impl FnMut(usize, &Estimate<T>, &Estimate<T>, Option<(f64, usize)>),
 ) -> Result<(), KfError> {
+    forward_each_with_gain(sys, x0, p0, z, |k, pred, post, nis, _| each(k, pred, post, nis))
+}
+
+/// [`forward_each`] that also hands `each` the update's workspace (its gain, the factor of S
+/// and S⁻¹y, `UpdateWorkspace::gain`; meaningful where the NIS is `Some`).
+pub(crate) fn forward_each_with_gain<T: Scalar>(
+    sys: &Discrete<T>,
+    x0: &DVector<T>,
+    p0: &DMatrix<T>,
+    z: &[Vec<Option<T>>],
+    mut each: impl FnMut(usize, &Estimate<T>, &Estimate<T>, Option<(f64, usize)>, &UpdateWorkspace<T>),
+) -> Result<(), KfError> {
     let n = x0.len();
     let mut prior = Estimate { x: x0.clone(), p: p0.clone() };
     let (mut pred, mut post) = (Estimate::zeros(n), Estimate::zeros(n));
@@ -402,7 +414,7 @@ pub fn forward_each<T: Scalar>(
     for (k0, zk) in z.iter().enumerate() {
         predict_into(sys, &prior, &mut scratch, &mut pred);
         let nis = update_present(sys, k0 + 1, &pred, zk, &mut ws, &mut post)?;
-        each(k0, &pred, &post, nis);
+        each(k0, &pred, &post, nis, &ws);
         std::mem::swap(&mut prior, &mut post);
     }
     Ok(())
