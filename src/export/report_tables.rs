@@ -215,16 +215,21 @@ fn consistency_truth_retro(out: &mut String, r: &ProcessReport, t0: f64) {
             rows.push(("velocity RMS E / N / U, m/s", Cell::Num(triple(&rms))));
             rows.push(("velocity max |e| E / N / U, m/s", Cell::Num(triple(&max))));
         }
-        rows.push((
-            "NEES (dof, mean, 95 % band, fraction inside)",
-            Cell::text(format!(
-                "{}, {}, {}, {}",
-                t.nees.dof,
-                crate::export::qc::number(t.nees.mean),
-                triple(&t.nees.band_95),
-                crate::export::qc::number(t.nees.fraction_in_band)
-            )),
-        ));
+        for (what, n) in [
+            ("NEES (dof, mean, 95 % band, fraction inside)", &t.nees),
+            ("position NEES (dof, mean, 95 % band, fraction inside)", &t.position_nees),
+        ] {
+            rows.push((
+                what,
+                Cell::text(format!(
+                    "{}, {}, {}, {}",
+                    n.dof,
+                    crate::export::qc::number(n.mean),
+                    triple(&n.band_95),
+                    crate::export::qc::number(n.fraction_in_band)
+                )),
+            ));
+        }
         out.push_str(&pairs(rows));
     }
 
