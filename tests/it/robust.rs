@@ -433,7 +433,9 @@ const ENSEMBLE_TAPES: usize = 16;
 
 fn ensemble_points() -> Vec<Point> {
     use rand::{Rng, SeedableRng};
-    let mut rng = rand_pcg::Pcg64::seed_from_u64(2026);
+    // Another master seed for a sweep by hand: DOVETAIL_ENSEMBLE_SEED=N.
+    let master = std::env::var("DOVETAIL_ENSEMBLE_SEED").ok().and_then(|v| v.parse().ok()).unwrap_or(2026);
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(master);
     let log_uniform = |rng: &mut rand_pcg::Pcg64, a: f64, b: f64| (rng.random_range(a.ln()..b.ln())).exp();
     (0..ENSEMBLE_TAPES)
         .map(|_| {
