@@ -489,9 +489,10 @@ fn over_an_ensemble_of_random_strapdown_flights_the_sigmas_are_honest_and_no_goo
         let rejected = r["counts"]["fixes_rejected"].as_u64().unwrap();
         let vel = (0..3).map(|k| f(&c["velocity_rms_mps"][k])).fold(0.0, f64::max);
         eprintln!(
-            "{name}: baro {:.1} m/{:.0} s, datum {:.0} m, gyros {:.2}×, GNSS {:.1} cm white {:.2}: horizontal {:.1} cm, \
+            "{name} (seed {}): baro {:.1} m/{:.0} s, datum {:.0} m, gyros {:.2}×, GNSS {:.1} cm white {:.2}: horizontal {:.1} cm, \
              up {:.1} cm, roll/pitch/heading {:.5}/{:.5}/{:.5}°, error/σ e n u r p h {:.2} {:.2} {:.2} {:.2} {:.2} {:.2}, \
              NEES in band {:.0} %",
+            p.6,
             p.0,
             p.1,
             p.2,
