@@ -2,9 +2,10 @@
 //! smoother (Bierman 1977, *Factorization Methods for Discrete Sequential Estimation*, §X.2;
 //! the adjoint form of the same fixed-interval smoother as the RTS one in `filter`).
 //!
-//! The forward pass is `filter::forward_each`'s own loop (`forward_each_with_gain`), and keeps per step only the gain K, S⁻¹H and S⁻¹y of its update (solved with the
-//! update's own Cholesky factor of S; no inverse is formed). The backward pass
-//! runs the adjoint variables from the last step to the second, with Ψ_k = Φ(I − K_k H):
+//! The forward pass is `filter::forward_each`'s own loop (`forward_each_with_gain`) and keeps
+//! per step only the gain K, S⁻¹H and S⁻¹y of its update (solved with the update's own
+//! Cholesky factor of S; no inverse is formed). The backward pass runs the adjoint variables
+//! from the last step to the second, with Ψ_k = Φ(I − K_k H):
 //! Λ_k = Hᴴ S_k⁻¹ H + Ψ_kᴴ Λ_k+1 Ψ_k and λ_k = −Hᴴ S_k⁻¹ y_k + Ψ_kᴴ λ_k+1, and ends with
 //! x(1|K) = x(1|1) − P(1|1) Φᴴ λ_2, P(1|K) = P(1|1) − P(1|1) Φᴴ Λ_2 Φ P(1|1). That is one
 //! congruence per backward step where the RTS step needs a prediction, a Cholesky factor of
