@@ -179,7 +179,10 @@ pub fn run(a: &ProcessArgs) -> anyhow::Result<i32> {
         if let Some(t) = &r.truth {
             let rms = &t.comparison.rms;
             println!("  vs truth: RMS e/n/u m {}, r/p/h deg {}", fmt3(&rms[..3]), fmt3(&rms[3..]));
-            println!("  NEES in 95% band: {:.3} of epochs", t.nees.fraction_in_band);
+            println!(
+                "  NEES in 95% band: {:.3} of epochs (position and attitude), {:.3} (position)",
+                t.nees.fraction_in_band, t.position_nees.fraction_in_band
+            );
         }
         for w in &outcome.warnings {
             println!("  warning: {w}");
