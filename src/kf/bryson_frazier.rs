@@ -198,7 +198,9 @@ pub fn first_smoothed<T: Scalar>(
         if k0 == 0 {
             first_filtered = Some(post.clone());
         }
-        last_filtered.clone_from(post);
+        if k0 + 1 == z.len() {
+            last_filtered.clone_from(post);
+        }
     })?;
     let Some(first_filtered) = first_filtered else {
         return Ok(FirstSmoothed { first: last_filtered.clone(), last_filtered, nis });

@@ -344,7 +344,7 @@ pub fn smooth_raw(
         // The start's attitude uncertainty: a GNSS alignment knows neither the bank of a
         // coordinated flight (the accelerometers cannot see it) nor the crab angle (the GNSS
         // course is not the heading) — 1σ 0.2 rad, 11°; a later pass, twice what the pass
-        // before corrected (the configured figures the floor).
+        // before corrected (floors: the configured tilt, the LASERNAV II's azimuth).
         match (pass, alignment.last()) {
             (1, None) if config.raw_alignment == Alignment::Gnss => {
                 c.initial_tilt_rad = c.initial_tilt_rad.max(GNSS_ALIGNMENT_SIGMA_RAD);

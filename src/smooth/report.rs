@@ -256,6 +256,22 @@ pub struct Nees {
     pub epochs: usize,
 }
 
+impl Nees {
+    /// The statistics of `values`, χ² samples of `dof` degrees of freedom for a consistent
+    /// estimator: the share inside the two-sided 95 % band, the mean.
+    pub(crate) fn of(dof: u32, values: impl Iterator<Item = f64>) -> Nees {
+        let (lo, hi) = (super::chi2_quantile(dof as usize, 0.025), super::chi2_quantile(dof as usize, 0.975));
+        let (mut inside, mut sum, mut epochs) = (0usize, 0.0, 0usize);
+        for q in values {
+            inside += usize::from(q >= lo && q <= hi);
+            sum += q;
+            epochs += 1;
+        }
+        let n = epochs.max(1) as f64;
+        Nees { dof, band_95: [lo, hi], fraction_in_band: inside as f64 / n, mean: sum / n, epochs }
+    }
+}
+
 #[derive(Debug, Clone, Serialize)]
 pub struct Timings {
     pub read: f64,

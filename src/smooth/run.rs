@@ -21,7 +21,7 @@ use super::report::{
 };
 use super::solution::{correct, Solution};
 use super::truth::{compare, nees, Table};
-use super::{chi2_quantile, output, ProcessConfig, SmoothError};
+use super::{output, ProcessConfig, SmoothError};
 use crate::export::plot::Figure;
 
 /// Points of the smoothed track kept for the report's map (a 1 px step on a 1000 px map).
@@ -382,22 +382,6 @@ fn against_truth(path: &Path, sm: &Smoothed, t0: f64) -> Result<(TruthReport, Ve
     let nees = Nees::of(6, ne.iter().map(|x| x.1));
     let position_nees = Nees::of(3, position.into_iter());
     Ok((TruthReport { comparison: cmp, components: super::truth::COMPONENTS, nees, position_nees }, figures))
-}
-
-impl Nees {
-    /// The statistics of `values`, χ² samples of `dof` degrees of freedom for a consistent
-    /// estimator: the share inside the two-sided 95 % band, the mean.
-    fn of(dof: u32, values: impl Iterator<Item = f64>) -> Nees {
-        let (lo, hi) = (chi2_quantile(dof as usize, 0.025), chi2_quantile(dof as usize, 0.975));
-        let (mut inside, mut sum, mut epochs) = (0usize, 0.0, 0usize);
-        for q in values {
-            inside += usize::from(q >= lo && q <= hi);
-            sum += q;
-            epochs += 1;
-        }
-        let n = epochs.max(1) as f64;
-        Nees { dof, band_95: [lo, hi], fraction_in_band: inside as f64 / n, mean: sum / n, epochs }
-    }
 }
 
 /// The initial 1σ the filter started from, in the report's units.

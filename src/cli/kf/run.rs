@@ -133,9 +133,11 @@ fn run_t<T: Scalar>(a: &RunArgs, m: &Model) -> Result<i32> {
             let fs = first_smoothed(&d, &s.x0, p0, &table.rows).with_context(filtering)?;
             (last, nis, first) = (fs.last_filtered, fs.nis, Some(fs.first));
         }
-        None => forward_each(&d, &s.x0, p0, &table.rows, |_, _, post, n| {
+        None => forward_each(&d, &s.x0, p0, &table.rows, |k, _, post, n| {
             nis.push(n);
-            last.clone_from(post);
+            if k + 1 == table.rows.len() {
+                last.clone_from(post);
+            }
         })
         .with_context(filtering)?,
     }
