@@ -70,6 +70,11 @@ pub struct ProcessArgs {
     /// tape's `dovetail.gnss` lever arm; needed where the tape has none).
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_lever_arm, allow_hyphen_values = true)]
     pub lever_arm: Option<[f64; 3]>,
+    /// Estimate the GNSS lever arm from the tape (three more states; the turns and banks
+    /// observe it) about the configured one with a prior 1σ of 0.5 m per axis, or of
+    /// `lever_arm_sigma_m` in --model; the estimate and its 1σ are in report.json `lever_arm`.
+    #[arg(long)]
+    pub estimate_lever_arm: bool,
 }
 
 /// `x,y,z` in metres, each finite and within ±100.
@@ -125,6 +130,9 @@ pub fn run(a: &ProcessArgs) -> anyhow::Result<i32> {
     }
     if a.no_tune {
         config.self_tune = false;
+    }
+    if a.estimate_lever_arm {
+        config.lever_arm_sigma_m = Some(config.lever_arm_sigma_m.unwrap_or(crate::smooth::DEFAULT_LEVER_ARM_SIGMA_M));
     }
     config.ins = match a.ins {
         Ins::Solution => crate::smooth::InsSource::Solution,

@@ -1,5 +1,6 @@
 //! The `--ins raw` tables of report.html: each pass's correction of the start (the in-flight
-//! alignment) and the sensor errors estimated. Must not: judge or compute results.
+//! alignment) and the sensor errors estimated; and the estimated GNSS lever arm
+//! (`--estimate-lever-arm`). Must not: judge or compute results.
 
 use std::fmt::Write;
 
@@ -49,4 +50,25 @@ pub(crate) fn raw_imu(out: &mut String, r: &ProcessReport) {
         },
         esc(raw.note)
     );
+}
+
+/// `--estimate-lever-arm`: the configured and the estimated GNSS lever arm per body axis.
+pub(crate) fn lever_arm(out: &mut String, r: &ProcessReport) {
+    let Some(la) = &r.lever_arm else { return };
+    h3(out, "GNSS lever arm estimated (antenna from the IMU point, body FLU)");
+    let rows = ["x (forward)", "y (left)", "z (up)"]
+        .iter()
+        .enumerate()
+        .map(|(k, axis)| {
+            vec![
+                Cell::text(*axis),
+                Cell::num(la.configured_flu_m[k]),
+                Cell::num(la.estimated_flu_m[k]),
+                Cell::num(la.sigma_flu_m[k]),
+                Cell::num(la.estimated_flu_m[k] - la.configured_flu_m[k]),
+            ]
+        })
+        .collect();
+    out.push_str(&table(None, &["axis", "configured m", "estimated m", "1σ m", "estimated − configured m"], rows));
+    let _ = writeln!(out, "<p>Prior 1σ {} m per axis: {}.</p>", la.prior_sigma_m, esc(la.note));
 }

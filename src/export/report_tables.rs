@@ -29,6 +29,7 @@ pub fn trajectory(r: &ProcessReport) -> String {
     counts_sigma_gaps(&mut out, r, t0);
     mismatches_tuning(&mut out, r, t0);
     super::report_raw::raw_imu(&mut out, r);
+    super::report_raw::lever_arm(&mut out, r);
     consistency_truth_retro(&mut out, r, t0);
     config_inputs(&mut out, r);
     out

@@ -94,8 +94,18 @@ fn manifest_for(p: &Pipeline, tape: &Path) -> Result<Manifest, PipelineError> {
         }
     }
     let c = &p.config;
-    let params =
+    let mut params =
         json!({"topics": c.topics, "aiding": c.aiding, "grid": c.grid, "outputs": c.outputs, "stages": STAGES});
+    // The smoother's settings change the results too; added only where they differ from the
+    // defaults, so that the manifests of pipelines without them stay valid (the model's
+    // parameter file is hashed by content, among the inputs, not by its path).
+    let model = crate::smooth::tune::ModelOverrides { params: None, ..c.model.clone() };
+    if model != crate::smooth::tune::ModelOverrides::default() {
+        params["model"] = json!(model);
+    }
+    if c.processing != super::config::Processing::default() {
+        params["processing"] = json!(c.processing);
+    }
     Ok(Manifest {
         dovetail_version: env!("CARGO_PKG_VERSION").to_string(),
         params_sha256: bytes_sha256(params.to_string().as_bytes()),

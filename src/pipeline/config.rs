@@ -83,7 +83,8 @@ pub type ModelSection = crate::smooth::tune::ModelOverrides;
 
 /// `[processing]`: `ins = "solution"` (the INS's recorded solution, the default) or `"raw"`
 /// (the raw IMU mechanized by dovetail, `dovetail process --ins raw`), and where a raw
-/// processing starts, `align = "recorded"` or `"gnss"` (`--align`).
+/// processing starts, `align = "recorded"` or `"gnss"` (`--align`); `estimate_lever_arm = true`
+/// estimates the GNSS lever arm (`--estimate-lever-arm`).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Processing {
@@ -91,6 +92,10 @@ pub struct Processing {
     pub ins: crate::smooth::InsSource,
     #[serde(default)]
     pub align: crate::smooth::raw::Alignment,
+    /// Estimate the GNSS lever arm (`--estimate-lever-arm`; the prior 1σ from `[model]
+    /// lever_arm_sigma_m`, else 0.5 m).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub estimate_lever_arm: bool,
 }
 
 impl Processing {

@@ -65,6 +65,9 @@ fn process_config(p: &Pipeline, tape: &Path) -> Result<ProcessConfig, PipelineEr
     config.gate_tail_probability = p.config.aiding.gate_probability;
     config.ins = p.config.processing.ins;
     config.raw_alignment = p.config.processing.align;
+    if p.config.processing.estimate_lever_arm {
+        config.lever_arm_sigma_m = Some(config.lever_arm_sigma_m.unwrap_or(crate::smooth::DEFAULT_LEVER_ARM_SIGMA_M));
+    }
     Ok(config)
 }
 

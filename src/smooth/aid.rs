@@ -26,7 +26,7 @@ use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 
 use crate::time::UtcNs;
 
-use super::model::{position_and_lever_rows, Measurement, NodePoint, N};
+use super::model::{position_and_lever_rows, Measurement, NodePoint};
 use crate::geo::metres_per_rad;
 
 /// One retroreflector sighting as the filter takes it.
@@ -54,7 +54,7 @@ const MIN_DOWN: f64 = 0.05;
 
 /// The measurement of `fix` at node point `p`: rows north, east (m). `None` when the ray does
 /// not point down.
-pub fn measurement(p: &NodePoint, fix: &RetroFix) -> Option<Measurement> {
+pub fn measurement(p: &NodePoint, fix: &RetroFix, n: usize) -> Option<Measurement> {
     let (m_lat, m_lon) = metres_per_rad(p.nav.lat_rad, p.nav.height_m);
     let c = &p.enu_from_flu;
     let a_enu_m = c * Vector3::from(fix.scanner_lever_arm_flu_m);
@@ -72,7 +72,7 @@ pub fn measurement(p: &NodePoint, fix: &RetroFix) -> Option<Measurement> {
     let ground_enu_m = origin_enu_m + u_enu * slant_m;
     let lever_enu_m = a_enu_m + u_enu * slant_m;
     // z₃ = δP + L × ψ, rows E, N, U.
-    let mut h3 = DMatrix::zeros(3, N);
+    let mut h3 = DMatrix::zeros(3, n);
     position_and_lever_rows(&mut h3, [1, 0, 2], (m_lat, m_lon), &lever_enu_m);
     // M = I − u e_Uᵀ / u_U: along the ray onto S's height.
     let mut m = Matrix3::identity();
@@ -98,6 +98,7 @@ mod tests {
     use super::*;
     use crate::ins::extended::NavPoint3;
     use crate::ins::state::{HEIGHT, PSI_E};
+    use crate::smooth::model::N;
 
     fn point(lat: f64, lon: f64, h: f64, c: Matrix3<f64>) -> NodePoint {
         NodePoint {
@@ -140,18 +141,18 @@ mod tests {
             scanner_lever_arm_flu_m: lever,
             sigma_ground_en_m: [0.04, 0.04],
         };
-        let m = measurement(&point(lat, lon, h, c), &fix).unwrap();
+        let m = measurement(&point(lat, lon, h, c), &fix, N).unwrap();
         assert!(m.z.norm() < 2e-4, "{}", m.z);
         // H against finite differences of the ground point: a height error of 1 m moves the
         // ground point by cot φ = tan θ towards the ray's azimuth (south: north row −).
-        let dh = measurement(&point(lat, lon, h + 1.0, c), &fix).unwrap();
+        let dh = measurement(&point(lat, lon, h + 1.0, c), &fix, N).unwrap();
         // (1e-4: the metres per radian change with the height, 1.6e-7 relative over ~50 m.)
         assert!(((dh.z[0] - m.z[0]) - m.h[(0, HEIGHT)]).abs() < 1e-4, "{} vs {}", dh.z[0] - m.z[0], m.h[(0, HEIGHT)]);
         assert!((m.h[(0, HEIGHT)] + theta.tan()).abs() < 1e-9, "{}", m.h[(0, HEIGHT)]);
         // A roll error ψ_E (INS attitude = Rot(−ψ)·true) of 1e-5 rad.
         let psi = 1e-5;
         let c_ins = nalgebra::Rotation3::new(Vector3::new(-psi, 0.0, 0.0)).into_inner() * c;
-        let dr = measurement(&point(lat, lon, h, c_ins), &fix).unwrap();
+        let dr = measurement(&point(lat, lon, h, c_ins), &fix, N).unwrap();
         let want = m.h[(0, PSI_E)] * psi;
         // (Second order: R ψ² ≈ 2e-8 m.)
         assert!(

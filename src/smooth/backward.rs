@@ -22,7 +22,7 @@ use crate::kf::filter::{Estimate, RtsWorkspace};
 
 use super::forward::{first_epoch, predict, transition, ForwardRun, Node, StepBuffers};
 use super::ingest::InsEpoch;
-use super::model::{System, N};
+use super::model::System;
 use super::SmoothError;
 
 /// The states of the packed covariance, in order.
@@ -129,7 +129,7 @@ fn check(stats: &mut BackwardStats, filtered: &Estimate<f64>, smoothed: &Estimat
     stats.nodes += 1;
     let mut violated = false;
     let mut exceed = false;
-    for i in 0..N {
+    for i in 0..filtered.p.nrows() {
         let (pf, ps) = (filtered.p[(i, i)], smoothed.p[(i, i)]);
         if ps > pf * (1.0 + 1e-6) + 1e-300 {
             violated = true;
@@ -163,8 +163,8 @@ pub fn run(
     let mut smoothed = last.est.clone();
     let mut later = keep(&smoothed, &last.est, system.mount_var_rad2);
     fill(&mut out, epochs, nodes, last.node, &later, None);
-    let mut buf = StepBuffers::new();
-    let mut ws = RtsWorkspace::new(&DMatrix::<f64>::identity(N, N));
+    let mut buf = StepBuffers::new(system.n);
+    let mut ws = RtsWorkspace::new(&DMatrix::<f64>::identity(system.n, system.n));
     // Recomputed chain of one interval: (Φ from node i, filtered at i, predicted at i+1).
     let mut phis: Vec<DMatrix<f64>> = Vec::new();
     let mut chain: Vec<Estimate<f64>> = Vec::new();
@@ -195,7 +195,7 @@ pub fn run(
             smoothed = s;
         }
     }
-    let sigma = (0..N).map(|i| smoothed.p[(i, i)].max(0.0).sqrt()).collect();
+    let sigma = (0..smoothed.p.nrows()).map(|i| smoothed.p[(i, i)].max(0.0).sqrt()).collect();
     stats.first_node = Some((smoothed.x.as_slice().to_vec(), sigma));
     Ok((out, stats))
 }

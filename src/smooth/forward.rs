@@ -21,7 +21,7 @@ use super::aid::RetroFix;
 use super::ingest::{GnssFix, InsEpoch};
 pub use super::measure::Innovation;
 use super::measure::{self, Aiding, Kind, Sources, Stamped};
-use super::model::{Measurement, NodePoint, System, N};
+use super::model::{Measurement, NodePoint, System};
 use super::{chi2_quantile, ProcessConfig, SmoothError};
 use crate::ins::state::{ACC_U, HEIGHT, LAT, LON, PSI_A, VE, VN, VU};
 
@@ -177,12 +177,13 @@ pub struct StepBuffers {
 }
 
 impl StepBuffers {
-    pub fn new() -> Self {
-        let z = || DMatrix::zeros(N, N);
+    /// Buffers for a state of `n`.
+    pub fn new(n: usize) -> Self {
+        let z = || DMatrix::zeros(n, n);
         StepBuffers {
-            sys: Discrete { dt_s: 0.0, phi: z(), qd: z(), h: DMatrix::zeros(0, N), r: DMatrix::zeros(0, 0) },
+            sys: Discrete { dt_s: 0.0, phi: z(), qd: z(), h: DMatrix::zeros(0, n), r: DMatrix::zeros(0, 0) },
             scratch: z(),
-            input: DVector::zeros(N),
+            input: DVector::zeros(n),
             has_input: false,
         }
     }
@@ -220,12 +221,6 @@ pub struct Mismatch {
     pub added_sigma_velocity_mps: [f64; 3],
 }
 
-impl Default for StepBuffers {
-    fn default() -> Self {
-        Self::new()
-    }
-}
-
 /// Fills `buf` with Φ, Qd and the known input from node `i` to node `i + 1` (F at the step's
 /// middle; the input b of `smooth::inputs` enters as (I + Φ)/2 · b, the midpoint rule), plus
 /// the inflation into node `i + 1`, if any (`inflations` sorted by node).
@@ -248,7 +243,7 @@ pub fn transition(
     *has_input = false;
     if let Some(inputs) = &system.inputs {
         let (u_h, u_v) = inputs.step(t0, t1);
-        for r in 0..N {
+        for r in 0..system.n {
             input[r] = 0.5 * (sys.phi[(r, HEIGHT)] * u_h + sys.phi[(r, VU)] * u_v);
         }
         input[HEIGHT] += 0.5 * u_h;
@@ -480,7 +475,7 @@ fn initial_estimate(config: &ProcessConfig, system: &System, epochs: &[InsEpoch]
     if config.initial_from_data {
         initial_from_fixes(system, epochs, fixes, &mut p0);
     }
-    let mut x0 = DVector::zeros(N);
+    let mut x0 = DVector::zeros(system.n);
     if let (true, Some(inputs)) = (config.initial_from_data, &system.inputs) {
         // The vertical bias the INS's loop settled against (`VerticalInputs::trend_mps2`).
         let trend = inputs.trend_mps2();
@@ -521,7 +516,7 @@ pub fn run(
         run: None,
         last_accepted: epochs[0].t,
     };
-    let mut buf = StepBuffers::new();
+    let mut buf = StepBuffers::new(system.n);
     let mut i = 0;
     let mut predict_into_node = false;
     while i < pass.nodes.len() {

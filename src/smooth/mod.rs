@@ -150,7 +150,14 @@ pub struct ProcessConfig {
     /// back to the first of them, widens the position and velocity uncertainty to what the
     /// innovations say, and applies them again (`forward`).
     pub mismatch_run: usize,
+    /// Estimate the GNSS lever arm (three more states, `smooth::model::LA_X`) with this prior
+    /// 1σ per body axis about the configured one, m; `None`: the configured lever arm is exact.
+    pub lever_arm_sigma_m: Option<f64>,
 }
+
+/// The prior 1σ per axis of an estimated lever arm when none is configured, m: a tape-measured
+/// arm is good to centimetres, a wrong sign or a forgotten offset costs decimetres to a metre.
+pub const DEFAULT_LEVER_ARM_SIGMA_M: f64 = 0.5;
 
 impl Default for ProcessConfig {
     fn default() -> Self {
@@ -186,6 +193,7 @@ impl Default for ProcessConfig {
             mismatch_run: 4,
             ins: InsSource::Solution,
             raw_alignment: raw::Alignment::Recorded,
+            lever_arm_sigma_m: None,
         }
     }
 }

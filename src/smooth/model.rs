@@ -57,6 +57,14 @@ pub const MA_YZ: usize = 23;
 pub const SG_Z: usize = 24;
 /// Size of the smoother's state.
 pub const N: usize = 25;
+/// The GNSS lever arm's error (configured minus true), body x, y, z (FLU), m — states only when
+/// it is estimated (`ProcessConfig::lever_arm_sigma_m`): z += C · δl, so a turn (the heading
+/// rotates the horizontal part) and a bank (the lateral and vertical parts trade) observe it.
+pub const LA_X: usize = 25;
+pub const LA_Y: usize = 26;
+pub const LA_Z: usize = 27;
+/// Size of the state with the lever arm estimated.
+pub const N_LEVER_ARM: usize = 28;
 
 /// Writes into rows `north`, `east`, `up` of `h` the sensitivity of a point held at the ENU
 /// offset `lever_enu_m` from the IMU point to the position error (metres per radian of latitude
@@ -140,6 +148,8 @@ impl NodePoint {
 /// The system: the extended model and the configuration it was built with.
 #[derive(Debug, Clone)]
 pub struct System {
+    /// Size of the state: [`N`], or [`N_LEVER_ARM`] with the lever arm estimated.
+    pub n: usize,
     pub model: ExtendedModel,
     k1_per_s: f64,
     k2_per_s2: f64,
@@ -176,6 +186,7 @@ impl System {
     /// the tape's `epochs`: with `config.vertical_inputs`, the vertical channel's corrections
     /// are read from them and the baro loop is not modelled.
     pub fn new(config: &ProcessConfig, gnss: &GnssSetup, epochs: &[InsEpoch]) -> Self {
+        let n = if config.lever_arm_sigma_m.is_some() { N_LEVER_ARM } else { N };
         let mut model = ExtendedModel::new(&config.lasernav, config.vertical);
         // The data sheet's 1σ widened by `instrument_prior_scale`: another lab's unit of the same
         // grade can be a few times off it, and the turns and fixes pin the biases anyway.
@@ -196,7 +207,7 @@ impl System {
         let (sh, sv) = (gnss.sigma_horizontal_m, gnss.sigma_vertical_m);
         let gm_sigma_m = [sh * gm, sh * gm, sv * gm];
         let tau = config.gnss_correlation_time_s.max(1e-3);
-        let mut q = DMatrix::zeros(N, N);
+        let mut q = DMatrix::zeros(n, n);
         q.view_mut((0, 0), (N16, N16)).copy_from(&model.process_noise());
         // The gyro and accelerometer white noise as tuned; the horizontal accelerometers have
         // the vertical one's velocity random walk (the 16-state model gives only the vertical).
@@ -211,6 +222,7 @@ impl System {
             q[(i, i)] = 2.0 * gm_sigma_m[k].powi(2) / tau;
         }
         System {
+            n,
             model,
             k1_per_s,
             k2_per_s2,
@@ -235,7 +247,7 @@ impl System {
             config.initial_tilt_rad,
             config.initial_azimuth_rad,
         );
-        let mut p = DMatrix::zeros(N, N);
+        let mut p = DMatrix::zeros(self.n, self.n);
         p.view_mut((0, 0), (N16, N16)).copy_from(&p16);
         for (k, i) in [GM_E, GM_N, GM_U].into_iter().enumerate() {
             p[(i, i)] = self.gm_sigma_m[k].powi(2);
@@ -249,13 +261,18 @@ impl System {
             p[(i, i)] = (k * urad * 1e-6).powi(2);
         }
         p[(SG_Z, SG_Z)] = (k * config.lasernav.gyro.scale_factor_ppm * 1e-6).powi(2);
+        if let (N_LEVER_ARM, Some(sigma)) = (self.n, config.lever_arm_sigma_m) {
+            for i in [LA_X, LA_Y, LA_Z] {
+                p[(i, i)] = sigma * sigma;
+            }
+        }
         p
     }
 
     /// F (19×19) at a node.
     pub fn f(&self, p: &NodePoint) -> Result<DMatrix<f64>, crate::ins::InsError> {
         let f16 = self.model.f(&p.nav)?;
-        let mut f = DMatrix::zeros(N, N);
+        let mut f = DMatrix::zeros(self.n, self.n);
         f.view_mut((0, 0), (N16, N16)).copy_from(&f16);
         f[(HEIGHT, HEIGHT)] -= self.k1_per_s;
         f[(HEIGHT, BARO_BIAS)] += self.k1_per_s;
@@ -311,11 +328,19 @@ impl System {
             (p.nav.lon_rad - fix.lon_deg.to_radians()) * m_lon + a.x,
             p.nav.height_m + a.z - fix.height_m,
         ]);
-        let mut h = DMatrix::zeros(3, N);
+        let mut h = DMatrix::zeros(3, self.n);
         position_and_lever_rows(&mut h, [0, 1, 2], (m_lat, m_lon), &a);
         h[(0, GM_N)] = -1.0;
         h[(1, GM_E)] = -1.0;
         h[(2, GM_U)] = -1.0;
+        if self.n == N_LEVER_ARM {
+            // Rows north, east, up of C = enu_from_body.
+            for (row, enu) in [1usize, 0, 2].into_iter().enumerate() {
+                for (k, la) in [LA_X, LA_Y, LA_Z].into_iter().enumerate() {
+                    h[(row, la)] = p.enu_from_flu[(enu, k)];
+                }
+            }
+        }
         // Covariance, ENU → NEU order, white part only (the Gauss–Markov part is in the state).
         let cov = match fix.cov_enu_m2 {
             Some(c) => {
@@ -330,5 +355,67 @@ impl System {
         let mut r = cov * self.white_scale.max(1e-6);
         crate::kf::linalg::hermitian_part_in_place(&mut r);
         Measurement { h, r, z }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::time::UtcNs;
+
+    fn epoch(q_enu_from_flu: [f64; 4]) -> InsEpoch {
+        InsEpoch {
+            t: UtcNs(0),
+            lat_rad: 0.7,
+            lon_rad: -1.9,
+            height_m: 1500.0,
+            v_enu_mps: [50.0, 40.0, 0.0],
+            q_enu_from_flu,
+            gyro_flu_radps: [0.0; 3],
+            accel_flu_mps2: [0.0, 0.0, 9.8],
+        }
+    }
+
+    #[test]
+    fn the_lever_arm_columns_are_the_change_of_z_with_the_configured_arm() {
+        // A banked, turned attitude, so that every element of C is non-zero.
+        let q = nalgebra::UnitQuaternion::from_euler_angles(0.4, -0.1, 2.2).into_inner();
+        let e = epoch([q.i, q.j, q.k, q.w]);
+        let fix = GnssFix {
+            t: UtcNs(0),
+            lat_deg: 40.1,
+            lon_deg: -108.9,
+            height_m: 1501.0,
+            status: 2,
+            cov_enu_m2: None,
+            index: 0,
+        };
+        let config = ProcessConfig { lever_arm_sigma_m: Some(0.5), ..Default::default() };
+        let gnss = |arm: [f64; 3]| GnssSetup { lever_arm_flu_m: arm, sigma_horizontal_m: 0.02, sigma_vertical_m: 0.03 };
+        let arm = [0.3, -0.2, 1.1];
+        let s = System::new(&config, &gnss(arm), std::slice::from_ref(&e));
+        assert_eq!(s.n, N_LEVER_ARM);
+        let p = NodePoint::at_epoch(&e);
+        let m = s.measurement(&p, &fix);
+        for (k, la) in [LA_X, LA_Y, LA_Z].into_iter().enumerate() {
+            let mut moved = arm;
+            moved[k] += 0.01;
+            let dz =
+                (System::new(&config, &gnss(moved), std::slice::from_ref(&e)).measurement(&p, &fix).z - &m.z) / 0.01;
+            for row in 0..3 {
+                assert!(
+                    (dz[row] - m.h[(row, la)]).abs() < 1e-9,
+                    "row {row}, axis {k}: dz {} against H {}",
+                    dz[row],
+                    m.h[(row, la)]
+                );
+            }
+            assert!(m.h.column(la).norm() > 0.99, "axis {k}: a unit vector of C");
+        }
+        // Not estimated: 25 states, no such columns.
+        let plain = System::new(&ProcessConfig::default(), &gnss(arm), std::slice::from_ref(&e));
+        assert_eq!((plain.n, plain.measurement(&p, &fix).h.ncols()), (N, N));
+        let p0 = s.p0(&config, &p);
+        assert_eq!((p0[(LA_X, LA_X)], p0[(LA_Z, LA_Z)]), (0.25, 0.25));
     }
 }

@@ -45,6 +45,9 @@ pub struct ProcessReport {
     /// `--ins raw`: the passes, the in-flight alignment and the sensor errors estimated.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub raw_imu: Option<super::raw::RawImuReport>,
+    /// `--estimate-lever-arm`: the GNSS lever arm the tape or the user gave and the smoothed one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lever_arm: Option<LeverArmEstimate>,
     pub tape_problems: Vec<String>,
     pub tape_data_loss: bool,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -57,6 +60,35 @@ pub struct ProcessReport {
     /// The smoothed track, thinned, for the report's map; not in report.json.
     #[serde(skip)]
     pub track: Vec<TrackPoint>,
+}
+
+/// The estimated GNSS lever arm (report.json `lever_arm`): body FLU, m.
+#[derive(Debug, Clone, Serialize)]
+pub struct LeverArmEstimate {
+    pub configured_flu_m: [f64; 3],
+    pub estimated_flu_m: [f64; 3],
+    /// Smoothed 1σ per axis, and the prior's.
+    pub sigma_flu_m: [f64; 3],
+    pub prior_sigma_m: f64,
+    pub note: &'static str,
+}
+
+impl LeverArmEstimate {
+    /// From the smoothed state `x` and 1σ `sigma` of the first node (the lever arm is constant,
+    /// so every node holds the same estimate), `None` where the state holds no lever arm.
+    pub fn of(configured_flu_m: [f64; 3], prior_sigma_m: f64, x: &[f64], sigma: &[f64]) -> Option<Self> {
+        use super::model::{LA_X, LA_Y, LA_Z};
+        let states = [LA_X, LA_Y, LA_Z];
+        (x.len() > LA_Z && sigma.len() > LA_Z).then(|| LeverArmEstimate {
+            configured_flu_m,
+            // The states are the configured arm's error: configured minus true.
+            estimated_flu_m: [0, 1, 2].map(|k| configured_flu_m[k] - x[states[k]]),
+            sigma_flu_m: states.map(|s| sigma[s]),
+            prior_sigma_m,
+            note: "the antenna from the IMU reference point, body FLU, estimated as three constant states of the \
+                   smoother about the configured arm (turns and banks observe it; docs/smoother.md)",
+        })
+    }
 }
 
 /// One point of the smoothed track (geodetic, WGS-84).

@@ -247,6 +247,13 @@ pub fn process(options: &ProcessOptions) -> Result<Outcome, SmoothError> {
         }
         None => None,
     };
+    let lever_arm = config.lever_arm_sigma_m.and_then(|prior| {
+        let (x, sigma) = sm.stats.first_node.as_ref()?;
+        super::report::LeverArmEstimate::of(gnss.lever_arm_flu_m, prior, x, sigma)
+    });
+    if let Some(w) = lever_arm.as_ref().and_then(lever_arm_warning) {
+        warnings.push(w);
+    }
     let retro_lost = retro.as_ref().is_some_and(|r| r.1);
     let data_loss = retro_lost
         || (ing.fixes.is_empty() && config.use_gnss)
@@ -276,6 +283,7 @@ pub fn process(options: &ProcessOptions) -> Result<Outcome, SmoothError> {
         innovations: innovation_stats(&sm.forward.innovations),
         retro_aiding: retro.map(|r| r.0),
         raw_imu,
+        lever_arm,
         tape_problems: ing.problems.clone(),
         tape_data_loss: ing.data_loss,
         truth,
@@ -289,6 +297,23 @@ pub fn process(options: &ProcessOptions) -> Result<Outcome, SmoothError> {
         track: track(&sm.solution.poses, TRACK_POINTS),
     };
     Ok(Outcome { report, figures, warnings, data_loss })
+}
+
+/// A warning when the estimated lever arm is off the configured one by more than 3σ and 2 cm
+/// on some axis: either the configured arm is wrong (then the estimate is the one to keep) or
+/// the tape holds an error the states do not model (along x, a time offset between the GNSS
+/// and the INS looks the same).
+fn lever_arm_warning(la: &super::report::LeverArmEstimate) -> Option<String> {
+    let d: [f64; 3] = [0, 1, 2].map(|k| la.estimated_flu_m[k] - la.configured_flu_m[k]);
+    let off = (0..3).any(|k| d[k].abs() > (3.0 * la.sigma_flu_m[k]).max(0.02));
+    off.then(|| {
+        format!(
+            "the estimated GNSS lever arm is {:.3}, {:.3}, {:.3} m from the configured one (x, y, z body FLU; 1σ \
+             {:.3}, {:.3}, {:.3} m): check the antenna survey or the tape's dovetail.gnss lever arm — or, along x, \
+             a time offset between the GNSS and the INS (report: lever_arm)",
+            d[0], d[1], d[2], la.sigma_flu_m[0], la.sigma_flu_m[1], la.sigma_flu_m[2]
+        )
+    })
 }
 
 /// The GNSS fixes the gate rejected.
@@ -341,7 +366,7 @@ fn warnings_of(
 /// The configuration the final pass ran with.
 fn config_used(config: &ProcessConfig, sm: &Smoothed, gnss: &GnssSetup) -> ConfigUsed {
     ConfigUsed {
-        states: super::model::N,
+        states: if config.lever_arm_sigma_m.is_some() { super::model::N_LEVER_ARM } else { super::model::N },
         gate_probability: 1.0 - config.gate_tail_probability,
         gate_nis: sm.forward.gate,
         gnss_correlation_time_s: sm.config.gnss_correlation_time_s,

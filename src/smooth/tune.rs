@@ -311,6 +311,9 @@ pub struct ModelOverrides {
     pub initial_height_m: Option<f64>,
     /// Fixes rejected in a row that mean a model mismatch (0: never).
     pub mismatch_run: Option<usize>,
+    /// Estimate the GNSS lever arm with this prior 1σ per body axis, m (default: not estimated;
+    /// `--estimate-lever-arm` takes 0.5 m).
+    pub lever_arm_sigma_m: Option<f64>,
 }
 
 /// A `--model` file: the keys, or a `[model]` table of them.
@@ -364,6 +367,7 @@ impl ModelOverrides {
             ("initial_position_m", self.initial_position_m, (1e-3, 1e7)),
             ("initial_velocity_mps", self.initial_velocity_mps, (1e-5, 1e3)),
             ("initial_height_m", self.initial_height_m, (1e-3, 1e5)),
+            ("lever_arm_sigma_m", self.lever_arm_sigma_m, (1e-3, 10.0)),
         ];
         values.into_iter().find_map(|(key, v, (lo, hi))| {
             v.filter(|v| !(lo..=hi).contains(v)).map(|v| (key, format!("= {v} is outside {lo}..={hi}")))
@@ -408,6 +412,9 @@ impl ModelOverrides {
         }
         if let Some(v) = self.mismatch_run {
             config.mismatch_run = v;
+        }
+        if let Some(v) = self.lever_arm_sigma_m {
+            config.lever_arm_sigma_m = Some(v);
         }
     }
 }

@@ -205,6 +205,30 @@ fn a_changed_parameter_redoes_every_tape_a_changed_tape_only_itself() {
 }
 
 #[test]
+fn a_changed_smoother_setting_redoes_the_tapes_an_unchanged_one_does_not() {
+    // The [model] and [processing] tables change the trajectory as much as [grid] does, so they
+    // are part of the parameter hash; a pipeline without them keeps the hash it had.
+    let b = Batch::new(&[1]);
+    assert_eq!(b.run(&[], &[]).status.code(), Some(0));
+    let base = std::fs::read_to_string(b.path("nightly.toml")).unwrap();
+    for (table, count) in
+        [("", 0), ("\n[model]\ngnss_white_fraction = 0.5\n", 1), ("\n[processing]\nestimate_lever_arm = true\n", 1)]
+    {
+        std::fs::write(b.path("nightly.toml"), format!("{base}{table}")).unwrap();
+        let o = b.run(&[], &[]);
+        assert_eq!(o.status.code(), Some(0), "{table}: {}", String::from_utf8_lossy(&o.stderr));
+        let s = stdout(&o);
+        assert_eq!(s.matches("processed").count(), count, "{table:?}: {s}");
+        let r: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(b.path("out/flight-0/report.json")).unwrap()).unwrap();
+        assert_eq!(r.get("lever_arm").is_some(), table.contains("lever_arm"), "{table:?}: {}", r["lever_arm"]);
+        // Back to the first pipeline: its own manifest matches again after one more run.
+        std::fs::write(b.path("nightly.toml"), &base).unwrap();
+        b.run(&[], &[]);
+    }
+}
+
+#[test]
 fn a_corrupt_tape_fails_alone_with_exit_3() {
     let b = Batch::new(&[1, 2, 3]);
     std::fs::write(b.path("tapes/flight-1.mcap"), b"this is not an MCAP file at all").unwrap();

@@ -199,3 +199,50 @@ fn a_pipeline_with_processing_ins_raw_smooths_the_raw_imu_and_georeferences_with
         assert!(html.contains(title), "report.html has no {title:?}");
     }
 }
+
+#[test]
+fn a_wrong_lever_arm_is_estimated_back_from_the_turns_and_banks() {
+    // Fine white GNSS (2 cm), the specified gyros; the antenna truly at (0.5, −0.3, 1.2) m
+    // (simulated), the processing told (0.2, 0.0, 1.0) — 30, 30 and 20 cm off, as a wrong sign
+    // or a forgotten offset would be. Without the estimate the antenna's error lands in the
+    // trajectory; with it, each axis comes back within 3σ (and 3 cm) of the simulated arm.
+    let dir = tempfile::tempdir().unwrap();
+    let p = Point(2.0, 100.0, 0.0, 1.0, 0.02, 1.0, 111);
+    let sim = super::robust::simulate_point_with_gnss(dir.path(), "lever-arm", &p, "lever_arm_m = [0.5, -0.3, 1.2]\n");
+    let (tape, truth) = (sim.join("tape.mcap"), sim.join("truth.parquet"));
+    let wrong = ["--lever-arm", "0.2,0.0,1.0"];
+    let run = |name: &str, extra: &[&str]| {
+        let mut args: Vec<&str> = wrong.to_vec();
+        args.extend_from_slice(extra);
+        let o = process_output_with(&tape, &truth, &dir.path().join(name), &args);
+        assert!(matches!(o.status.code(), Some(0) | Some(3)), "{}", String::from_utf8_lossy(&o.stderr));
+        support::json_stdout(&o)
+    };
+    let fixed = run("fixed", &[]);
+    let fixed_h = f(&fixed["truth"]["comparison"]["horizontal_rms_m"]);
+    assert!(fixed.get("lever_arm").is_none(), "no estimate asked for: {}", fixed["lever_arm"]);
+    assert!(fixed_h > 0.1, "the wrong arm should cost decimetres: horizontal {fixed_h} m");
+    for ins in ["solution", "raw"] {
+        let r = run(ins, &["--estimate-lever-arm", "--ins", ins]);
+        let la = &r["lever_arm"];
+        let h = f(&r["truth"]["comparison"]["horizontal_rms_m"]);
+        let up = f(&r["truth"]["comparison"]["rms"][2]);
+        eprintln!(
+            "--ins {ins}: lever arm {} ± {}; horizontal {h:.4} m, up {up:.4} m",
+            la["estimated_flu_m"], la["sigma_flu_m"]
+        );
+        assert_eq!(r["config"]["states"], 28, "{}", r["config"]);
+        for (k, want) in [0.5, -0.3, 1.2].into_iter().enumerate() {
+            let (got, sigma) = (f(&la["estimated_flu_m"][k]), f(&la["sigma_flu_m"][k]));
+            assert!(
+                (got - want).abs() <= (3.0 * sigma).min(0.03),
+                "--ins {ins}: lever arm axis {k}: {got} ± {sigma} m, simulated {want}"
+            );
+            assert_eq!(f(&la["configured_flu_m"][k]), [0.2, 0.0, 1.0][k]);
+        }
+        assert!(h <= 0.03 && up <= 0.03, "--ins {ins}: horizontal {h} m, up {up} m with the arm estimated");
+        assert_eq!(r["counts"]["fixes_rejected"], 3, "--ins {ins}: {}", r["gating"]["rejected"]);
+        let warnings = r["warnings"].to_string();
+        assert!(warnings.contains("estimated GNSS lever arm is"), "--ins {ins}: {warnings}");
+    }
+}

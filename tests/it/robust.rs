@@ -250,6 +250,15 @@ pub fn simulate_point(dir: &Path, name: &str, p: &Point) -> std::path::PathBuf {
 
 /// [`simulate_point`] with `extra_ins` (TOML lines) added to the scenario's `[ins]` table.
 pub fn simulate_point_with(dir: &Path, name: &str, p: &Point, extra_ins: &str) -> std::path::PathBuf {
+    simulate_point_tables(dir, name, p, extra_ins, "")
+}
+
+/// [`simulate_point`] with `extra_gnss` (TOML lines) added to the scenario's `[gnss]` table.
+pub fn simulate_point_with_gnss(dir: &Path, name: &str, p: &Point, extra_gnss: &str) -> std::path::PathBuf {
+    simulate_point_tables(dir, name, p, "", extra_gnss)
+}
+
+fn simulate_point_tables(dir: &Path, name: &str, p: &Point, extra_ins: &str, extra_gnss: &str) -> std::path::PathBuf {
     let &Point(baro_sigma, baro_tau, offset, gyro, sigma, white, seed) = p;
     std::fs::copy(support::repo_file("pipelines/plan-approx-10x10-gps.toml"), dir.join("plan.toml")).unwrap();
     let scenario = format!(
@@ -257,7 +266,7 @@ pub fn simulate_point_with(dir: &Path, name: &str, p: &Point, extra_ins: &str) -
          [ins]\nbaro_bias_sigma_m = {baro_sigma:?}\nbaro_bias_tau_s = {baro_tau:?}\nheight_datum_offset_m = {offset:?}\n\
          gyro_error_scale = {gyro:?}\n{extra_ins}\
          [gnss]\nmode = \"post_processed\"\nsigma_horizontal_m = {sigma:?}\nsigma_vertical_m = {:?}\n\
-         white_fraction = {white:?}\ndropouts = [[70.0, 130.0]]\noutliers_at_s = {OUTLIERS_S:?}\noutlier_sigma_m = 10.0\n\
+         white_fraction = {white:?}\ndropouts = [[70.0, 130.0]]\noutliers_at_s = {OUTLIERS_S:?}\noutlier_sigma_m = 10.0\n{extra_gnss}\
          [scanner]\npixels = 2\nline_rate_hz = 1.0\n",
         1.5 * sigma
     );
