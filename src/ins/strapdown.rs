@@ -56,7 +56,8 @@ pub struct NavState {
 
 /// What is known of the sensors' errors (each *measured minus true*), removed from every
 /// sample: ω = (ω̃ − b_g) with the z rate divided by (1 + s_gz); f = f̃ − b_a − s_a∘f̃ − m·f̃_z
-/// (m: the x and y accelerometers' misalignment towards z).
+/// − τ·(ω̃ × f̃) (m: the x and y accelerometers' misalignment towards z; τ: the frame skew of the
+/// specific force, `smooth::model::Layout`).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct SensorCorrections {
     pub gyro_bias_flu_radps: [f64; 3],
@@ -64,6 +65,7 @@ pub struct SensorCorrections {
     pub accel_bias_flu_mps2: [f64; 3],
     pub accel_scale_flu: [f64; 3],
     pub accel_misalignment_xz_yz_rad: [f64; 2],
+    pub frame_skew_s: f64,
 }
 
 impl SensorCorrections {
@@ -77,10 +79,11 @@ impl SensorCorrections {
             (g[2] - self.gyro_bias_flu_radps[2]) / (1.0 + self.gyro_scale_z),
         ];
         let m = self.accel_misalignment_xz_yz_rad;
+        let skew = Vector3::from(g).cross(&Vector3::from(a)) * self.frame_skew_s;
         let accel = [
-            a[0] - self.accel_bias_flu_mps2[0] - self.accel_scale_flu[0] * a[0] - m[0] * a[2],
-            a[1] - self.accel_bias_flu_mps2[1] - self.accel_scale_flu[1] * a[1] - m[1] * a[2],
-            a[2] - self.accel_bias_flu_mps2[2] - self.accel_scale_flu[2] * a[2],
+            a[0] - self.accel_bias_flu_mps2[0] - self.accel_scale_flu[0] * a[0] - m[0] * a[2] - skew.x,
+            a[1] - self.accel_bias_flu_mps2[1] - self.accel_scale_flu[1] * a[1] - m[1] * a[2] - skew.y,
+            a[2] - self.accel_bias_flu_mps2[2] - self.accel_scale_flu[2] * a[2] - skew.z,
         ];
         ImuSample { t: s.t, gyro_flu_radps: gyro, accel_flu_mps2: accel }
     }

@@ -46,6 +46,9 @@ pub struct ImuErrorFigures {
     /// elements of row i) per axis.
     pub accel_scale_factor: [f64; 3],
     pub accel_misalignment_rad: [f64; 3],
+    /// Frame skew of the specific force, s: measured force += τ·(ω × f) (0 for a physical
+    /// accelerometer; `[ins] accel_frame_skew_ms`).
+    pub accel_frame_skew_s: f64,
 }
 
 impl ImuErrorFigures {
@@ -73,6 +76,7 @@ impl ImuErrorFigures {
             accel_vrw_mps_rs: i.accel_noise_mps_rs,
             accel_scale_factor: [i.accel_scale_factor_ppm * 1e-6; 3],
             accel_misalignment_rad: [i.accel_misalignment_urad * 1e-6; 3],
+            accel_frame_skew_s: i.accel_frame_skew_ms * 1e-3,
         }
     }
 
@@ -91,6 +95,7 @@ impl ImuErrorFigures {
             accel_vrw_mps_rs: 0.0,
             accel_scale_factor: [0.0; 3],
             accel_misalignment_rad: [0.0; 3],
+            accel_frame_skew_s: 0.0,
         }
     }
 }
@@ -144,6 +149,7 @@ pub struct ImuErrors {
     accel_in_run: GaussMarkov3,
     arw_rad_rs: Vector3<f64>,
     vrw_mps_rs: f64,
+    frame_skew_s: f64,
     noise: Pcg64,
 }
 
@@ -182,6 +188,7 @@ impl ImuErrors {
             accel_in_run,
             arw_rad_rs: Vector3::from(f.gyro_arw_rad_rs),
             vrw_mps_rs: f.accel_vrw_mps_rs,
+            frame_skew_s: f.accel_frame_skew_s,
             noise: substream(seed, domain::IMU_NOISE, 0),
         }
     }
@@ -219,8 +226,12 @@ impl ImuErrors {
         let arw = Vector3::new(white[0], white[1], white[2]).component_mul(&self.arw_rad_rs) * rs;
         let vrw = Vector3::new(white[3], white[4], white[5]) * (self.vrw_mps_rs * rs);
         let rate = self.gyro_response * true_rate_body_radps + self.gyro_bias_body_radps + self.gyro_in_run.value + arw;
-        let force =
-            self.accel_response * true_force_body_mps2 + self.accel_bias_body_mps2 + self.accel_in_run.value + vrw;
+        let skew = true_rate_body_radps.cross(true_force_body_mps2) * self.frame_skew_s;
+        let force = self.accel_response * true_force_body_mps2
+            + self.accel_bias_body_mps2
+            + self.accel_in_run.value
+            + vrw
+            + skew;
         (rate, force)
     }
 }

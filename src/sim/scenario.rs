@@ -242,6 +242,7 @@ impl Check<'_> {
         }
         self.within("ins.gyro_error_scale", i.gyro_error_scale, 0.0, 100.0)?;
         self.within("ins.accel_error_scale", i.accel_error_scale, 0.0, 100.0)?;
+        self.within("ins.accel_frame_skew_ms", i.accel_frame_skew_ms, -50.0, 50.0)?;
         for (key, v) in [
             ("ins.gyro_in_run_sigma_dph", i.gyro_in_run_sigma_dph),
             ("ins.accel_in_run_sigma_ug", i.accel_in_run_sigma_ug),

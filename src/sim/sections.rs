@@ -171,6 +171,11 @@ pub struct InsSection {
     /// Strapdown: in-run accelerometer bias (Gauss–Markov), 1σ µg and correlation time s.
     pub accel_in_run_sigma_ug: f64,
     pub accel_in_run_tau_s: f64,
+    /// Strapdown: the frame skew of the recorded specific force, ms: each sample's force is
+    /// expressed in the body frame of τ before the one its rates integrate to, f += τ·(ω × f)
+    /// (a recorder or simulator that rotates the force with its interval's starting attitude
+    /// has half the interval; a physical accelerometer 0, the default).
+    pub accel_frame_skew_ms: f64,
     /// Strapdown: alignment residuals on top of the levelling and gyrocompass errors, 1σ mrad.
     pub alignment_tilt_residual_mrad: f64,
     pub alignment_azimuth_residual_mrad: f64,
@@ -214,6 +219,7 @@ impl Default for InsSection {
             accel_misalignment_urad: 20.0,
             accel_in_run_sigma_ug: 0.0,
             accel_in_run_tau_s: 600.0,
+            accel_frame_skew_ms: 0.0,
             alignment_tilt_residual_mrad: 0.01,
             alignment_azimuth_residual_mrad: 0.1,
             baro_loop_order: 3,

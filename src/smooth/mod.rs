@@ -153,6 +153,9 @@ pub struct ProcessConfig {
     /// Estimate the GNSS lever arm (three more states, `smooth::model::LA_X`) with this prior
     /// 1σ per body axis about the configured one, m; `None`: the configured lever arm is exact.
     pub lever_arm_sigma_m: Option<f64>,
+    /// Estimate the frame skew of the recorded specific force (`smooth::model::Layout`) with
+    /// this prior 1σ, s; `--ins raw` sets it (the recorded solution's INS handles its own IMU).
+    pub frame_skew_sigma_s: Option<f64>,
 }
 
 /// The prior 1σ per axis of an estimated lever arm when none is configured, m: a tape-measured
@@ -194,6 +197,7 @@ impl Default for ProcessConfig {
             ins: InsSource::Solution,
             raw_alignment: raw::Alignment::Recorded,
             lever_arm_sigma_m: None,
+            frame_skew_sigma_s: None,
         }
     }
 }

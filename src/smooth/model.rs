@@ -57,14 +57,46 @@ pub const MA_YZ: usize = 23;
 pub const SG_Z: usize = 24;
 /// Size of the smoother's state.
 pub const N: usize = 25;
-/// The GNSS lever arm's error (configured minus true), body x, y, z (FLU), m — states only when
-/// it is estimated (`ProcessConfig::lever_arm_sigma_m`): z += C · δl, so a turn (the heading
-/// rotates the horizontal part) and a bank (the lateral and vertical parts trade) observe it.
-pub const LA_X: usize = 25;
-pub const LA_Y: usize = 26;
-pub const LA_Z: usize = 27;
-/// Size of the state with the lever arm estimated.
-pub const N_LEVER_ARM: usize = 28;
+
+/// Where the optional states sit after the [`N`] fixed ones (`Layout::of`): the specific
+/// force's frame skew (`--ins raw`), then the GNSS lever arm (`--estimate-lever-arm`).
+///
+/// *Frame skew* τ, s: the recorded specific force is expressed in the body frame of a moment
+/// τ off the one its rates integrate to, δf = τ·(ω × f). A physical accelerometer has none
+/// (dovetail's simulator neither); a recorder or simulator that rotates each sample's force
+/// with the attitude at the start of its interval has τ = half that interval — measured on
+/// the other simulator's three tapes: with ½·5 ms removed, `--ins raw` pitch 0.0054 → 0.0015°
+/// and the lever arm estimate back on the surveyed one (docs/smoother.md). In level flight it
+/// is zero; in a banked turn it is Ω·g·tan φ·τ along body x.
+///
+/// *Lever arm* δl: the GNSS lever arm's error (configured minus true), body x, y, z (FLU), m:
+/// z += C·δl, so a turn (the heading rotates the horizontal part) and a bank (the lateral and
+/// vertical parts trade) observe it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Layout {
+    /// Size of the state.
+    pub n: usize,
+    pub frame_skew: Option<usize>,
+    pub lever_arm: Option<[usize; 3]>,
+}
+
+impl Layout {
+    /// The layout `config` asks for.
+    pub fn of(config: &ProcessConfig) -> Layout {
+        let mut n = N;
+        let mut next = |k: usize| {
+            let at = n;
+            n += k;
+            at
+        };
+        let frame_skew = config.frame_skew_sigma_s.map(|_| next(1));
+        let lever_arm = config.lever_arm_sigma_m.map(|_| {
+            let a = next(3);
+            [a, a + 1, a + 2]
+        });
+        Layout { n, frame_skew, lever_arm }
+    }
+}
 
 /// Writes into rows `north`, `east`, `up` of `h` the sensitivity of a point held at the ENU
 /// offset `lever_enu_m` from the IMU point to the position error (metres per radian of latitude
@@ -148,8 +180,9 @@ impl NodePoint {
 /// The system: the extended model and the configuration it was built with.
 #[derive(Debug, Clone)]
 pub struct System {
-    /// Size of the state: [`N`], or [`N_LEVER_ARM`] with the lever arm estimated.
+    /// Size of the state ([`N`] and the optional ones of `layout`).
     pub n: usize,
+    pub layout: Layout,
     pub model: ExtendedModel,
     k1_per_s: f64,
     k2_per_s2: f64,
@@ -186,7 +219,8 @@ impl System {
     /// the tape's `epochs`: with `config.vertical_inputs`, the vertical channel's corrections
     /// are read from them and the baro loop is not modelled.
     pub fn new(config: &ProcessConfig, gnss: &GnssSetup, epochs: &[InsEpoch]) -> Self {
-        let n = if config.lever_arm_sigma_m.is_some() { N_LEVER_ARM } else { N };
+        let layout = Layout::of(config);
+        let n = layout.n;
         let mut model = ExtendedModel::new(&config.lasernav, config.vertical);
         // The data sheet's 1σ widened by `instrument_prior_scale`: another lab's unit of the same
         // grade can be a few times off it, and the turns and fixes pin the biases anyway.
@@ -223,6 +257,7 @@ impl System {
         }
         System {
             n,
+            layout,
             model,
             k1_per_s,
             k2_per_s2,
@@ -261,10 +296,13 @@ impl System {
             p[(i, i)] = (k * urad * 1e-6).powi(2);
         }
         p[(SG_Z, SG_Z)] = (k * config.lasernav.gyro.scale_factor_ppm * 1e-6).powi(2);
-        if let (N_LEVER_ARM, Some(sigma)) = (self.n, config.lever_arm_sigma_m) {
-            for i in [LA_X, LA_Y, LA_Z] {
+        if let (Some(states), Some(sigma)) = (self.layout.lever_arm, config.lever_arm_sigma_m) {
+            for i in states {
                 p[(i, i)] = sigma * sigma;
             }
+        }
+        if let (Some(i), Some(sigma)) = (self.layout.frame_skew, config.frame_skew_sigma_s) {
+            p[(i, i)] = sigma * sigma;
         }
         p
     }
@@ -290,6 +328,13 @@ impl System {
             }
             f[(v, MA_XZ)] = c[(i, 0)] * f_body[2];
             f[(v, MA_YZ)] = c[(i, 1)] * f_body[2];
+        }
+        // δv̇_enu += C · (ω × f_body) · τ.
+        if let Some(skew) = self.layout.frame_skew {
+            let wf = c * Vector3::from(p.rate_flu_radps).cross(&f_body);
+            for (i, v) in [VE, VN, VU].into_iter().enumerate() {
+                f[(v, skew)] = wf[i];
+            }
         }
         // ψ̇ += C · e_z · s_g ω_z, as the body-fixed drifts enter.
         for (i, psi) in [PSI_E, PSI_N, PSI_A].into_iter().enumerate() {
@@ -333,10 +378,10 @@ impl System {
         h[(0, GM_N)] = -1.0;
         h[(1, GM_E)] = -1.0;
         h[(2, GM_U)] = -1.0;
-        if self.n == N_LEVER_ARM {
+        if let Some(states) = self.layout.lever_arm {
             // Rows north, east, up of C = enu_from_body.
             for (row, enu) in [1usize, 0, 2].into_iter().enumerate() {
-                for (k, la) in [LA_X, LA_Y, LA_Z].into_iter().enumerate() {
+                for (k, la) in states.into_iter().enumerate() {
                     h[(row, la)] = p.enu_from_flu[(enu, k)];
                 }
             }
@@ -394,10 +439,11 @@ mod tests {
         let gnss = |arm: [f64; 3]| GnssSetup { lever_arm_flu_m: arm, sigma_horizontal_m: 0.02, sigma_vertical_m: 0.03 };
         let arm = [0.3, -0.2, 1.1];
         let s = System::new(&config, &gnss(arm), std::slice::from_ref(&e));
-        assert_eq!(s.n, N_LEVER_ARM);
+        assert_eq!((s.n, s.layout.frame_skew), (N + 3, None));
+        let states = s.layout.lever_arm.unwrap();
         let p = NodePoint::at_epoch(&e);
         let m = s.measurement(&p, &fix);
-        for (k, la) in [LA_X, LA_Y, LA_Z].into_iter().enumerate() {
+        for (k, la) in states.into_iter().enumerate() {
             let mut moved = arm;
             moved[k] += 0.01;
             let dz =
@@ -416,6 +462,6 @@ mod tests {
         let plain = System::new(&ProcessConfig::default(), &gnss(arm), std::slice::from_ref(&e));
         assert_eq!((plain.n, plain.measurement(&p, &fix).h.ncols()), (N, N));
         let p0 = s.p0(&config, &p);
-        assert_eq!((p0[(LA_X, LA_X)], p0[(LA_Z, LA_Z)]), (0.25, 0.25));
+        assert_eq!((p0[(states[0], states[0])], p0[(states[2], states[2])]), (0.25, 0.25));
     }
 }

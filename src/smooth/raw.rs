@@ -28,7 +28,7 @@ use crate::ins::state::*;
 use crate::ins::strapdown::{self, HeightReference, ImuSample, NavState, SensorCorrections, VerticalLoop};
 
 use super::ingest::{GnssFix, GnssSetup, InsEpoch};
-use super::model::{MA_XZ, MA_YZ, SF_X, SF_Y, SF_Z, SG_Z};
+use super::model::{Layout, MA_XZ, MA_YZ, SF_X, SF_Y, SF_Z, SG_Z};
 use super::run::{smooth_epochs, Smoothed};
 use super::{ProcessConfig, SmoothError};
 
@@ -155,6 +155,16 @@ fn smooth_pass(
     Ok(sm)
 }
 
+/// The median interval of the IMU samples, s.
+fn imu_interval_s(samples: &[ImuSample]) -> f64 {
+    let mut d: Vec<f64> = samples.windows(2).map(|w| w[1].t.seconds_since(w[0].t)).collect();
+    if d.is_empty() {
+        return 0.02;
+    }
+    let mid = d.len() / 2;
+    *d.select_nth_unstable_by(mid, f64::total_cmp).1
+}
+
 /// Every how many epochs a pass before the last smooths: the IMU rate over 50 Hz, rounded.
 fn decimation(epochs: &[InsEpoch]) -> usize {
     let span = epochs[epochs.len() - 1].t.seconds_since(epochs[0].t);
@@ -185,7 +195,7 @@ fn as_epochs(states: &[NavState], imu: &[ImuSample]) -> Vec<InsEpoch> {
 
 /// Applies the smoothed first-node errors `x` (computed minus true) to the start and the
 /// sensor corrections; returns the size of the start's correction.
-fn correct(start: &mut NavState, sensors: &mut SensorCorrections, x: &[f64]) -> AlignmentStep {
+fn correct(start: &mut NavState, sensors: &mut SensorCorrections, x: &[f64], layout: &Layout) -> AlignmentStep {
     let (m_lat, m_lon) = crate::geo::metres_per_rad(start.lat_rad, start.height_m);
     start.lat_rad -= x[LAT];
     start.lon_rad -= x[LON];
@@ -205,6 +215,9 @@ fn correct(start: &mut NavState, sensors: &mut SensorCorrections, x: &[f64]) -> 
     sensors.accel_misalignment_xz_yz_rad[0] += x[MA_XZ];
     sensors.accel_misalignment_xz_yz_rad[1] += x[MA_YZ];
     sensors.gyro_scale_z -= x[SG_Z];
+    if let Some(i) = layout.frame_skew {
+        sensors.frame_skew_s += x[i];
+    }
     AlignmentStep {
         horizontal_m: (x[LAT] * m_lat).hypot(x[LON] * m_lon),
         up_m: x[HEIGHT].abs(),
@@ -214,7 +227,7 @@ fn correct(start: &mut NavState, sensors: &mut SensorCorrections, x: &[f64]) -> 
     }
 }
 
-fn sensor_table(c: &SensorCorrections, sigma: &[f64]) -> Vec<SensorEstimate> {
+fn sensor_table(c: &SensorCorrections, sigma: &[f64], layout: &Layout) -> Vec<SensorEstimate> {
     let mut out = Vec::new();
     const GYRO: [&str; 3] = ["gyro_bias_x", "gyro_bias_y", "gyro_bias_z"];
     const ACCEL: [&str; 3] = ["accel_bias_x", "accel_bias_y", "accel_bias_z"];
@@ -233,6 +246,9 @@ fn sensor_table(c: &SensorCorrections, sigma: &[f64]) -> Vec<SensorEstimate> {
     out.push(SensorEstimate { name: "accel_misalignment_xz", unit: "rad", value: m[0], sigma: sigma[MA_XZ] });
     out.push(SensorEstimate { name: "accel_misalignment_yz", unit: "rad", value: m[1], sigma: sigma[MA_YZ] });
     out.push(SensorEstimate { name: "gyro_scale_z", unit: "1", value: c.gyro_scale_z, sigma: sigma[SG_Z] });
+    if let Some(i) = layout.frame_skew {
+        out.push(SensorEstimate { name: "accel_frame_skew", unit: "s", value: c.frame_skew_s, sigma: sigma[i] });
+    }
     out
 }
 
@@ -321,6 +337,12 @@ pub fn smooth_raw(
     let mut raw: Vec<ImuSample> = samples(&recorded);
     drop(recorded);
     let mut sensors = SensorCorrections::default();
+    // The frame skew's prior: half the IMU interval (which instant of its interval a sample's
+    // frame refers to is the recorder's convention).
+    let mut config = config.clone();
+    config.frame_skew_sigma_s = Some(0.5 * imu_interval_s(&raw));
+    let config = &config;
+    let layout = Layout::of(config);
     let mut alignment: Vec<AlignmentStep> = Vec::new();
     let mut pass = 0;
     loop {
@@ -363,9 +385,9 @@ pub fn smooth_raw(
             // The best estimate: the corrections applied plus what the last pass still saw.
             let mut total = sensors;
             if !x.is_empty() {
-                correct(&mut start.clone(), &mut total, &x);
+                correct(&mut start.clone(), &mut total, &x, &layout);
             }
-            let sensors_out = if x.is_empty() { Vec::new() } else { sensor_table(&total, &sigma) };
+            let sensors_out = if x.is_empty() { Vec::new() } else { sensor_table(&total, &sigma, &layout) };
             let report = RawImuReport {
                 passes: pass,
                 alignment_seed: config.raw_alignment,
@@ -378,6 +400,6 @@ pub fn smooth_raw(
             };
             return Ok((sm, epochs, report));
         }
-        alignment.push(correct(&mut start, &mut sensors, &x));
+        alignment.push(correct(&mut start, &mut sensors, &x, &layout));
     }
 }

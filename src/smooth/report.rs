@@ -75,11 +75,16 @@ pub struct LeverArmEstimate {
 
 impl LeverArmEstimate {
     /// From the smoothed state `x` and 1σ `sigma` of the first node (the lever arm is constant,
-    /// so every node holds the same estimate), `None` where the state holds no lever arm.
-    pub fn of(configured_flu_m: [f64; 3], prior_sigma_m: f64, x: &[f64], sigma: &[f64]) -> Option<Self> {
-        use super::model::{LA_X, LA_Y, LA_Z};
-        let states = [LA_X, LA_Y, LA_Z];
-        (x.len() > LA_Z && sigma.len() > LA_Z).then(|| LeverArmEstimate {
+    /// so every node holds the same estimate) at the lever-arm `states`; `None` where the
+    /// state is shorter.
+    pub fn of(
+        configured_flu_m: [f64; 3],
+        prior_sigma_m: f64,
+        states: [usize; 3],
+        x: &[f64],
+        sigma: &[f64],
+    ) -> Option<Self> {
+        (x.len() > states[2] && sigma.len() > states[2]).then(|| LeverArmEstimate {
             configured_flu_m,
             // The states are the configured arm's error: configured minus true.
             estimated_flu_m: [0, 1, 2].map(|k| configured_flu_m[k] - x[states[k]]),

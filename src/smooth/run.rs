@@ -249,7 +249,8 @@ pub fn process(options: &ProcessOptions) -> Result<Outcome, SmoothError> {
     };
     let lever_arm = config.lever_arm_sigma_m.and_then(|prior| {
         let (x, sigma) = sm.stats.first_node.as_ref()?;
-        super::report::LeverArmEstimate::of(gnss.lever_arm_flu_m, prior, x, sigma)
+        let states = super::model::Layout::of(&sm.config).lever_arm?;
+        super::report::LeverArmEstimate::of(gnss.lever_arm_flu_m, prior, states, x, sigma)
     });
     if let Some(w) = lever_arm.as_ref().and_then(lever_arm_warning) {
         warnings.push(w);
@@ -366,7 +367,7 @@ fn warnings_of(
 /// The configuration the final pass ran with.
 fn config_used(config: &ProcessConfig, sm: &Smoothed, gnss: &GnssSetup) -> ConfigUsed {
     ConfigUsed {
-        states: if config.lever_arm_sigma_m.is_some() { super::model::N_LEVER_ARM } else { super::model::N },
+        states: super::model::Layout::of(&sm.config).n,
         gate_probability: 1.0 - config.gate_tail_probability,
         gate_nis: sm.forward.gate,
         gnss_correlation_time_s: sm.config.gnss_correlation_time_s,

@@ -55,8 +55,7 @@ fn raw_figures(name: &str) -> Option<serde_json::Value> {
 #[test]
 fn external_tapes_with_the_raw_imu_lose_no_fix_and_hold_centimetres() {
     // What `--ins raw` holds on the other simulator's IMU: every fix used, no mismatch, the
-    // position within issue 14's 5 cm / 8 cm. (Its attitude and sigmas do not yet hold there:
-    // the ignored test below.)
+    // position within issue 14's 5 cm / 8 cm (its attitude and sigmas: the test below).
     for name in ["strapdown-rows-15", "strapdown-dropout-12", "strapdown-dropout-16"] {
         let Some(r) = raw_figures(name) else { return };
         let c = &r["truth"]["comparison"];
@@ -76,11 +75,18 @@ fn external_tapes_with_the_raw_imu_lose_no_fix_and_hold_centimetres() {
 }
 
 #[test]
-#[ignore = "issue 18, open: --ins raw on the other simulator's IMU reaches pitch 0.0054° with NEES in band on 10 % of epochs (rows-15; 0.0020° / 84 % on dropout-16), where the recorded solution gives 0.0014° / 94 %"]
 fn external_tapes_with_the_raw_imu_meet_the_attitude_targets_with_honest_sigmas() {
+    // Until session 9 rows-15 gave pitch 0.0054° and NEES in band on 10 % of epochs: that
+    // simulator rotates each specific-force sample with the attitude at the start of its
+    // 5 ms interval, which the raw IMU's frame-skew state now estimates (2.2–2.8 ms on these
+    // three tapes; docs/smoother.md) — a value the test does not pin, since a tape need not
+    // have one; it must be significant, and the same sign, on each of these.
     for name in ["strapdown-rows-15", "strapdown-dropout-12", "strapdown-dropout-16"] {
         let Some(r) = raw_figures(name) else { return };
         let c = &r["truth"]["comparison"];
+        let skew =
+            r["raw_imu"]["sensors"].as_array().unwrap().iter().find(|s| s["name"] == "accel_frame_skew").unwrap();
+        assert!(f(&skew["value"]) > 3.0 * f(&skew["sigma"]), "{name}: frame skew {skew}");
         assert!(
             f(&c["rms"][3]) <= 0.002 && f(&c["rms"][4]) <= 0.002,
             "{name}: roll/pitch {} / {}",

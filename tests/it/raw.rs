@@ -99,6 +99,9 @@ fn raw_imu_side_by_side_with_the_recorded_solution_on_strapdown_tapes() {
         for (what, z) in &recovery {
             assert!(z.abs() <= 1.0, "{name}: {what} off by {z} × its 3σ");
         }
+        // This simulator's accelerometers are physical: no frame skew.
+        let (skew, sigma) = frame_skew(&raw);
+        assert!(skew.abs() <= 3.0 * sigma, "{name}: frame skew {skew} ± {sigma} s, simulated 0");
     }
 }
 
@@ -231,7 +234,8 @@ fn a_wrong_lever_arm_is_estimated_back_from_the_turns_and_banks() {
             "--ins {ins}: lever arm {} ± {}; horizontal {h:.4} m, up {up:.4} m",
             la["estimated_flu_m"], la["sigma_flu_m"]
         );
-        assert_eq!(r["config"]["states"], 28, "{}", r["config"]);
+        // 25 + the lever arm (+ the raw IMU's frame skew).
+        assert_eq!(r["config"]["states"], if ins == "raw" { 29 } else { 28 }, "{}", r["config"]);
         for (k, want) in [0.5, -0.3, 1.2].into_iter().enumerate() {
             let (got, sigma) = (f(&la["estimated_flu_m"][k]), f(&la["sigma_flu_m"][k]));
             assert!(
@@ -244,5 +248,35 @@ fn a_wrong_lever_arm_is_estimated_back_from_the_turns_and_banks() {
         assert_eq!(r["counts"]["fixes_rejected"], 3, "--ins {ins}: {}", r["gating"]["rejected"]);
         let warnings = r["warnings"].to_string();
         assert!(warnings.contains("estimated GNSS lever arm is"), "--ins {ins}: {warnings}");
+    }
+}
+
+/// The `--ins raw` estimate of the specific force's frame skew and its 1σ, s.
+fn frame_skew(r: &Value) -> (f64, f64) {
+    let sensors = r["raw_imu"]["sensors"].as_array().unwrap();
+    let s = sensors.iter().find(|s| s["name"] == "accel_frame_skew").unwrap_or_else(|| panic!("{sensors:?}"));
+    (f(&s["value"]), f(&s["sigma"]))
+}
+
+#[test]
+fn a_specific_force_rotated_with_the_interval_s_start_attitude_is_found_and_removed() {
+    // The other simulator's tapes express each specific-force sample in the body frame of
+    // the start of its 5 ms interval (f += ½·5 ms·(ω × f): in a 25° bank at 3.7°/s, 0.8 mg
+    // along body x). Simulated here with 2.5 ms (and 0 ms, a physical accelerometer): the
+    // raw IMU's frame-skew state must find it within 3σ and keep the attitude targets.
+    for (skew_ms, seed) in [(2.5, 121u64), (0.0, 122)] {
+        let dir = tempfile::tempdir().unwrap();
+        let p = Point(4.0, 300.0, 5.0, 1.0, 0.03, 0.75, seed);
+        let extra = format!("accel_frame_skew_ms = {skew_ms:?}\n");
+        let sim = super::robust::simulate_point_with(dir.path(), "frame-skew", &p, &extra);
+        let r = process(&sim, &dir.path().join("raw"), "raw", "recorded");
+        let (skew_s, sigma_s) = frame_skew(&r);
+        let fig = figures(&r);
+        eprintln!("simulated {skew_ms} ms: estimated {:.3} ± {:.3} ms; {fig:.5?}", 1e3 * skew_s, 1e3 * sigma_s);
+        assert!(
+            (skew_s - 1e-3 * skew_ms).abs() <= 3.0 * sigma_s && sigma_s < 0.5e-3,
+            "simulated {skew_ms} ms: estimated {skew_s} ± {sigma_s} s"
+        );
+        assert!(fig[2] <= 0.002 && fig[3] <= 0.002 && fig[4] <= 0.004, "simulated {skew_ms} ms: {fig:?}");
     }
 }
