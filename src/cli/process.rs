@@ -188,8 +188,8 @@ pub fn run(a: &ProcessArgs) -> anyhow::Result<i32> {
             let rms = &t.comparison.rms;
             println!("  vs truth: RMS e/n/u m {}, r/p/h deg {}", fmt3(&rms[..3]), fmt3(&rms[3..]));
             println!(
-                "  NEES in 95% band: {:.3} of epochs (position and attitude), {:.3} (position)",
-                t.nees.fraction_in_band, t.position_nees.fraction_in_band
+                "  NEES in 95% band: {:.3} of epochs (position and attitude), {:.3} (position), {:.3} (attitude)",
+                t.nees.fraction_in_band, t.position_nees.fraction_in_band, t.attitude_nees.fraction_in_band
             );
         }
         for w in &outcome.warnings {

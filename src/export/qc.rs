@@ -323,15 +323,13 @@ fn trajectory(c: &mut Checks, r: &ProcessReport) {
         let figure =
             format!("{} of {} epochs (mean {})", percent(t.nees.fraction_in_band), t.nees.epochs, number(t.nees.mean));
         c.judge(TRAJECTORY, "NEES against truth inside its 95 % band", t.nees.fraction_in_band, figure, &NEES_IN_BAND);
-        let p = &t.position_nees;
-        let figure = format!("{} of {} epochs (mean {})", percent(p.fraction_in_band), p.epochs, number(p.mean));
-        c.judge(
-            TRAJECTORY,
-            "position NEES against truth inside its 95 % band",
-            p.fraction_in_band,
-            figure,
-            &NEES_IN_BAND,
-        );
+        for (check, p) in [
+            ("position NEES against truth inside its 95 % band", &t.position_nees),
+            ("attitude NEES against truth inside its 95 % band", &t.attitude_nees),
+        ] {
+            let figure = format!("{} of {} epochs (mean {})", percent(p.fraction_in_band), p.epochs, number(p.mean));
+            c.judge(TRAJECTORY, check, p.fraction_in_band, figure, &NEES_IN_BAND);
+        }
     }
     if let Some(t) = &r.self_tuning {
         for p in &t.parameters {

@@ -219,6 +219,7 @@ fn consistency_truth_retro(out: &mut String, r: &ProcessReport, t0: f64) {
         for (what, n) in [
             ("NEES (dof, mean, 95 % band, fraction inside)", &t.nees),
             ("position NEES (dof, mean, 95 % band, fraction inside)", &t.position_nees),
+            ("attitude NEES (dof, mean, 95 % band, fraction inside)", &t.attitude_nees),
         ] {
             rows.push((
                 what,

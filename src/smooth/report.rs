@@ -281,6 +281,8 @@ pub struct TruthReport {
     pub nees: Nees,
     /// Position alone (3 dof): what issue 14 holds to its band.
     pub position_nees: Nees,
+    /// Attitude alone (3 dof: roll, pitch, heading errors as a rotation vector).
+    pub attitude_nees: Nees,
 }
 
 /// Position and attitude NEES against truth.

@@ -401,13 +401,19 @@ fn against_truth(path: &Path, sm: &Smoothed, t0: f64) -> Result<(TruthReport, Ve
     let truth = super::truth::read(path)?;
     let traj = table_of(&sm.solution);
     let cmp = compare(&traj, &truth);
-    let both = nees(&traj, &truth, &cmp, &sm.estimates);
-    let ne: Vec<(f64, f64)> = both.iter().map(|&(t, q, _)| (t, q)).collect();
-    let position: Vec<f64> = both.iter().map(|&(_, _, q3)| q3).collect();
+    let each = nees(&traj, &truth, &cmp, &sm.estimates);
+    let ne: Vec<(f64, f64)> = each.iter().map(|e| (e.time_s, e.both)).collect();
     let figures = truth_plots(&cmp, sm, t0, &ne);
-    let nees = Nees::of(6, ne.iter().map(|x| x.1));
-    let position_nees = Nees::of(3, position.into_iter());
-    Ok((TruthReport { comparison: cmp, components: super::truth::COMPONENTS, nees, position_nees }, figures))
+    Ok((
+        TruthReport {
+            comparison: cmp,
+            components: super::truth::COMPONENTS,
+            nees: Nees::of(6, each.iter().map(|e| e.both)),
+            position_nees: Nees::of(3, each.iter().map(|e| e.position)),
+            attitude_nees: Nees::of(3, each.iter().map(|e| e.attitude)),
+        },
+        figures,
+    ))
 }
 
 /// The initial 1σ the filter started from, in the report's units.

@@ -111,11 +111,27 @@ pub fn compare(traj: &Table, truth: &Table) -> Comparison {
     c
 }
 
-/// NEES of the smoothed position and attitude at each matched row (6 dof), from the truth
-/// row `k` and trajectory row `i` of the comparison, and of the position alone (3 dof, the
-/// covariance's position block): (time, 6-dof NEES, position NEES). The attitude error is the
-/// rotation vector of enu_from_body_smoothed · body_from_enu_true.
-pub fn nees(traj: &Table, truth: &Table, cmp: &Comparison, est: &[EpochEstimate]) -> Vec<(f64, f64, f64)> {
+/// NEES at one matched epoch: position and attitude (6 dof), the position alone and the
+/// attitude alone (3 dof each, the covariance's diagonal blocks).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EpochNees {
+    pub time_s: f64,
+    pub both: f64,
+    pub position: f64,
+    pub attitude: f64,
+}
+
+/// vᵀ P⁻¹ v by a Cholesky solve; `None` when P is not positive definite.
+fn quadratic_form(p: &DMatrix<f64>, v: &DMatrix<f64>) -> Option<f64> {
+    let l = crate::kf::linalg::cholesky(p, 0.0).ok()?;
+    let w = crate::kf::linalg::cholesky_solve(&l, v);
+    Some(v.iter().zip(w.iter()).map(|(a, b)| a * b).sum())
+}
+
+/// NEES of the smoothed position and attitude at each matched row, from the truth row `k` and
+/// trajectory row `i` of the comparison ([`EpochNees`]). The attitude error is the rotation
+/// vector of enu_from_body_smoothed · body_from_enu_true.
+pub fn nees(traj: &Table, truth: &Table, cmp: &Comparison, est: &[EpochEstimate]) -> Vec<EpochNees> {
     let tt = &truth.rows;
     let mut out = Vec::with_capacity(cmp.rows.len());
     for (&i, (t, e)) in cmp.rows.iter().zip(&cmp.errors) {
@@ -131,14 +147,14 @@ pub fn nees(traj: &Table, truth: &Table, cmp: &Comparison, est: &[EpochEstimate]
         // Error in the covariance's units: δlat, δlon rad, δh m, ψ rad.
         let v = DMatrix::from_column_slice(6, 1, &[e[1] / m_lat, e[0] / m_lon, e[2], att.x, att.y, att.z]);
         let p = DMatrix::from_fn(6, 6, |a, b| s.cov6[packed(a, b)]);
-        let Ok(l) = crate::kf::linalg::cholesky(&p, 0.0) else { continue };
-        let w = crate::kf::linalg::cholesky_solve(&l, &v);
-        let q: f64 = v.iter().zip(w.iter()).map(|(a, b)| a * b).sum();
-        let (v3, p3) = (v.rows(0, 3).into_owned(), p.view((0, 0), (3, 3)).into_owned());
-        let Ok(l3) = crate::kf::linalg::cholesky(&p3, 0.0) else { continue };
-        let w3 = crate::kf::linalg::cholesky_solve(&l3, &v3);
-        let q3: f64 = v3.iter().zip(w3.iter()).map(|(a, b)| a * b).sum();
-        out.push((*t, q, q3));
+        let block = |at: usize| (p.view((at, at), (3, 3)).into_owned(), v.rows(at, 3).into_owned());
+        let ((pp, vp), (pa, va)) = (block(0), block(3));
+        let (Some(both), Some(position), Some(attitude)) =
+            (quadratic_form(&p, &v), quadratic_form(&pp, &vp), quadratic_form(&pa, &va))
+        else {
+            continue;
+        };
+        out.push(EpochNees { time_s: *t, both, position, attitude });
     }
     out
 }
