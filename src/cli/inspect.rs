@@ -29,7 +29,7 @@ pub struct InspectArgs {
 }
 
 pub fn run(a: &InspectArgs) -> anyhow::Result<i32> {
-    let options = ReadOptions { required: vec![], ..ReadOptions::default() };
+    let options = ReadOptions { required: vec![], extensions: Stream::EXTENSIONS.to_vec(), ..ReadOptions::default() };
     let report = inspect(&a.tape, &options)?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&to_json(&report))?);

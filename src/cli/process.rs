@@ -66,6 +66,11 @@ pub struct ProcessArgs {
     /// angle —, roll and pitch levelled from the accelerometers); the passes align it in flight.
     #[arg(long, value_enum, default_value = "recorded", value_name = "SEED")]
     pub align: Align,
+    /// Which IMU record `--ins raw` mechanizes: `auto` (the higher-rate raw topic
+    /// `/ins/imu_raw` when the tape has it, at its own rate; else `/ins/imu`) or `ins-imu` (the
+    /// `/ins/imu` means alone; the raw topic is not read).
+    #[arg(long, value_enum, default_value = "auto", value_name = "RECORD")]
+    pub imu: ImuRecord,
     /// The GNSS antenna from the IMU reference point, body FLU, m: `x,y,z` (instead of the
     /// tape's `dovetail.gnss` lever arm; needed where the tape has none).
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_lever_arm, allow_hyphen_values = true)]
@@ -90,6 +95,13 @@ fn parse_lever_arm(s: &str) -> Result<[f64; 3], String> {
 pub enum Align {
     Recorded,
     Gnss,
+}
+
+/// The IMU record for `--imu`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ImuRecord {
+    Auto,
+    InsImu,
 }
 
 /// The navigation solution for `--ins`.
@@ -133,6 +145,10 @@ pub fn run(a: &ProcessArgs) -> anyhow::Result<i32> {
     config.raw_alignment = match a.align {
         Align::Recorded => crate::smooth::raw::Alignment::Recorded,
         Align::Gnss => crate::smooth::raw::Alignment::Gnss,
+    };
+    config.raw_imu = match a.imu {
+        ImuRecord::Auto => crate::smooth::raw::RawImu::Auto,
+        ImuRecord::InsImu => crate::smooth::raw::RawImu::InsImu,
     };
     config.use_gnss = a.aid.contains(&Aid::Gnss);
     config.use_retro = a.aid.contains(&Aid::Retro);

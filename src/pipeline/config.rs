@@ -66,6 +66,8 @@ pub struct Topics {
     pub ins_velocity: Option<String>,
     pub gnss_fix: Option<String>,
     pub scanner_line: Option<String>,
+    /// The raw IMU topic of the contract extension (`/ins/imu_raw`).
+    pub ins_imu_raw: Option<String>,
 }
 
 /// `[tape]`: values the user gives in place of (or where there is no) tape metadata.
@@ -82,8 +84,10 @@ pub struct TapeOverrides {
 pub type ModelSection = crate::smooth::tune::ModelOverrides;
 
 /// `[processing]`: `ins = "solution"` (the INS's recorded solution, the default) or `"raw"`
-/// (the raw IMU mechanized by dovetail, `dovetail process --ins raw`), and where a raw
-/// processing starts, `align = "recorded"` or `"gnss"` (`--align`).
+/// (the raw IMU mechanized by dovetail, `dovetail process --ins raw`), where a raw
+/// processing starts, `align = "recorded"` or `"gnss"` (`--align`), and which IMU record it
+/// mechanizes, `imu = "auto"` (the raw topic `/ins/imu_raw` when the tape has it) or
+/// `"ins_imu"` (`--imu`).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Processing {
@@ -91,6 +95,8 @@ pub struct Processing {
     pub ins: crate::smooth::InsSource,
     #[serde(default)]
     pub align: crate::smooth::raw::Alignment,
+    #[serde(default)]
+    pub imu: crate::smooth::raw::RawImu,
 }
 
 impl Processing {

@@ -65,6 +65,7 @@ fn process_config(p: &Pipeline, tape: &Path) -> Result<ProcessConfig, PipelineEr
     config.gate_tail_probability = p.config.aiding.gate_probability;
     config.ins = p.config.processing.ins;
     config.raw_alignment = p.config.processing.align;
+    config.raw_imu = p.config.processing.imu;
     Ok(config)
 }
 

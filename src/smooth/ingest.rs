@@ -1,14 +1,19 @@
 //! Reading what the smoother needs from a tape: the INS epochs (`/ins/imu`, `/ins/fix` and
 //! `/ins/velocity` joined on their common header stamp) and the GNSS fixes, in stamp order,
 //! with the counts and problems the report lists. A no-fix GNSS message (status −1) is counted
-//! and skipped; an INS epoch missing one of its three messages is counted and dropped.
+//! and skipped; an INS epoch missing one of its three messages is counted and dropped. When
+//! asked (`--ins raw`), also the higher-rate raw IMU of the contract extension
+//! (`/ins/imu_raw`, docs/tape-format.md), checked as a whole: a raw record with a gap, out of
+//! order, non-finite, of a rate outside 100–2000 Hz or not covering the INS epochs is an error
+//! (the raw samples are integrated one after another, so a hole cannot be skipped).
 //!
 //! Must not: interpolate, filter or correct anything; hold scanner lines.
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 
-use crate::tape::{Body, NavSatStatus, ReadOptions, Tape};
+use crate::ins::strapdown::ImuSample;
+use crate::tape::{fmt_stamp, Body, NavSatStatus, ReadOptions, Stream, Tape};
 use crate::time::UtcNs;
 
 use super::SmoothError;
@@ -51,6 +56,110 @@ pub struct GnssSetup {
     pub sigma_vertical_m: f64,
 }
 
+/// The raw IMU topic's samples (`/ins/imu_raw`), as recorded and checked.
+#[derive(Debug, Clone, Default)]
+pub struct RawTopic {
+    pub topic: String,
+    /// Sensor means over each sample's interval centred on its stamp, body FLU; stamps
+    /// strictly increasing, no gap longer than 1.5 nominal periods.
+    pub samples: Vec<ImuSample>,
+    /// The median step of the first steps, s.
+    pub nominal_period_s: f64,
+}
+
+/// The documented rate range of the raw IMU topic, Hz.
+pub const RAW_RATE_RANGE_HZ: (f64, f64) = (100.0, 2000.0);
+
+/// Steps used to estimate a stream's nominal period (as `dovetail inspect` does).
+const NOMINAL_STEPS: usize = 200;
+
+/// The median of the first [`NOMINAL_STEPS`] steps between `stamps` (ascending), s.
+pub fn nominal_period_s(stamps: impl Iterator<Item = UtcNs>) -> f64 {
+    let stamps: Vec<UtcNs> = stamps.take(NOMINAL_STEPS + 1).collect();
+    let mut steps: Vec<i64> = stamps.windows(2).map(|w| w[1].0 - w[0].0).filter(|d| *d > 0).collect();
+    steps.sort_unstable();
+    steps.get(steps.len() / 2).map_or(f64::NAN, |d| *d as f64 * 1e-9)
+}
+
+/// What a raw record that cannot be used tells the user to do.
+const RAW_ADVICE: &str = "repair the record, or mechanize the /ins/imu means alone with `--imu ins-imu` \
+                          (pipelines: `[processing] imu = \"ins_imu\"`)";
+
+impl RawTopic {
+    /// Checks the record against the INS `epochs` it is to stand for; `indices` are the
+    /// samples' record indices in the tape, `lost` the messages of its topic the reader
+    /// dropped (non-finite, undecodable, late).
+    fn check(&mut self, path: &Path, indices: &[u64], lost: u64, epochs: &[InsEpoch]) -> Result<(), SmoothError> {
+        let topic = self.topic.clone();
+        let fail = |what: String| SmoothError::Input {
+            path: path.to_path_buf(),
+            detail: format!("the raw IMU topic {topic} cannot be mechanized: {what}; {RAW_ADVICE}"),
+        };
+        let lost_note = if lost > 0 {
+            format!(" ({lost} of its messages the tape reader dropped, listed above)")
+        } else {
+            String::new()
+        };
+        if self.samples.len() < 2 {
+            return Err(fail(format!("it holds {} usable message(s){lost_note}", self.samples.len())));
+        }
+        let s = &self.samples;
+        if let Some(i) = s.iter().position(|x| !x.gyro_flu_radps.iter().chain(&x.accel_flu_mps2).all(|v| v.is_finite()))
+        {
+            return Err(fail(format!("message {} at {} holds a non-finite value", indices[i], fmt_stamp(s[i].t))));
+        }
+        if let Some(i) = s.windows(2).position(|w| w[1].t <= w[0].t) {
+            return Err(fail(format!(
+                "message {} at {} is not after message {} at {}",
+                indices[i + 1],
+                fmt_stamp(s[i + 1].t),
+                indices[i],
+                fmt_stamp(s[i].t)
+            )));
+        }
+        let period = nominal_period_s(s.iter().map(|x| x.t));
+        let rate = 1.0 / period;
+        if !(RAW_RATE_RANGE_HZ.0..=RAW_RATE_RANGE_HZ.1).contains(&rate) {
+            return Err(fail(format!(
+                "its rate is {rate:.1} Hz (median step {:.3} ms), outside the extension's {}–{} Hz",
+                period * 1e3,
+                RAW_RATE_RANGE_HZ.0,
+                RAW_RATE_RANGE_HZ.1
+            )));
+        }
+        let limit_ns = (1.5 * period * 1e9) as i64;
+        let gaps: Vec<usize> = (1..s.len()).filter(|&i| s[i].t.0 - s[i - 1].t.0 > limit_ns).collect();
+        if let Some(&i) = gaps.first() {
+            return Err(fail(format!(
+                "{} gap(s) longer than 1.5 nominal periods ({:.3} ms), the first {:.3} s between message {} at {} and \
+                 message {} at {}{lost_note}",
+                gaps.len(),
+                period * 1e3,
+                s[i].t.seconds_since(s[i - 1].t),
+                indices[i - 1],
+                fmt_stamp(s[i - 1].t),
+                indices[i],
+                fmt_stamp(s[i].t)
+            )));
+        }
+        // Each sample covers half a period either side of its stamp.
+        let half_ns = (0.5 * period * 1e9) as i64;
+        let (first, last) = (s[0].t, s[s.len() - 1].t);
+        let (e0, e1) = (epochs[0].t, epochs[epochs.len() - 1].t);
+        if first.0 - half_ns > e0.0 || last.0 + half_ns < e1.0 {
+            return Err(fail(format!(
+                "it covers {} to {}, the INS epochs (/ins/imu) {} to {}",
+                fmt_stamp(first),
+                fmt_stamp(last),
+                fmt_stamp(e0),
+                fmt_stamp(e1)
+            )));
+        }
+        self.nominal_period_s = period;
+        Ok(())
+    }
+}
+
 /// Everything read from a tape.
 #[derive(Debug, Clone, Default)]
 pub struct Ingested {
@@ -65,6 +174,8 @@ pub struct Ingested {
     /// Problems the tape reader reported (as text) and whether data was lost.
     pub problems: Vec<String>,
     pub data_loss: bool,
+    /// The raw IMU topic, when asked for and the tape has messages on it.
+    pub raw_topic: Option<RawTopic>,
 }
 
 /// The `/ins/imu` messages without the recorded solution's fix and velocity, as epochs with
@@ -109,15 +220,17 @@ struct Partial {
 impl Ingested {
     /// Reads the tape at `path`.
     pub fn read(path: &Path) -> Result<Ingested, SmoothError> {
-        Ingested::read_for(path, false)
+        Ingested::read_for(path, false, false)
     }
 
     /// Reads the tape at `path`; `imu_only`: every `/ins/imu` message is an epoch, with or
     /// without the recorded solution's `/ins/fix` and `/ins/velocity` (NaN where missing) —
     /// what `--ins raw` needs of a tape that carries the raw IMU alone (`dovetail import`
-    /// without an INS solution file).
-    pub fn read_for(path: &Path, imu_only: bool) -> Result<Ingested, SmoothError> {
-        let options = ReadOptions { log_problems: true, ..ReadOptions::default() };
+    /// without an INS solution file); `raw_topic`: the `/ins/imu_raw` samples too, checked
+    /// (an error when the tape has them but they cannot be mechanized).
+    pub fn read_for(path: &Path, imu_only: bool, raw_topic: bool) -> Result<Ingested, SmoothError> {
+        let extensions = if raw_topic { vec![Stream::ImuRaw] } else { Vec::new() };
+        let options = ReadOptions { log_problems: true, extensions, ..ReadOptions::default() };
         let tape = Tape::open(path, &options)?;
         let gnss = tape.gnss_config().map(|g| GnssSetup {
             lever_arm_flu_m: g.lever_arm_m,
@@ -130,6 +243,12 @@ impl Ingested {
             ..Default::default()
         };
         let mut pending: HashMap<i64, Partial> = HashMap::new();
+        let mut raw = tape
+            .resolution
+            .found
+            .get(&Stream::ImuRaw)
+            .map(|f| RawTopic { topic: f.topic.clone(), ..Default::default() });
+        let mut raw_indices: Vec<u64> = Vec::new();
         let count = |out: &mut Ingested, k: &str| *out.counts.entry(k.to_string()).or_insert(0) += 1;
         let mut stream = tape.messages()?;
         for msg in stream.by_ref() {
@@ -182,6 +301,19 @@ impl Ingested {
                         index: msg.index,
                     });
                 }
+                Body::ImuRaw(m) => {
+                    if let Some(r) = raw.as_mut() {
+                        count(&mut out, "imu_raw");
+                        let v = |v: &crate::tape::Vector3| [v.x, v.y, v.z];
+                        r.samples.push(ImuSample {
+                            t: msg.stamp,
+                            gyro_flu_radps: v(&m.angular_velocity),
+                            accel_flu_mps2: v(&m.linear_acceleration),
+                        });
+                        raw_indices.push(msg.index);
+                    }
+                    continue;
+                }
                 Body::ScannerLine(_) => {}
             }
             if let Some(p) = pending.get(&key) {
@@ -201,6 +333,9 @@ impl Ingested {
                 }
             }
         }
+        let raw_lost = raw
+            .as_ref()
+            .map_or(0, |r| stream.problems().iter().filter(|p| p.topic() == Some(r.topic.as_str())).count() as u64);
         out.data_loss = stream.data_loss();
         out.problems = stream.problems().iter().take(50).map(|p| p.to_string()).collect();
         if imu_only {
@@ -233,6 +368,11 @@ impl Ingested {
                     crate::tape::fmt_stamp(out.epochs[i].t)
                 ),
             });
+        }
+        // A channel that exists and carries no messages is as if it were absent.
+        if let Some(mut r) = raw.filter(|r| !r.samples.is_empty() || raw_lost > 0) {
+            r.check(path, &raw_indices, raw_lost, &out.epochs)?;
+            out.raw_topic = Some(r);
         }
         Ok(out)
     }

@@ -146,6 +146,9 @@ pub struct ProcessConfig {
     pub ins: InsSource,
     /// Where `--ins raw` starts its first pass (`smooth::raw::Alignment`).
     pub raw_alignment: raw::Alignment,
+    /// Which IMU record `--ins raw` mechanizes: the raw topic `/ins/imu_raw` when the tape has
+    /// it, or `/ins/imu` alone (`smooth::raw::RawImu`).
+    pub raw_imu: raw::RawImu,
     /// This many fixes rejected in a row are a model mismatch, not outliers: the filter goes
     /// back to the first of them, widens the position and velocity uncertainty to what the
     /// innovations say, and applies them again (`forward`).
@@ -186,6 +189,7 @@ impl Default for ProcessConfig {
             mismatch_run: 4,
             ins: InsSource::Solution,
             raw_alignment: raw::Alignment::Recorded,
+            raw_imu: raw::RawImu::Auto,
         }
     }
 }

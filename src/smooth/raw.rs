@@ -1,6 +1,14 @@
 //! `--ins raw`: the tape's raw IMU (`/ins/imu` rates and specific forces) mechanized here
 //! (`ins::strapdown`) instead of the INS's recorded solution, and the sensor errors estimated.
 //!
+//! When the tape also carries the higher-rate raw IMU of the contract extension
+//! (`/ins/imu_raw`, 100–2000 Hz, docs/tape-format.md) covering the INS epochs, that is what is
+//! mechanized, at its own rate (the coning and sculling of a 50 Hz record miss what the body
+//! does within 20 ms); the smoother's epochs stay the `/ins/imu` stamps — the mechanized state
+//! at each (`strapdown::mechanize_at`), the IMU values the raw means over its output interval
+//! (`strapdown::interval_means`) — so the smoother's memory and cost do not grow with the raw
+//! rate. The sensor corrections between passes apply to the raw samples.
+//!
 //! Each pass mechanizes the IMU — corrected by what the passes before estimated — from a start
 //! state, with the vertical channel damped against the GNSS height, and smooths that solution
 //! with the same error-state filter and RTS smoother as the recorded solution (25 states:
@@ -27,7 +35,7 @@ use crate::geo::frames::quat_from_xyzw;
 use crate::ins::state::*;
 use crate::ins::strapdown::{self, HeightReference, ImuSample, NavState, SensorCorrections, VerticalLoop};
 
-use super::ingest::{GnssFix, GnssSetup, InsEpoch};
+use super::ingest::{nominal_period_s, GnssFix, GnssSetup, InsEpoch, RawTopic};
 use super::model::{MA_XZ, MA_YZ, SF_X, SF_Y, SF_Z, SG_Z};
 use super::run::{smooth_epochs, Smoothed};
 use super::{ProcessConfig, SmoothError};
@@ -59,9 +67,27 @@ pub struct SensorEstimate {
     pub sigma: f64,
 }
 
+/// Which IMU record `--ins raw` mechanizes (`--imu`, pipelines `[processing] imu`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RawImu {
+    /// The raw topic (`/ins/imu_raw`) when the tape has messages on it, else `/ins/imu`.
+    #[default]
+    Auto,
+    /// The `/ins/imu` means alone (the raw topic, if any, is not read).
+    InsImu,
+}
+
 /// What the raw-IMU processing did (report.json `raw_imu`).
 #[derive(Debug, Clone, Serialize)]
 pub struct RawImuReport {
+    /// The topic whose samples were mechanized (`/ins/imu`, or the raw topic), their nominal
+    /// rate (Hz, the median step of the first 200) and how many there were.
+    pub imu_topic: String,
+    pub imu_rate_hz: f64,
+    pub imu_samples: usize,
+    /// The nominal rate of the smoother's epochs (the `/ins/imu` stamps), Hz.
+    pub epoch_rate_hz: f64,
     pub passes: usize,
     pub alignment_seed: Alignment,
     /// The sensor errors (measured minus true) removed from the IMU, summed over the passes,
@@ -283,12 +309,71 @@ fn start_from_gnss(imu: &[InsEpoch], fixes: &[GnssFix], gnss: &GnssSetup) -> Opt
     })
 }
 
-/// Mechanizes and smooths the tape's raw IMU ([`PASSES`] passes); returns the last pass's
+/// The IMU a pass mechanizes: the `/ins/imu` means at the epochs, or the raw topic's samples
+/// and their means over each epoch's output interval.
+enum Record {
+    InsImu(Vec<ImuSample>),
+    Raw { samples: Vec<ImuSample>, at_epochs: Vec<ImuSample> },
+}
+
+impl Record {
+    /// The mechanized epochs from `start` with `sensors` applied: one per epoch stamp.
+    fn mechanize(
+        &self,
+        stamps: &[crate::time::UtcNs],
+        sensors: &SensorCorrections,
+        start: &NavState,
+        reference: &HeightReference,
+    ) -> Vec<InsEpoch> {
+        let vertical = VerticalLoop::new(VERTICAL_LOOP_RADPS);
+        match self {
+            Record::InsImu(raw) => {
+                let imu: Vec<ImuSample> = raw.iter().map(|s| sensors.apply(s)).collect();
+                let states = strapdown::mechanize(&imu, start, reference, vertical);
+                as_epochs(&states, &imu)
+            }
+            Record::Raw { samples, at_epochs } => {
+                let states = strapdown::mechanize_at(samples, sensors, start, reference, vertical, stamps);
+                let imu: Vec<ImuSample> = at_epochs.iter().map(|s| sensors.apply(s)).collect();
+                as_epochs(&states, &imu)
+            }
+        }
+    }
+}
+
+/// The record to mechanize: the raw topic when there is one (checked by `ingest` to cover the
+/// epochs), else the epochs' own IMU values; and its topic, rate and length for the report.
+fn record(
+    recorded: &[InsEpoch],
+    raw_topic: Option<RawTopic>,
+    tape: &std::path::Path,
+) -> Result<(Record, String, f64, usize), SmoothError> {
+    let epoch_period_s = nominal_period_s(recorded.iter().map(|e| e.t));
+    let Some(raw) = raw_topic else {
+        let topic = crate::tape::Stream::Imu.default_topic().to_string();
+        return Ok((Record::InsImu(samples(recorded)), topic, 1.0 / epoch_period_s, recorded.len()));
+    };
+    let stamps: Vec<_> = recorded.iter().map(|e| e.t).collect();
+    let means = strapdown::interval_means(&raw.samples, &stamps, epoch_period_s);
+    let at_epochs = means.into_iter().zip(recorded).map(|(m, e)| {
+        m.ok_or_else(|| SmoothError::Input {
+            path: tape.to_path_buf(),
+            detail: format!("no {} sample covers the INS epoch at {}", raw.topic, crate::tape::fmt_stamp(e.t)),
+        })
+    });
+    let at_epochs = at_epochs.collect::<Result<Vec<_>, _>>()?;
+    let n = raw.samples.len();
+    Ok((Record::Raw { samples: raw.samples, at_epochs }, raw.topic, 1.0 / raw.nominal_period_s, n))
+}
+
+/// Mechanizes and smooths the tape's raw IMU ([`PASSES`] passes) — the raw topic's samples
+/// when `raw_topic` is given, else the epochs' `/ins/imu` values; returns the last pass's
 /// smoothing, the mechanized epochs it ran on, and the report section.
 pub fn smooth_raw(
     config: &ProcessConfig,
     gnss: &GnssSetup,
     recorded: Vec<InsEpoch>,
+    raw_topic: Option<RawTopic>,
     fixes: &[GnssFix],
     tape: &std::path::Path,
 ) -> Result<(Smoothed, Vec<InsEpoch>, RawImuReport), SmoothError> {
@@ -317,22 +402,21 @@ pub fn smooth_raw(
         })?,
     };
     let reference = height_reference(&recorded, fixes, gnss);
+    let epoch_rate_hz = 1.0 / nominal_period_s(recorded.iter().map(|e| e.t));
     // The raw IMU alone is kept (the recorded solution is not needed past this point).
-    let mut raw: Vec<ImuSample> = samples(&recorded);
+    let stamps: Vec<crate::time::UtcNs> = recorded.iter().map(|e| e.t).collect();
+    let (mut raw, imu_topic, imu_rate_hz, imu_samples) = record(&recorded, raw_topic, tape)?;
     drop(recorded);
     let mut sensors = SensorCorrections::default();
     let mut alignment: Vec<AlignmentStep> = Vec::new();
     let mut pass = 0;
     loop {
         pass += 1;
-        let imu: Vec<ImuSample> = raw.iter().map(|s| sensors.apply(s)).collect();
-        let states = strapdown::mechanize(&imu, &start, &reference, VerticalLoop::new(VERTICAL_LOOP_RADPS));
-        let epochs = as_epochs(&states, &imu);
-        drop((states, imu));
+        let epochs = raw.mechanize(&stamps, &sensors, &start, &reference);
         let last = pass == PASSES || fixes.is_empty();
         if last {
             // No pass after this one mechanizes again.
-            drop(std::mem::take(&mut raw));
+            raw = Record::InsImu(Vec::new());
         }
         let mut c = config.clone();
         c.self_tune &= last;
@@ -367,12 +451,16 @@ pub fn smooth_raw(
             }
             let sensors_out = if x.is_empty() { Vec::new() } else { sensor_table(&total, &sigma) };
             let report = RawImuReport {
+                imu_topic,
+                imu_rate_hz,
+                imu_samples,
+                epoch_rate_hz,
                 passes: pass,
                 alignment_seed: config.raw_alignment,
                 sensors: sensors_out,
                 alignment,
                 note: "the raw IMU mechanized by dovetail (ins::strapdown: coning and sculling from the centred \
-                       means, Earth and transport rate, normal gravity, vertical loop on the GNSS height) and \
+                       means at the rate of imu_topic, Earth and transport rate, normal gravity, vertical loop on the GNSS height) and \
                        smoothed; the smoothed first-node errors correct the start and the sensors before the next \
                        pass (docs/smoother.md)",
             };

@@ -204,7 +204,9 @@ pub fn process(options: &ProcessOptions) -> Result<Outcome, SmoothError> {
     let config = &options.config;
     let mut warnings = Vec::new();
     let survey = survey(options)?;
-    let mut ing = Ingested::read_for(&options.tape, config.ins == super::InsSource::Raw)?;
+    let raw = config.ins == super::InsSource::Raw;
+    let raw_topic = raw && config.raw_imu == super::raw::RawImu::Auto;
+    let mut ing = Ingested::read_for(&options.tape, raw, raw_topic)?;
     if !config.use_gnss && !ing.fixes.is_empty() {
         warnings.push(format!("GNSS aiding is off: {} fixes on the tape are not used", ing.fixes.len()));
         ing.fixes.clear();
@@ -219,7 +221,9 @@ pub fn process(options: &ProcessOptions) -> Result<Outcome, SmoothError> {
         super::InsSource::Solution => smooth_epochs(config, &gnss, &ing.epochs, &ing.fixes)?,
         super::InsSource::Raw => {
             let recorded = std::mem::take(&mut ing.epochs);
-            let (sm, mechanized, section) = super::raw::smooth_raw(config, &gnss, recorded, &ing.fixes, &options.tape)?;
+            let raw_topic = ing.raw_topic.take();
+            let (sm, mechanized, section) =
+                super::raw::smooth_raw(config, &gnss, recorded, raw_topic, &ing.fixes, &options.tape)?;
             ing.epochs = mechanized;
             raw_imu = Some(section);
             sm

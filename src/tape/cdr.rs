@@ -111,6 +111,13 @@ fn check_imu(c: &Ctx, m: &Imu) -> Result<(), TapeProblem> {
     c.vector(["linear_acceleration.x", "linear_acceleration.y", "linear_acceleration.z"], &m.linear_acceleration)
 }
 
+/// A raw IMU sample: its orientation is unused (the extension writes the identity), so only
+/// the rate and the specific force are checked.
+fn check_imu_raw(c: &Ctx, m: &Imu) -> Result<(), TapeProblem> {
+    c.vector(["angular_velocity.x", "angular_velocity.y", "angular_velocity.z"], &m.angular_velocity)?;
+    c.vector(["linear_acceleration.x", "linear_acceleration.y", "linear_acceleration.z"], &m.linear_acceleration)
+}
+
 fn check_gnss(c: &Ctx, m: &NavSatFix) -> Result<(), TapeProblem> {
     let s = m.status.status;
     if !(NavSatStatus::STATUS_NO_FIX..=NavSatStatus::STATUS_GBAS_FIX).contains(&s) {
@@ -240,6 +247,11 @@ pub fn decode_message(
             let (m, c, t) = decode_checked::<Imu>(data, index, topic, |m| m.header.stamp.utc())?;
             check_imu(&c, &m)?;
             (message(c.stamp, Body::Imu(m)), c, t)
+        }
+        Stream::ImuRaw => {
+            let (m, c, t) = decode_checked::<Imu>(data, index, topic, |m| m.header.stamp.utc())?;
+            check_imu_raw(&c, &m)?;
+            (message(c.stamp, Body::ImuRaw(m)), c, t)
         }
         Stream::InsFix => {
             let (m, c, t) = decode_checked::<NavSatFix>(data, index, topic, |m| m.header.stamp.utc())?;

@@ -31,10 +31,10 @@ pub(crate) struct Merger {
     /// The stamp of the last message passed on (nothing older can be passed on any more).
     frontier: Option<i64>,
     /// Per stream: stamp and file index of the last message passed on, and how many were.
-    last: [Option<(i64, u64)>; 5],
-    seq: [u64; 5],
+    last: [Option<(i64, u64)>; 6],
+    seq: [u64; 6],
     /// Per stream, the topic that problems name (one per stream, so not held per message).
-    topics: [Arc<str>; 5],
+    topics: [Arc<str>; 6],
 }
 
 fn stream_slot(s: Stream) -> usize {
@@ -44,6 +44,7 @@ fn stream_slot(s: Stream) -> usize {
         Stream::InsVelocity => 2,
         Stream::GnssFix => 3,
         Stream::ScannerLine => 4,
+        Stream::ImuRaw => 5,
     }
 }
 
@@ -55,9 +56,9 @@ impl Merger {
             window_ns: window_ns.max(0),
             newest: None,
             frontier: None,
-            last: [None; 5],
-            seq: [0; 5],
-            topics: Stream::ALL.map(topic_of),
+            last: [None; 6],
+            seq: [0; 6],
+            topics: Stream::KNOWN.map(topic_of),
         }
     }
 

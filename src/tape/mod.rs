@@ -1,7 +1,8 @@
 //! Flight tapes (docs/tape-format.md, the contract in shared/contracts/tape.md): MCAP files of
 //! ROS 2 messages in CDR holding the INS solution, GNSS fixes and scanner lines of one flight.
 //!
-//! [`Tape::open`] checks the container, finds the five streams by topic name or by type and
+//! [`Tape::open`] checks the container, finds the five streams by topic name or by type (and,
+//! when asked, the optional `/ins/imu_raw` of the contract extension, by name only) and
 //! checks their schemas by field layout; [`Tape::messages`] streams the decoded, validated
 //! messages merged in header-stamp order within a bounded reorder window, never holding more
 //! than that window in memory; [`TapeWriter`] writes tapes (for tests and the simulator);
@@ -36,7 +37,8 @@ use crate::time::UtcNs;
 /// The reorder window of the contract: messages may be out of stamp order by up to 2 s.
 pub const REORDER_WINDOW_NS: i64 = 2_000_000_000;
 
-/// The five data streams of a tape.
+/// The five data streams of the contract, and the optional streams of its documented,
+/// backward-compatible extensions (docs/tape-format.md).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Stream {
     /// `/ins/imu`: INS attitude, body rates, specific force.
@@ -49,17 +51,33 @@ pub enum Stream {
     GnssFix,
     /// `/scanner/line`: one mono16 scan line per message.
     ScannerLine,
+    /// `/ins/imu_raw` (extension): the IMU's own samples at their rate (100–2000 Hz), sensor
+    /// means over each sample's interval centred on its stamp; orientation unused.
+    ImuRaw,
 }
 
 impl Stream {
-    /// Every stream, in the contract's order.
+    /// Every stream of the contract (version 1), in its order.
     pub const ALL: [Stream; 5] =
         [Stream::Imu, Stream::InsFix, Stream::InsVelocity, Stream::GnssFix, Stream::ScannerLine];
+
+    /// The optional streams of the contract's extensions: found by their topic name only
+    /// (never by type), and read only by a caller that asks for them (`ReadOptions::extensions`).
+    pub const EXTENSIONS: [Stream; 1] = [Stream::ImuRaw];
+
+    /// The contract's streams and the extensions', in that order.
+    pub const KNOWN: [Stream; 6] =
+        [Stream::Imu, Stream::InsFix, Stream::InsVelocity, Stream::GnssFix, Stream::ScannerLine, Stream::ImuRaw];
+
+    /// Whether the stream belongs to an extension rather than the contract.
+    pub fn is_extension(self) -> bool {
+        Stream::EXTENSIONS.contains(&self)
+    }
 
     /// The message type the stream carries.
     pub fn msg_type(self) -> MsgType {
         match self {
-            Stream::Imu => MsgType::Imu,
+            Stream::Imu | Stream::ImuRaw => MsgType::Imu,
             Stream::InsFix | Stream::GnssFix => MsgType::NavSatFix,
             Stream::InsVelocity => MsgType::TwistStamped,
             Stream::ScannerLine => MsgType::Image,
@@ -74,6 +92,7 @@ impl Stream {
             Stream::InsVelocity => "/ins/velocity",
             Stream::GnssFix => "/gnss/fix",
             Stream::ScannerLine => "/scanner/line",
+            Stream::ImuRaw => "/ins/imu_raw",
         }
     }
 
@@ -85,6 +104,7 @@ impl Stream {
             Stream::InsVelocity => "ins_velocity",
             Stream::GnssFix => "gnss_fix",
             Stream::ScannerLine => "scanner_line",
+            Stream::ImuRaw => "imu_raw",
         }
     }
 }
@@ -97,7 +117,7 @@ pub struct ScanLine {
     pub pixels: Vec<u16>,
 }
 
-/// A decoded message of one of the five streams.
+/// A decoded message of one of the streams.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Body {
     Imu(Imu),
@@ -105,6 +125,9 @@ pub enum Body {
     InsVelocity(TwistStamped),
     GnssFix(NavSatFix),
     ScannerLine(ScanLine),
+    /// A raw IMU sample (`/ins/imu_raw`): only `angular_velocity` and `linear_acceleration`
+    /// carry meaning.
+    ImuRaw(Imu),
 }
 
 impl Body {
@@ -116,13 +139,14 @@ impl Body {
             Body::InsVelocity(_) => Stream::InsVelocity,
             Body::GnssFix(_) => Stream::GnssFix,
             Body::ScannerLine(_) => Stream::ScannerLine,
+            Body::ImuRaw(_) => Stream::ImuRaw,
         }
     }
 
     /// The message's `std_msgs/Header`.
     pub fn header(&self) -> &Header {
         match self {
-            Body::Imu(m) => &m.header,
+            Body::Imu(m) | Body::ImuRaw(m) => &m.header,
             Body::InsFix(m) | Body::GnssFix(m) => &m.header,
             Body::InsVelocity(m) => &m.header,
             Body::ScannerLine(m) => &m.header,

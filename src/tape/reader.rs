@@ -26,6 +26,9 @@ pub struct ReadOptions {
     pub topics: TopicNames,
     /// Streams whose channel must exist (it may carry no messages).
     pub required: Vec<Stream>,
+    /// The extensions' optional streams to find and deliver (`Stream::EXTENSIONS`; none by
+    /// default: a reader that does not ask for one passes its messages over).
+    pub extensions: Vec<Stream>,
     /// The reorder window, ns (the contract's 2 s by default).
     pub reorder_window_ns: i64,
     /// Log each problem as a warning (off when the caller reports them itself).
@@ -39,6 +42,7 @@ impl Default for ReadOptions {
         ReadOptions {
             topics: TopicNames::default(),
             required: vec![Stream::Imu, Stream::InsFix, Stream::InsVelocity],
+            extensions: Vec::new(),
             reorder_window_ns: REORDER_WINDOW_NS,
             log_problems: true,
             max_kept_problems: 1000,
@@ -67,7 +71,7 @@ impl Tape {
     pub fn open(path: &Path, options: &ReadOptions) -> Result<Tape, TapeError> {
         let TapeIndex { library, channels, metadata: records, has_summary, problems: index_problems } =
             read_index(path)?;
-        let resolution = resolve(&channels, &options.topics);
+        let resolution = resolve(&channels, &options.topics, &options.extensions);
         for note in &resolution.notes {
             tracing::info!("{}: {note}", path.display());
         }

@@ -4,8 +4,14 @@
 //! `/gnss/fix` share a type, so while both are absent neither is guessed, and neither's channel
 //! is ever taken for the other.
 //!
-//! Must not: check schemas or encodings (the reader does, with the layout check), or guess
-//! between several candidates.
+//! The optional streams of the contract's extensions (`/ins/imu_raw`) are found by their topic
+//! name only, and only when the caller asks for them; their configured topics are claimed
+//! whether asked for or not. `/ins/imu_raw` shares `/ins/imu`'s type, so neither is ever taken
+//! for the other: an absent `/ins/imu` is never guessed from the raw topic, and an absent raw
+//! topic is never guessed at all.
+//!
+//! Must not: check schemas or encodings (the reader does, with the layout check), guess
+//! between several candidates, or guess an extension's stream by type.
 
 use std::collections::BTreeMap;
 
@@ -13,7 +19,7 @@ use super::schema::normalize_type_name;
 use super::summary::ChannelInfo;
 use super::Stream;
 
-/// Topic names of the five streams (the contract's defaults unless a pipeline renames them).
+/// Topic names of the streams (the contract's defaults unless a pipeline renames them).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct TopicNames {
     pub imu: String,
@@ -21,6 +27,8 @@ pub struct TopicNames {
     pub ins_velocity: String,
     pub gnss_fix: String,
     pub scanner_line: String,
+    /// The extension's raw IMU topic.
+    pub imu_raw: String,
 }
 
 impl Default for TopicNames {
@@ -31,6 +39,7 @@ impl Default for TopicNames {
             ins_velocity: Stream::InsVelocity.default_topic().to_string(),
             gnss_fix: Stream::GnssFix.default_topic().to_string(),
             scanner_line: Stream::ScannerLine.default_topic().to_string(),
+            imu_raw: Stream::ImuRaw.default_topic().to_string(),
         }
     }
 }
@@ -44,6 +53,7 @@ impl TopicNames {
             Stream::InsVelocity => &self.ins_velocity,
             Stream::GnssFix => &self.gnss_fix,
             Stream::ScannerLine => &self.scanner_line,
+            Stream::ImuRaw => &self.imu_raw,
         }
     }
 }
@@ -77,8 +87,8 @@ fn has_type(c: &ChannelInfo, stream: Stream) -> bool {
     normalize_type_name(&c.schema_name) == normalize_type_name(stream.msg_type().schema_name())
 }
 
-/// Assigns channels to streams.
-pub fn resolve(channels: &[ChannelInfo], names: &TopicNames) -> Resolution {
+/// Assigns channels to the contract's streams and to the `extensions` asked for.
+pub fn resolve(channels: &[ChannelInfo], names: &TopicNames, extensions: &[Stream]) -> Resolution {
     let mut r = Resolution::default();
     let on_topic = |topic: &str| -> Vec<u16> { channels.iter().filter(|c| c.topic == topic).map(|c| c.id).collect() };
     for s in Stream::ALL {
@@ -87,7 +97,22 @@ pub fn resolve(channels: &[ChannelInfo], names: &TopicNames) -> Resolution {
             r.found.insert(s, Found { topic: names.get(s).to_string(), channel_ids: ids, by_type: false });
         }
     }
-    let claimed: Vec<&str> = Stream::ALL.iter().map(|s| names.get(*s)).collect();
+    for s in Stream::EXTENSIONS.into_iter().filter(|s| extensions.contains(s)) {
+        let topic = names.get(s);
+        let ids = on_topic(topic);
+        if let Some(o) = Stream::ALL.into_iter().find(|o| names.get(*o) == topic) {
+            r.notes.push(format!(
+                "{topic} is configured for both {} and {}: not read as {}",
+                o.name(),
+                s.name(),
+                s.name()
+            ));
+        } else if !ids.is_empty() {
+            r.found.insert(s, Found { topic: topic.to_string(), channel_ids: ids, by_type: false });
+        }
+    }
+    // Every configured topic is claimed, the extensions' too, asked for or not.
+    let claimed: Vec<&str> = Stream::KNOWN.iter().map(|s| names.get(*s)).collect();
     for s in Stream::ALL {
         if r.found.contains_key(&s) {
             continue;
@@ -144,7 +169,7 @@ mod tests {
     #[test]
     fn default_names_win() {
         let ch = vec![channel(1, "/ins/imu", MsgType::Imu), channel(2, "/other/imu", MsgType::Imu)];
-        let r = resolve(&ch, &TopicNames::default());
+        let r = resolve(&ch, &TopicNames::default(), &[]);
         assert_eq!(r.found[&Stream::Imu].channel_ids, vec![1]);
         assert!(!r.found[&Stream::Imu].by_type);
     }
@@ -152,7 +177,7 @@ mod tests {
     #[test]
     fn an_absent_topic_is_found_by_its_unique_type() {
         let ch = vec![channel(1, "/novatel/imu", MsgType::Imu), channel(2, "/cam/line", MsgType::Image)];
-        let r = resolve(&ch, &TopicNames::default());
+        let r = resolve(&ch, &TopicNames::default(), &[]);
         assert_eq!(r.found[&Stream::Imu].topic, "/novatel/imu");
         assert!(r.found[&Stream::Imu].by_type);
         assert_eq!(r.found[&Stream::ScannerLine].topic, "/cam/line");
@@ -162,15 +187,15 @@ mod tests {
     #[test]
     fn ins_fix_and_gnss_fix_are_never_taken_for_one_another() {
         // Only /gnss/fix present: /ins/fix stays absent.
-        let r = resolve(&[channel(1, "/gnss/fix", MsgType::NavSatFix)], &TopicNames::default());
+        let r = resolve(&[channel(1, "/gnss/fix", MsgType::NavSatFix)], &TopicNames::default(), &[]);
         assert!(!r.found.contains_key(&Stream::InsFix));
         assert_eq!(r.found[&Stream::GnssFix].channel_ids, vec![1]);
         // Both absent, one NavSatFix channel: ambiguous, neither guessed.
-        let r = resolve(&[channel(1, "/fix", MsgType::NavSatFix)], &TopicNames::default());
+        let r = resolve(&[channel(1, "/fix", MsgType::NavSatFix)], &TopicNames::default(), &[]);
         assert!(r.found.is_empty(), "{r:?}");
         // /gnss/fix present, /ins/fix absent, one other NavSatFix channel: that one is /ins/fix.
         let ch = vec![channel(1, "/gnss/fix", MsgType::NavSatFix), channel(2, "/nav/fix", MsgType::NavSatFix)];
-        let r = resolve(&ch, &TopicNames::default());
+        let r = resolve(&ch, &TopicNames::default(), &[]);
         assert_eq!(r.found[&Stream::InsFix].topic, "/nav/fix");
         assert_eq!(r.found[&Stream::GnssFix].topic, "/gnss/fix");
     }
@@ -178,8 +203,48 @@ mod tests {
     #[test]
     fn several_candidates_are_not_guessed_between() {
         let ch = vec![channel(1, "/a", MsgType::Imu), channel(2, "/b", MsgType::Imu)];
-        let r = resolve(&ch, &TopicNames::default());
+        let r = resolve(&ch, &TopicNames::default(), &[]);
         assert!(!r.found.contains_key(&Stream::Imu));
         assert!(r.notes[0].contains("several"));
+    }
+
+    #[test]
+    fn ins_imu_and_ins_imu_raw_are_never_taken_for_one_another() {
+        let raw = |id| channel(id, "/ins/imu_raw", MsgType::Imu);
+        let all = [Stream::ImuRaw];
+        // Both present: each on its own topic; the raw one only when asked for.
+        let ch = vec![channel(1, "/ins/imu", MsgType::Imu), raw(2)];
+        let r = resolve(&ch, &TopicNames::default(), &all);
+        assert_eq!(
+            (r.found[&Stream::Imu].channel_ids.clone(), r.found[&Stream::ImuRaw].channel_ids.clone()),
+            (vec![1], vec![2])
+        );
+        let r = resolve(&ch, &TopicNames::default(), &[]);
+        assert_eq!(r.found[&Stream::Imu].channel_ids, vec![1]);
+        assert!(!r.found.contains_key(&Stream::ImuRaw) && r.notes.is_empty(), "{r:?}");
+        // /ins/imu absent, only the raw topic: /ins/imu stays absent, asked for the raw or not.
+        for asked in [&all[..], &[]] {
+            let r = resolve(&[raw(2)], &TopicNames::default(), asked);
+            assert!(!r.found.contains_key(&Stream::Imu), "{r:?}");
+        }
+        // /ins/imu absent, a renamed IMU beside the raw topic: that one is /ins/imu.
+        let ch = vec![channel(1, "/novatel/imu", MsgType::Imu), raw(2)];
+        let r = resolve(&ch, &TopicNames::default(), &all);
+        assert_eq!(r.found[&Stream::Imu].topic, "/novatel/imu");
+        assert_eq!(r.found[&Stream::ImuRaw].channel_ids, vec![2]);
+        // The raw topic absent, another IMU channel beside /ins/imu: never guessed for it.
+        let ch = vec![channel(1, "/ins/imu", MsgType::Imu), channel(2, "/novatel/imu_200hz", MsgType::Imu)];
+        let r = resolve(&ch, &TopicNames::default(), &all);
+        assert!(!r.found.contains_key(&Stream::ImuRaw), "{r:?}");
+        // Renamed: found under its new name, and the default name is then an ordinary channel.
+        let names = TopicNames { imu_raw: "/novatel/imu_200hz".into(), ..TopicNames::default() };
+        let r = resolve(&ch, &names, &all);
+        assert_eq!(r.found[&Stream::ImuRaw].channel_ids, vec![2]);
+        // One topic configured for both: not read as the raw IMU.
+        let names = TopicNames { imu_raw: "/ins/imu".into(), ..TopicNames::default() };
+        let r = resolve(&ch, &names, &all);
+        assert_eq!(r.found[&Stream::Imu].channel_ids, vec![1]);
+        assert!(!r.found.contains_key(&Stream::ImuRaw), "{r:?}");
+        assert!(r.notes[0].contains("both"), "{:?}", r.notes);
     }
 }

@@ -40,7 +40,8 @@ pub struct WriterOptions {
     /// Target uncompressed chunk size, bytes.
     pub chunk_size: u64,
     pub topics: TopicNames,
-    /// The streams that get a channel (all five by default; a channel may stay empty).
+    /// The streams that get a channel (the contract's five by default, no extension's; a
+    /// channel may stay empty).
     pub streams: Vec<Stream>,
     /// Write a summary section (a recorder that lost power writes none).
     pub summary: bool,
@@ -158,7 +159,7 @@ impl<W: Write + Seek> TapeWriter<W> {
     pub fn write_recorded_at(&mut self, body: &Body, log_time_ns: u64) -> Result<(), TapeError> {
         let stream = body.stream();
         match body {
-            Body::Imu(m) => self.write_message(stream, m, log_time_ns),
+            Body::Imu(m) | Body::ImuRaw(m) => self.write_message(stream, m, log_time_ns),
             Body::InsFix(m) | Body::GnssFix(m) => self.write_message(stream, m, log_time_ns),
             Body::InsVelocity(m) => self.write_message(stream, m, log_time_ns),
             Body::ScannerLine(l) => {

@@ -12,7 +12,7 @@ use super::{quiet, read_all};
 
 fn payload(b: &Body) -> Vec<u8> {
     match b {
-        Body::Imu(m) => cdr::encode(m),
+        Body::Imu(m) | Body::ImuRaw(m) => cdr::encode(m),
         Body::InsFix(m) | Body::GnssFix(m) => cdr::encode(m),
         Body::InsVelocity(m) => cdr::encode(m),
         Body::ScannerLine(l) => cdr::encode(&Image::mono16_line(l.header.clone(), &l.pixels)),

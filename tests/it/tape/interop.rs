@@ -20,7 +20,7 @@ fn flatten(topic: &str, b: &Body) -> Value {
     let v = |x: &dovetail::tape::Vector3| vec![json!(x.x), json!(x.y), json!(x.z)];
     let arr = |a: &[f64; 9]| a.iter().map(|x| json!(x)).collect::<Vec<_>>();
     match b {
-        Body::Imu(m) => {
+        Body::Imu(m) | Body::ImuRaw(m) => {
             let q = &m.orientation;
             row.extend([json!(q.x), json!(q.y), json!(q.z), json!(q.w)]);
             row.extend(arr(&m.orientation_covariance));
