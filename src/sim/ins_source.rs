@@ -51,6 +51,9 @@ pub struct InsOutput {
     pub lon_deg: f64,
     pub height_m: f64,
     pub vel_enu_mps: Vector3<f64>,
+    /// The measured IMU intervals of the output interval, in time order (strapdown only; the
+    /// linear model has none).
+    pub samples: Vec<crate::sim::imu::ImuSample>,
 }
 
 /// The source of the recorded INS solution (`[ins] errors`). Both boxed: each holds several
@@ -129,6 +132,7 @@ impl<'a> InsSource<'a> {
                     lon_deg: e.nav.lon_rad.to_degrees(),
                     height_m: e.nav.height_m,
                     vel_enu_mps: e.nav.vel_enu_mps,
+                    samples: e.samples,
                 }
             }
             InsSource::Linear(ins) => ins.epoch(epoch, t_ns, dt_ns),
@@ -179,6 +183,7 @@ impl LinearIns<'_> {
             lon_deg: g.lon_deg + x[LON].to_degrees(),
             height_m: g.height_m + x[HEIGHT],
             vel_enu_mps: Vector3::new(v.x + x[VE], v.y + x[VN], v.z + x[VU]),
+            samples: Vec::new(),
         }
     }
 }

@@ -171,7 +171,7 @@ struct GnssCounts {
 }
 
 /// A message of a block: its stamp (ns from the start), its order among messages of the same
-/// stamp (IMU, INS fix, INS velocity, GNSS fix, scan line) and the message.
+/// stamp (IMU, INS fix, INS velocity, GNSS fix, scan line, raw IMU) and the message.
 type Message = (i64, u8, Body);
 
 /// The flight in progress: the sensors, how far each stream has got, and what it recorded —
@@ -353,6 +353,9 @@ impl<'a> Flight<'a> {
                 header: Header::at(stamp, "enu"),
                 twist: Twist { linear: msg_vec(&out.vel_enu_mps), angular: MsgVector3::default() },
             };
+            if self.s.ins.raw_topic {
+                raw_imu_samples(&out.samples, self.s.start, messages);
+            }
             messages.push((t_ns, 0, Body::Imu(imu)));
             messages.push((t_ns, 1, Body::InsFix(fix)));
             messages.push((t_ns, 2, Body::InsVelocity(vel)));
@@ -383,6 +386,26 @@ impl<'a> Flight<'a> {
             })
             .collect();
         messages.extend(rendered.into_iter().map(|(t, b)| (t, 4, b)));
+    }
+}
+
+/// The raw IMU topic's messages of one epoch's IMU intervals: each interval's measured means
+/// stamped at its centre (`/ins/imu_raw`, docs/tape-format.md), orientation unused.
+fn raw_imu_samples(samples: &[super::imu::ImuSample], start: UtcNs, messages: &mut Vec<Message>) {
+    let mut unknown = [0.0; 9];
+    unknown[0] = -1.0;
+    for s in samples {
+        let t_ns = (s.t0_s * 1e9).round() as i64 + (s.dt_s * 1e9).round() as i64 / 2;
+        let imu = Imu {
+            header: Header::at(UtcNs(start.0 + t_ns), "imu"),
+            orientation: Quaternion { x: 0.0, y: 0.0, z: 0.0, w: 1.0 },
+            orientation_covariance: unknown,
+            angular_velocity: msg_vec(&s.rate_body_radps),
+            angular_velocity_covariance: unknown,
+            linear_acceleration: msg_vec(&s.force_body_mps2),
+            linear_acceleration_covariance: unknown,
+        };
+        messages.push((t_ns, 5, Body::ImuRaw(imu)));
     }
 }
 
@@ -424,6 +447,9 @@ fn write_outputs(flight: &Flight, plan: &LinePlan, out_dir: &Path) -> Result<Vec
         "ins_epochs": flight.epochs.count, "scan_lines": plan.lines.len(),
     });
     let mut summary = summary;
+    if s.ins.raw_topic {
+        summary["imu_raw_topic"] = serde_json::json!({ "topic": "/ins/imu_raw", "rate_hz": s.ins.imu_rate_hz });
+    }
     if let Some(imu) = flight.ins.imu_errors_json() {
         summary["imu_errors"] = imu;
     }
@@ -456,6 +482,10 @@ pub fn simulate(s: &Scenario, seed: u64, out_dir: &Path) -> Result<SimReport, Si
         chunk_size: s.tape.chunk_size_bytes,
         ..WriterOptions::default()
     };
+    let mut options = options;
+    if s.ins.raw_topic {
+        options.streams.push(crate::tape::Stream::ImuRaw);
+    }
     let tape_path = out_dir.join(OUTPUT_FILES[0]);
     let mut tape = TapeWriter::create(&tape_path, &options, &flight.metadata())?;
     flight.fly(&mut tape)?;

@@ -240,6 +240,16 @@ impl Check<'_> {
                 ),
             ));
         }
+        if i.raw_topic && i.errors != InsErrorsKey::Strapdown {
+            return Err(self.fail(
+                "ins.raw_topic",
+                "needs ins.errors = \"strapdown\" (the linear model has no IMU samples)".into(),
+            ));
+        }
+        if i.raw_topic {
+            let (lo, hi) = crate::smooth::ingest::RAW_RATE_RANGE_HZ;
+            self.within("ins.imu_rate_hz", i.imu_rate_hz, lo, hi)?;
+        }
         self.within("ins.gyro_error_scale", i.gyro_error_scale, 0.0, 100.0)?;
         self.within("ins.accel_error_scale", i.accel_error_scale, 0.0, 100.0)?;
         for (key, v) in [

@@ -156,6 +156,9 @@ pub struct InsSection {
     pub errors: InsErrorsKey,
     /// Strapdown: IMU sample and mechanization rate, Hz (an even multiple of `rate_hz`).
     pub imu_rate_hz: f64,
+    /// Strapdown: also write every IMU sample on the raw IMU topic `/ins/imu_raw` (the
+    /// contract extension of docs/tape-format.md; `imu_rate_hz` then within 100–2000 Hz).
+    pub raw_topic: bool,
     /// Strapdown: multipliers of the gyro drift terms (bias, in-run, ARW) and of the
     /// accelerometer bias terms of the parameter file.
     pub gyro_error_scale: f64,
@@ -205,6 +208,7 @@ impl Default for InsSection {
             rate_hz: 50.0,
             errors: InsErrorsKey::Strapdown,
             imu_rate_hz: 200.0,
+            raw_topic: false,
             gyro_error_scale: 1.0,
             accel_error_scale: 1.0,
             gyro_in_run_sigma_dph: 0.002,
