@@ -97,7 +97,7 @@ fn export(tape: &Path, dir: &Path) -> PathBuf {
                 )
                 .unwrap();
             }
-            Body::ScannerLine(_) => {}
+            Body::ScannerLine(_) | Body::ImuRaw(_) => {}
         }
         if let Some((Some(p), Some(v), Some(e))) = pending.get(&s).copied() {
             pending.remove(&s);

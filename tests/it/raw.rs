@@ -9,13 +9,18 @@ use std::path::Path;
 
 use serde_json::Value;
 
-use super::robust::{f, process_output_with, simulate_point, Point};
+use super::robust::{f, process_output_with, simulate_point, simulate_point_with, Point};
 use super::support;
 
 /// `dovetail process TAPE --ins INS --align ALIGN --truth … --json`.
 fn process(sim: &Path, out: &Path, ins: &str, align: &str) -> Value {
+    process_with(sim, out, &["--ins", ins, "--align", align])
+}
+
+/// `dovetail process TAPE OPTIONS --truth … --json`, which must finish (exit 0 or 3).
+fn process_with(sim: &Path, out: &Path, options: &[&str]) -> Value {
     let (tape, truth) = (sim.join("tape.mcap"), sim.join("truth.parquet"));
-    let o = process_output_with(&tape, &truth, out, &["--ins", ins, "--align", align]);
+    let o = process_output_with(&tape, &truth, out, options);
     assert!(matches!(o.status.code(), Some(0) | Some(3)), "{}", String::from_utf8_lossy(&o.stderr));
     support::json_stdout(&o)
 }
@@ -198,4 +203,95 @@ fn a_pipeline_with_processing_ins_raw_smooths_the_raw_imu_and_georeferences_with
     for title in ["Raw IMU: in-flight alignment", "Raw IMU: sensor errors estimated", "gyro_bias_x"] {
         assert!(html.contains(title), "report.html has no {title:?}");
     }
+}
+
+#[test]
+fn raw_imu_topic_at_200_hz_is_mechanized_and_at_least_as_accurate_as_the_50_hz_means() {
+    // Grid point 3 of tests/it/robust.rs (the middle of every range), with the simulator's
+    // 200 Hz IMU samples on /ins/imu_raw; the same tape processed from the raw topic and from
+    // the /ins/imu means alone (`--imu ins-imu`).
+    let dir = tempfile::tempdir().unwrap();
+    let p = Point(6.0, 300.0, 15.0, 1.0, 0.05, 0.5, 103);
+    let sim = simulate_point_with(dir.path(), "raw-topic", &p, "raw_topic = true\n");
+    let raw = process_with(&sim, &dir.path().join("raw"), &["--ins", "raw"]);
+    let means = process_with(&sim, &dir.path().join("means"), &["--ins", "raw", "--imu", "ins-imu"]);
+    let (r, m) = (&raw["raw_imu"], &means["raw_imu"]);
+    eprintln!(
+        "raw topic: {} at {:.1} Hz ({} samples), epochs {:.1} Hz; means: {} at {:.1} Hz",
+        r["imu_topic"],
+        f(&r["imu_rate_hz"]),
+        r["imu_samples"],
+        f(&r["epoch_rate_hz"]),
+        m["imu_topic"],
+        f(&m["imu_rate_hz"])
+    );
+    assert_eq!(r["imu_topic"], "/ins/imu_raw");
+    assert!((f(&r["imu_rate_hz"]) - 200.0).abs() < 1e-6, "{r}");
+    assert!((f(&r["epoch_rate_hz"]) - 50.0).abs() < 1e-6, "{r}");
+    assert_eq!(m["imu_topic"], "/ins/imu");
+    assert!((f(&m["imu_rate_hz"]) - 50.0).abs() < 1e-6, "{m}");
+    // The smoother ran on the /ins/imu epochs either way.
+    assert_eq!(raw["counts"]["epochs"], means["counts"]["epochs"]);
+    assert_eq!(raw["counts"]["messages"]["imu_raw"].as_u64(), Some(4 * raw["counts"]["epochs"].as_u64().unwrap()));
+    let (a, b) = (figures(&raw), figures(&means));
+    eprintln!(
+        "hor cm, up cm, roll°, pitch°, heading°, NEES: raw topic {:.3} {:.3} {:.5} {:.5} {:.5} {:.3} | means {:.3} {:.3} \
+         {:.5} {:.5} {:.5} {:.3}",
+        a[0], a[1], a[2], a[3], a[4], a[5], b[0], b[1], b[2], b[3], b[4], b[5]
+    );
+    // At least as good, within 5 % and 0.1 cm / 0.0001°: this flight's coning is small, the
+    // gain is in the attitude's sub-20-ms motion and need not show at this level.
+    for k in 0..2 {
+        assert!(a[k] <= 1.05 * b[k] + 0.1, "component {k}: raw topic {a:?} against the means {b:?}");
+    }
+    for k in 2..5 {
+        assert!(a[k] <= 1.05 * b[k] + 1e-4, "component {k}: raw topic {a:?} against the means {b:?}");
+    }
+    // `--ins solution` reads past the raw topic: no count of it.
+    let solution = process_with(&sim, &dir.path().join("solution"), &["--ins", "solution"]);
+    assert!(solution["counts"]["messages"].get("imu_raw").is_none(), "{}", solution["counts"]);
+    assert!(solution["raw_imu"].is_null());
+}
+
+#[test]
+fn a_raw_imu_topic_with_a_gap_is_refused_naming_the_tape_and_what_to_do() {
+    use dovetail::tape::{Body, ReadOptions, Stream, Tape, TapeWriter, WriterOptions};
+    let dir = tempfile::tempdir().unwrap();
+    let p = Point(6.0, 300.0, 15.0, 1.0, 0.05, 0.5, 103);
+    let sim = simulate_point_with(dir.path(), "raw-gap", &p, "raw_topic = true\n");
+    // The same tape with 0.1 s of raw samples cut out 30 s in.
+    let tape =
+        Tape::open(&sim.join("tape.mcap"), &ReadOptions { extensions: vec![Stream::ImuRaw], ..ReadOptions::default() })
+            .unwrap();
+    let mut streams = Stream::ALL.to_vec();
+    streams.push(Stream::ImuRaw);
+    let cut = dir.path().join("cut");
+    std::fs::create_dir_all(&cut).unwrap();
+    std::fs::copy(sim.join("truth.parquet"), cut.join("truth.parquet")).unwrap();
+    let mut w = TapeWriter::create(
+        &cut.join("tape.mcap"),
+        &WriterOptions { streams, ..WriterOptions::default() },
+        &tape.metadata,
+    )
+    .unwrap();
+    let mut first = None;
+    for m in tape.messages().unwrap() {
+        let t0 = *first.get_or_insert(m.stamp);
+        let at_s = m.stamp.seconds_since(t0);
+        if matches!(m.body, Body::ImuRaw(_)) && (30.0..30.1).contains(&at_s) {
+            continue;
+        }
+        w.write(&m.body).unwrap();
+    }
+    w.finish().unwrap();
+    let (tape_path, truth) = (cut.join("tape.mcap"), cut.join("truth.parquet"));
+    let o = process_output_with(&tape_path, &truth, &dir.path().join("out"), &["--ins", "raw"]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    for what in [tape_path.to_str().unwrap(), "/ins/imu_raw", "gap", "--imu ins-imu"] {
+        assert!(stderr.contains(what), "the error should name {what:?}: {stderr}");
+    }
+    // And the way out it names works.
+    let o = process_output_with(&tape_path, &truth, &dir.path().join("out"), &["--ins", "raw", "--imu", "ins-imu"]);
+    assert!(matches!(o.status.code(), Some(0) | Some(3)), "{}", String::from_utf8_lossy(&o.stderr));
 }
