@@ -117,7 +117,7 @@ fn bench(c: &mut Criterion) {
         let (epochs, fixes) = flight_at(hours, 200);
         let t = Instant::now();
         let (sm, _, report) =
-            dovetail::smooth::raw::smooth_raw(&raw_config, &gnss, epochs, &fixes, std::path::Path::new("bench"))
+            dovetail::smooth::raw::smooth_raw(&raw_config, &gnss, epochs, None, &fixes, std::path::Path::new("bench"))
                 .expect("raw smoother");
         println!(
             "smooth --ins raw: {hours} h of 200 Hz IMU ({} epochs, {} passes): {:.2} s, peak resident memory VmHWM \

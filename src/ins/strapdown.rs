@@ -15,6 +15,15 @@
 //! with the frame, normal gravity and the Coriolis term; the position integrates the midpoint
 //! velocity.
 //!
+//! Any rate: [`mechanize`] steps from stamp to stamp of one record (`/ins/imu`, or the raw
+//! topic `/ins/imu_raw` at 100–2000 Hz), each mean held over its sample's interval (from the
+//! midpoint to the stamp before to the midpoint to the stamp after — the centred-means
+//! assumption, exact for a uniform rate); [`mechanize_at`] does the same from a start between
+//! two stamps and returns the states at the stamps of a slower record (each a branch off the
+//! chain over the part of a step up to it), and [`interval_means`] the means over that
+//! record's intervals. The coning drift from means at step h is ½Ωs²(1 − sin Ωh/(Ωh)) per
+//! second for a cone of half-angle asin s at Ω rad/s (tests): it falls as h².
+//!
 //! The vertical channel of a free inertial navigator diverges (time constant √(R/2g) ≈ 9.5
 //! min), so it is damped by a third-order loop against a height reference — the GNSS height of
 //! the IMU point, interpolated between fixes — as an INS's baro loop damps it against the
