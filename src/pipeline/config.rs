@@ -66,7 +66,10 @@ pub struct Topics {
     pub ins_velocity: Option<String>,
     pub gnss_fix: Option<String>,
     pub scanner_line: Option<String>,
-    /// The raw IMU topic of the contract extension (`/ins/imu_raw`).
+    /// The raw IMU topic of the contract extension (`/ins/imu_raw`); left out of the
+    /// serialized settings when not given, so that their hash (and every tape's skip decision)
+    /// stays what it was before the key existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ins_imu_raw: Option<String>,
 }
 
