@@ -66,6 +66,11 @@ pub struct Topics {
     pub ins_velocity: Option<String>,
     pub gnss_fix: Option<String>,
     pub scanner_line: Option<String>,
+    /// The raw IMU topic of the contract extension (`/ins/imu_raw`); left out of the
+    /// serialized settings when not given, so that their hash (and every tape's skip decision)
+    /// stays what it was before the key existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ins_imu_raw: Option<String>,
 }
 
 /// `[tape]`: values the user gives in place of (or where there is no) tape metadata.
@@ -82,9 +87,11 @@ pub struct TapeOverrides {
 pub type ModelSection = crate::smooth::tune::ModelOverrides;
 
 /// `[processing]`: `ins = "solution"` (the INS's recorded solution, the default) or `"raw"`
-/// (the raw IMU mechanized by dovetail, `dovetail process --ins raw`), and where a raw
-/// processing starts, `align = "recorded"` or `"gnss"` (`--align`); `estimate_lever_arm = true`
-/// estimates the GNSS lever arm (`--estimate-lever-arm`).
+/// (the raw IMU mechanized by dovetail, `dovetail process --ins raw`), where a raw
+/// processing starts, `align = "recorded"` or `"gnss"` (`--align`), which IMU record it
+/// mechanizes, `imu = "auto"` (the raw topic `/ins/imu_raw` when the tape has it) or
+/// `"ins_imu"` (`--imu`); `estimate_lever_arm = true` estimates the GNSS lever arm
+/// (`--estimate-lever-arm`).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Processing {
@@ -92,6 +99,8 @@ pub struct Processing {
     pub ins: crate::smooth::InsSource,
     #[serde(default)]
     pub align: crate::smooth::raw::Alignment,
+    #[serde(default)]
+    pub imu: crate::smooth::raw::RawImu,
     /// Estimate the GNSS lever arm (`--estimate-lever-arm`; the prior 1σ from `[model]
     /// lever_arm_sigma_m`, else 0.5 m).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]

@@ -68,6 +68,7 @@ fn process_config(p: &Pipeline, tape: &Path) -> Result<ProcessConfig, PipelineEr
     if p.config.processing.estimate_lever_arm {
         config.lever_arm_sigma_m = Some(config.lever_arm_sigma_m.unwrap_or(crate::smooth::DEFAULT_LEVER_ARM_SIGMA_M));
     }
+    config.raw_imu = p.config.processing.imu;
     Ok(config)
 }
 
