@@ -176,6 +176,7 @@ pub fn run(a: &ProcessArgs) -> anyhow::Result<i32> {
         dem: a.dem.clone(),
         reproducible: false,
         lever_arm_flu_m: a.lever_arm,
+        topics: crate::tape::TopicNames::default(),
     };
     let outcome = process(&options).with_context(|| format!("processing {}", a.tape.display()))?;
     for w in &outcome.warnings {

@@ -183,6 +183,7 @@ pub fn smooth(out: &Path, flights: &[Flight], index: usize, aid: Aid) -> Result<
         dem: None,
         reproducible: true,
         lever_arm_flu_m: None,
+        topics: crate::tape::TopicNames::default(),
     };
     process(&options)?;
     let cross_track = cross_track(&dir.join("trajectory.parquet"), &f.sim.join("truth.parquet"), &f.rows_s)?;

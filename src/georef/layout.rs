@@ -14,7 +14,7 @@ use super::rows::{find_rows, RowSpan};
 use super::scanner::ScannerGeometry;
 use super::GeorefError;
 use crate::geo::Utm;
-use crate::tape::{Body, ReadOptions, Stream, Tape};
+use crate::tape::{Body, ReadOptions, Stream, Tape, TopicNames};
 
 /// A line stamp this much after the one before it is a pause of the recorder, s.
 const PAUSE_S: f64 = 0.5;
@@ -46,9 +46,10 @@ pub struct TapeLayout {
     row_of_line: Vec<Option<usize>>,
 }
 
-/// Opens a tape for its scan lines (the one stream georeferencing reads).
-pub fn open_lines(path: &Path) -> Result<Tape, GeorefError> {
-    let opts = ReadOptions { required: vec![Stream::ScannerLine], ..ReadOptions::default() };
+/// Opens a tape for its scan lines (the one stream georeferencing reads) under the topic
+/// names `topics`.
+pub fn open_lines(path: &Path, topics: &TopicNames) -> Result<Tape, GeorefError> {
+    let opts = ReadOptions { topics: topics.clone(), required: vec![Stream::ScannerLine], ..ReadOptions::default() };
     Ok(Tape::open(path, &opts)?)
 }
 

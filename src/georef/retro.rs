@@ -362,7 +362,7 @@ fn image_coordinate(prints: &[Placed], east_m: f64, north_m: f64) -> Option<(f64
 
 /// What finding a tape's sightings needs besides the tape, trajectory, terrain and survey
 /// (the defaults are `dovetail georef`'s).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct SightingOptions {
     /// Rows shorter than this many lines are turn fragments, dropped.
     pub min_row_lines: usize,
@@ -376,6 +376,8 @@ pub struct SightingOptions {
     pub retro_brightness: f64,
     /// Angular resolution of a disc centroid in IFOVs.
     pub centroid_resolution_ifov: f64,
+    /// The tape's topic names (the contract's unless a pipeline renames them).
+    pub topics: crate::tape::TopicNames,
 }
 
 impl Default for SightingOptions {
@@ -387,6 +389,7 @@ impl Default for SightingOptions {
             has_sigmas: true,
             retro_brightness: 3.0,
             centroid_resolution_ifov: 1.0 / 40.0,
+            topics: crate::tape::TopicNames::default(),
         }
     }
 }
@@ -430,7 +433,7 @@ pub fn find_sightings(
     survey: &[SurveyPoint],
     opts: &SightingOptions,
 ) -> Result<(Vec<Sighting>, ScannerGeometry), GeorefError> {
-    let tape = open_lines(tape_path)?;
+    let tape = open_lines(tape_path, &opts.topics)?;
     let scanner = ScannerGeometry::new(tape.scanner_config()?);
     let layout = TapeLayout::read(tape_path, &tape, &scanner, poses, &opts.layout())?;
     let georef = LineGeoreferencer { scanner: &scanner, terrain, utm: layout.utm };

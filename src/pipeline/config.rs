@@ -73,6 +73,22 @@ pub struct Topics {
     pub ins_imu_raw: Option<String>,
 }
 
+impl Topics {
+    /// The reader's topic names: the renamed ones, the contract's defaults for the rest.
+    pub fn names(&self) -> crate::tape::TopicNames {
+        let d = crate::tape::TopicNames::default();
+        let pick = |v: &Option<String>, default: String| v.clone().unwrap_or(default);
+        crate::tape::TopicNames {
+            imu: pick(&self.ins_imu, d.imu),
+            ins_fix: pick(&self.ins_fix, d.ins_fix),
+            ins_velocity: pick(&self.ins_velocity, d.ins_velocity),
+            gnss_fix: pick(&self.gnss_fix, d.gnss_fix),
+            scanner_line: pick(&self.scanner_line, d.scanner_line),
+            imu_raw: pick(&self.ins_imu_raw, d.imu_raw),
+        }
+    }
+}
+
 /// `[tape]`: values the user gives in place of (or where there is no) tape metadata.
 #[derive(Debug, Clone, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]

@@ -87,6 +87,7 @@ fn smooth(p: &Pipeline, tape: &Path, work: &Path) -> Result<(StageOutcome, Outco
         dem: p.config.inputs.dem.as_ref().map(|d| p.resolve(d)),
         reproducible: true,
         lever_arm_flu_m: p.config.tape.lever_arm_m,
+        topics: p.config.topics.names(),
     };
     let outcome = process(&options).map_err(stage_err(tape, "smooth"))?;
     let data_loss = if outcome.data_loss { outcome.warnings.clone() } else { Vec::new() };
@@ -97,8 +98,8 @@ fn smooth(p: &Pipeline, tape: &Path, work: &Path) -> Result<(StageOutcome, Outco
 /// `georef.json` (the summary without its timing).
 fn georef(p: &Pipeline, tape: &Path, work: &Path) -> Result<(StageOutcome, GeorefSummary), PipelineError> {
     let poses = TrajectoryTable::read(&work.join("trajectory.parquet")).map_err(stage_err(tape, "georef"))?;
-    let t = Tape::open(tape, &ReadOptions { required: vec![], ..ReadOptions::default() })
-        .map_err(stage_err(tape, "georef"))?;
+    let read = ReadOptions { topics: p.config.topics.names(), required: vec![], ..ReadOptions::default() };
+    let t = Tape::open(tape, &read).map_err(stage_err(tape, "georef"))?;
     let dem = p.config.inputs.dem.as_ref().map(|d| p.resolve(d));
     let terrain = tape_terrain(&t, dem.as_deref()).map_err(stage_err(tape, "georef"))?;
     let survey = match &p.config.inputs.survey {
@@ -111,6 +112,7 @@ fn georef(p: &Pipeline, tape: &Path, work: &Path) -> Result<(StageOutcome, Geore
         resampling,
         write_strips: p.config.outputs.strips,
         write_mosaic: p.config.outputs.mosaic,
+        topics: p.config.topics.names(),
         ..GeorefOptions::default()
     };
     let mut summary =
@@ -146,8 +148,8 @@ fn write_report(
 
 /// Reads the whole tape once, checking every message, and writes `ingest.json`: streams,
 /// counts, rates, span, gaps and every problem with its message index.
-fn ingest(_p: &Pipeline, tape: &Path, work: &Path) -> Result<(StageOutcome, Report), PipelineError> {
-    let options = ReadOptions { required: vec![], ..ReadOptions::default() };
+fn ingest(p: &Pipeline, tape: &Path, work: &Path) -> Result<(StageOutcome, Report), PipelineError> {
+    let options = ReadOptions { topics: p.config.topics.names(), required: vec![], ..ReadOptions::default() };
     let report = inspect(tape, &options).map_err(stage_err(tape, "ingest"))?;
     write_json(&work.join("ingest.json"), &ingest_json(&report))?;
     let mut data_loss: Vec<String> = report.problem_counts.iter().map(|(kind, n)| format!("{n} × {kind}")).collect();

@@ -13,7 +13,7 @@ use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 
 use crate::ins::strapdown::ImuSample;
-use crate::tape::{fmt_stamp, Body, NavSatStatus, ReadOptions, Stream, Tape};
+use crate::tape::{fmt_stamp, Body, NavSatStatus, ReadOptions, Stream, Tape, TopicNames};
 use crate::time::UtcNs;
 
 use super::SmoothError;
@@ -220,7 +220,7 @@ struct Partial {
 impl Ingested {
     /// Reads the tape at `path`.
     pub fn read(path: &Path) -> Result<Ingested, SmoothError> {
-        Ingested::read_for(path, false, false)
+        Ingested::read_for(path, &TopicNames::default(), false, false)
     }
 
     /// Reads the tape at `path`; `imu_only`: every `/ins/imu` message is an epoch, with or
@@ -228,9 +228,14 @@ impl Ingested {
     /// what `--ins raw` needs of a tape that carries the raw IMU alone (`dovetail import`
     /// without an INS solution file); `raw_topic`: the `/ins/imu_raw` samples too, checked
     /// (an error when the tape has them but they cannot be mechanized).
-    pub fn read_for(path: &Path, imu_only: bool, raw_topic: bool) -> Result<Ingested, SmoothError> {
+    pub fn read_for(
+        path: &Path,
+        topics: &TopicNames,
+        imu_only: bool,
+        raw_topic: bool,
+    ) -> Result<Ingested, SmoothError> {
         let extensions = if raw_topic { vec![Stream::ImuRaw] } else { Vec::new() };
-        let options = ReadOptions { log_problems: true, extensions, ..ReadOptions::default() };
+        let options = ReadOptions { topics: topics.clone(), log_problems: true, extensions, ..ReadOptions::default() };
         let tape = Tape::open(path, &options)?;
         let gnss = tape.gnss_config().map(|g| GnssSetup {
             lever_arm_flu_m: g.lever_arm_m,

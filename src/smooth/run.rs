@@ -46,6 +46,8 @@ pub struct ProcessOptions {
     /// The GNSS antenna's lever arm, body FLU, m, when the user gives it (instead of the tape's
     /// `dovetail.gnss` record, or where it is missing).
     pub lever_arm_flu_m: Option<[f64; 3]>,
+    /// The tape's topic names (the contract's unless a pipeline renames them).
+    pub topics: crate::tape::TopicNames,
 }
 
 /// The trajectory files written beside `trajectory.parquet` (which is always written).
@@ -206,7 +208,7 @@ pub fn process(options: &ProcessOptions) -> Result<Outcome, SmoothError> {
     let survey = survey(options)?;
     let raw = config.ins == super::InsSource::Raw;
     let raw_topic = raw && config.raw_imu == super::raw::RawImu::Auto;
-    let mut ing = Ingested::read_for(&options.tape, raw, raw_topic)?;
+    let mut ing = Ingested::read_for(&options.tape, &options.topics, raw, raw_topic)?;
     if !config.use_gnss && !ing.fixes.is_empty() {
         warnings.push(format!("GNSS aiding is off: {} fixes on the tape are not used", ing.fixes.len()));
         ing.fixes.clear();

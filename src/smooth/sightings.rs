@@ -83,7 +83,8 @@ pub fn retro_passes(
 ) -> Result<(Smoothed, RetroAiding, Option<String>), SmoothError> {
     let config = &options.config;
     let err = |e: String| SmoothError::Retro(e);
-    let tape = crate::tape::Tape::open(&options.tape, &crate::tape::ReadOptions::default())?;
+    let read = crate::tape::ReadOptions { topics: options.topics.clone(), ..crate::tape::ReadOptions::default() };
+    let tape = crate::tape::Tape::open(&options.tape, &read)?;
     let terrain =
         crate::georef::terrain::tape_terrain(&tape, options.dem.as_deref()).map_err(|e| err(e.to_string()))?;
     drop(tape);
@@ -93,7 +94,12 @@ pub fn retro_passes(
     for pass in 1..=config.retro_passes.max(1) {
         let table = trajectory_table(&sm.solution);
         let gate_m = retro_gate_m(&sm.solution, survey);
-        let opts = crate::georef::SightingOptions { gate_m, has_sigmas: true, ..Default::default() };
+        let opts = crate::georef::SightingOptions {
+            gate_m,
+            has_sigmas: true,
+            topics: options.topics.clone(),
+            ..Default::default()
+        };
         let (sightings, scanner) =
             crate::georef::find_sightings(&options.tape, &table, terrain.as_ref(), survey, &opts)
                 .map_err(|e| err(format!("finding the sightings: {e}")))?;

@@ -57,6 +57,8 @@ pub struct GeorefOptions {
     /// Write the strips (`strips/row_NN.tif`, `.glt.tif`, `.igm.tif`); without them the rows
     /// still reach the mosaic and the figures.
     pub write_strips: bool,
+    /// The tape's topic names (the contract's unless a pipeline renames them).
+    pub topics: crate::tape::TopicNames,
     /// Write `mosaic.tif` and `mosaic.vrt`.
     pub write_mosaic: bool,
 }
@@ -97,6 +99,7 @@ impl Default for GeorefOptions {
             model: AlignModel::Auto,
             write_strips: true,
             write_mosaic: true,
+            topics: crate::tape::TopicNames::default(),
         }
     }
 }
@@ -161,6 +164,7 @@ impl GeorefOptions {
             has_sigmas: self.has_sigmas,
             retro_brightness: self.retro_brightness,
             centroid_resolution_ifov: self.centroid_resolution_ifov,
+            topics: self.topics.clone(),
         }
     }
 }
@@ -176,7 +180,7 @@ pub fn georeference_tape(
     opts: &GeorefOptions,
 ) -> Result<GeorefSummary, StripsError> {
     let started = Instant::now();
-    let tape = open_lines(tape_path)?;
+    let tape = open_lines(tape_path, &opts.topics)?;
     let recorded = tape.scanner_config()?.clone();
     let scanner = ScannerGeometry::new(&recorded);
     if !scanner.looks_down() {

@@ -747,3 +747,54 @@ fn outputs_left_out_are_never_written_and_the_rest_is_unchanged() {
         assert!(files.iter().any(|f| f.ends_with("georef.json")), "{name}: {files:?}");
     }
 }
+
+#[test]
+fn a_pipeline_s_topic_renames_are_the_names_it_reads() {
+    // A recorder that names every topic its own way, both NavSatFix channels among them: no
+    // default name and no guess by type finds /ins/fix, so only the pipeline's [topics] reads
+    // the tape — and it must then give the trajectory of the same tape under the contract's
+    // names. (Until session 9 [topics] was parsed and hashed but never reached the reader.)
+    use dovetail::tape::{ReadOptions, Tape, TapeWriter, TopicNames, WriterOptions};
+    let b = Batch::new(&[4]);
+    let tape_path = b.path("tapes/flight-0.mcap");
+    assert_eq!(b.run(&[], &[]).status.code(), Some(0));
+    let reference = std::fs::read(b.path("out/flight-0/trajectory.parquet")).unwrap();
+    let names = TopicNames {
+        imu: "/novatel/imu".into(),
+        ins_fix: "/novatel/fix".into(),
+        ins_velocity: "/novatel/velocity".into(),
+        gnss_fix: "/ublox/fix".into(),
+        scanner_line: "/cam/line".into(),
+        ..TopicNames::default()
+    };
+    let renamed = b.path("renamed.mcap");
+    let tape = Tape::open(&tape_path, &ReadOptions { required: vec![], ..ReadOptions::default() }).unwrap();
+    let mut w =
+        TapeWriter::create(&renamed, &WriterOptions { topics: names, ..WriterOptions::default() }, &tape.metadata)
+            .unwrap();
+    for m in tape.messages().unwrap() {
+        w.write(&m.body).unwrap();
+    }
+    w.finish().unwrap();
+    std::fs::rename(&renamed, &tape_path).unwrap();
+    let o = b.run(&[], &[]);
+    let s = stdout(&o);
+    assert_eq!(o.status.code(), Some(3), "{s}");
+    assert!(s.lines().find(|l| l.starts_with("flight-0")).unwrap().contains("FAILED"), "{s}");
+    let base = std::fs::read_to_string(b.path("nightly.toml")).unwrap();
+    std::fs::write(
+        b.path("nightly.toml"),
+        format!(
+            "{base}\n[topics]\nins_imu = \"/novatel/imu\"\nins_fix = \"/novatel/fix\"\nins_velocity = \
+             \"/novatel/velocity\"\ngnss_fix = \"/ublox/fix\"\nscanner_line = \"/cam/line\"\n"
+        ),
+    )
+    .unwrap();
+    let o = b.run(&[], &[]);
+    assert_eq!(o.status.code(), Some(0), "{}\n{}", stdout(&o), String::from_utf8_lossy(&o.stderr));
+    let again = std::fs::read(b.path("out/flight-0/trajectory.parquet")).unwrap();
+    assert!(again == reference, "the renamed tape's trajectory differs from the original's");
+    let georef: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(b.path("out/flight-0/georef.json")).unwrap()).unwrap();
+    assert_eq!(georef["rows"].as_array().map(|r| r.len()), Some(1), "{georef}");
+}
