@@ -217,6 +217,53 @@ struct Partial {
     vel: Option<[f64; 3]>,
 }
 
+impl GnssFix {
+    /// The fix of a `/gnss/fix` message, or the count it is skipped under (a no-fix status,
+    /// a non-finite position); the covariance only where the message declares one with
+    /// finite, positive variances.
+    fn of(m: &crate::tape::NavSatFix, t: UtcNs, index: u64) -> Result<GnssFix, &'static str> {
+        if m.status.status <= NavSatStatus::STATUS_NO_FIX {
+            return Err("gnss_no_fix");
+        }
+        if ![m.latitude, m.longitude, m.altitude].iter().all(|v| v.is_finite()) {
+            return Err("gnss_invalid");
+        }
+        let c = &m.position_covariance;
+        let declared = m.position_covariance_type > 0 && c.iter().all(|v| v.is_finite());
+        let cov = (declared && c[0] > 0.0 && c[4] > 0.0 && c[8] > 0.0).then_some(*c);
+        Ok(GnssFix {
+            t,
+            lat_deg: m.latitude,
+            lon_deg: m.longitude,
+            height_m: m.altitude,
+            status: m.status.status,
+            cov_enu_m2: cov,
+            index,
+        })
+    }
+}
+
+/// At least two epochs, every one usable (`usable`), or the error naming the tape at `path`.
+fn check_epochs(epochs: &[InsEpoch], path: &Path, imu_only: bool) -> Result<(), SmoothError> {
+    if epochs.len() < 2 {
+        return Err(SmoothError::Input {
+            path: path.to_path_buf(),
+            detail: format!(
+                "the tape holds {} {} INS epochs; at least 2 are needed",
+                epochs.len(),
+                if imu_only { "IMU" } else { "complete" }
+            ),
+        });
+    }
+    match epochs.iter().position(|e| !usable(e, imu_only)) {
+        Some(i) => Err(SmoothError::Input {
+            path: path.to_path_buf(),
+            detail: format!("INS epoch {i} at {} holds a non-finite value", crate::tape::fmt_stamp(epochs[i].t)),
+        }),
+        None => Ok(()),
+    }
+}
+
 impl Ingested {
     /// Reads the tape at `path`.
     pub fn read(path: &Path) -> Result<Ingested, SmoothError> {
@@ -280,31 +327,14 @@ impl Ingested {
                     pending.entry(key).or_default().vel = Some([l.x, l.y, l.z]);
                 }
                 Body::GnssFix(m) => {
-                    if m.status.status <= NavSatStatus::STATUS_NO_FIX {
-                        count(&mut out, "gnss_no_fix");
-                        continue;
+                    if m.status.status > NavSatStatus::STATUS_NO_FIX {
+                        count(&mut out, "gnss_fix");
                     }
-                    count(&mut out, "gnss_fix");
-                    let finite = [m.latitude, m.longitude, m.altitude].iter().all(|v| v.is_finite());
-                    if !finite {
-                        count(&mut out, "gnss_invalid");
-                        continue;
+                    match GnssFix::of(m, msg.stamp, msg.index) {
+                        Ok(fix) => out.fixes.push(fix),
+                        Err(skipped) => count(&mut out, skipped),
                     }
-                    let cov = (m.position_covariance_type > 0
-                        && m.position_covariance.iter().all(|v| v.is_finite())
-                        && m.position_covariance[0] > 0.0
-                        && m.position_covariance[4] > 0.0
-                        && m.position_covariance[8] > 0.0)
-                        .then_some(m.position_covariance);
-                    out.fixes.push(GnssFix {
-                        t: msg.stamp,
-                        lat_deg: m.latitude,
-                        lon_deg: m.longitude,
-                        height_m: m.altitude,
-                        status: m.status.status,
-                        cov_enu_m2: cov,
-                        index: msg.index,
-                    });
+                    continue;
                 }
                 Body::ImuRaw(m) => {
                     if let Some(r) = raw.as_mut() {
@@ -354,26 +384,7 @@ impl Ingested {
         out.epochs.sort_by_key(|e| e.t);
         out.epochs.dedup_by_key(|e| e.t);
         out.fixes.sort_by_key(|f| f.t);
-        if out.epochs.len() < 2 {
-            return Err(SmoothError::Input {
-                path: path.to_path_buf(),
-                detail: format!(
-                    "the tape holds {} {} INS epochs; at least 2 are needed",
-                    out.epochs.len(),
-                    if imu_only { "IMU" } else { "complete" }
-                ),
-            });
-        }
-        let bad = out.epochs.iter().position(|e| !usable(e, imu_only));
-        if let Some(i) = bad {
-            return Err(SmoothError::Input {
-                path: path.to_path_buf(),
-                detail: format!(
-                    "INS epoch {i} at {} holds a non-finite value",
-                    crate::tape::fmt_stamp(out.epochs[i].t)
-                ),
-            });
-        }
+        check_epochs(&out.epochs, path, imu_only)?;
         // A channel that exists and carries no messages is as if it were absent.
         if let Some(mut r) = raw.filter(|r| !r.samples.is_empty() || raw_lost > 0) {
             r.check(path, &raw_indices, raw_lost, &out.epochs)?;
