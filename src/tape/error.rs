@@ -48,7 +48,8 @@ pub enum TapeError {
     SchemaLayout { path: PathBuf, topic: String, schema: String, expected: String, detail: String },
     #[error(
         "{path}: no channel for {stream} (topic {topic}, type {expected}); channels: {available}. \
-         Rename the topic in the pipeline file if the recorder used another name"
+         If the recorder used another name, give it: a pipeline's `[topics]`, or `dovetail process --topic \
+         STREAM=TOPIC` (STREAM: ins_imu, ins_fix, ins_velocity, gnss_fix, scanner_line)"
     )]
     MissingTopic { path: PathBuf, stream: String, topic: String, expected: String, available: String },
     #[error(

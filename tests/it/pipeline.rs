@@ -798,3 +798,41 @@ fn a_pipeline_s_topic_renames_are_the_names_it_reads() {
         serde_json::from_slice(&std::fs::read(b.path("out/flight-0/georef.json")).unwrap()).unwrap();
     assert_eq!(georef["rows"].as_array().map(|r| r.len()), Some(1), "{georef}");
 }
+
+#[test]
+fn process_reads_a_renamed_tape_with_topic_options_and_says_how_without() {
+    use dovetail::tape::{ReadOptions, Tape, TapeWriter, TopicNames, WriterOptions};
+    let dir = tempfile::tempdir().unwrap();
+    let original = sim_flight(5).join("tape.mcap");
+    let names = TopicNames { ins_fix: "/novatel/fix".into(), gnss_fix: "/ublox/fix".into(), ..TopicNames::default() };
+    let renamed = dir.path().join("renamed.mcap");
+    let tape = Tape::open(&original, &ReadOptions { required: vec![], ..ReadOptions::default() }).unwrap();
+    let mut w =
+        TapeWriter::create(&renamed, &WriterOptions { topics: names, ..WriterOptions::default() }, &tape.metadata)
+            .unwrap();
+    for m in tape.messages().unwrap() {
+        w.write(&m.body).unwrap();
+    }
+    w.finish().unwrap();
+    let process = |tape: &Path, out: &str, extra: &[&str]| {
+        let mut args = vec!["process", tape.to_str().unwrap(), "--out"];
+        let out = dir.path().join(out);
+        args.push(out.to_str().unwrap());
+        args.extend_from_slice(extra);
+        (run(&args), out)
+    };
+    let (o, _) = process(&renamed, "without", &[]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("no channel for ins_fix") && err.contains("--topic STREAM=TOPIC"), "{err}");
+    let (o, with) = process(&renamed, "with", &["--topic", "ins_fix=/novatel/fix", "--topic", "gnss_fix=/ublox/fix"]);
+    assert!(matches!(o.status.code(), Some(0) | Some(3)), "{}", String::from_utf8_lossy(&o.stderr));
+    let (o, reference) = process(&original, "reference", &[]);
+    assert!(matches!(o.status.code(), Some(0) | Some(3)), "{}", String::from_utf8_lossy(&o.stderr));
+    let read = |d: &Path| std::fs::read(d.join("trajectory.parquet")).unwrap();
+    assert!(read(&with) == read(&reference), "the renamed tape's trajectory differs from the original's");
+    let (o, _) = process(&renamed, "bad", &["--topic", "gps=/ublox/fix"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("\"gps\" is not a stream") && err.contains("gnss_fix"), "{err}");
+}
