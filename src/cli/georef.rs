@@ -50,6 +50,10 @@ pub struct GeorefArgs {
     /// Planned overlap of adjacent rows, m, reported beside the measured overlap widths.
     #[arg(long)]
     pub planned_overlap_m: Option<f64>,
+    /// A topic of the tape under another name than the contract's: `STREAM=TOPIC`, repeatable
+    /// (the keys of a pipeline's `[topics]`, as `dovetail process --topic`).
+    #[arg(long = "topic", value_name = "STREAM=TOPIC", value_parser = super::parse_topic)]
+    pub topics: Vec<(String, String)>,
 }
 
 pub fn run(a: &GeorefArgs) -> anyhow::Result<i32> {
@@ -60,7 +64,9 @@ pub fn run(a: &GeorefArgs) -> anyhow::Result<i32> {
     let has_sigmas = poses.sigma_up_m.iter().any(|s| *s > 0.0)
         || poses.sigma_tilt_rad.iter().any(|s| *s > 0.0)
         || a.trajectory.file_name().is_some_and(|n| n.to_string_lossy().starts_with("truth"));
-    let tape = Tape::open(&a.tape, &ReadOptions { required: vec![Stream::ScannerLine], ..ReadOptions::default() })?;
+    let topics = super::topic_names(&a.topics);
+    let read = ReadOptions { topics: topics.clone(), required: vec![Stream::ScannerLine], ..ReadOptions::default() };
+    let tape = Tape::open(&a.tape, &read)?;
     let terrain = tape_terrain(&tape, a.dem.as_deref())?;
     let survey = match &a.survey {
         Some(p) => read_survey(p)?,
@@ -75,6 +81,7 @@ pub fn run(a: &GeorefArgs) -> anyhow::Result<i32> {
         align: !a.no_align,
         model: a.model,
         planned_overlap_m: a.planned_overlap_m,
+        topics,
         ..GeorefOptions::default()
     };
     let summary = georeference_tape(&a.tape, &poses, terrain.as_ref(), &survey, &a.out, &opts)?;

@@ -26,10 +26,19 @@ pub struct InspectArgs {
     /// Print the report as one JSON object instead of a human summary.
     #[arg(long)]
     pub json: bool,
+    /// A topic of the tape under another name than the contract's: `STREAM=TOPIC`, repeatable
+    /// (the keys of a pipeline's `[topics]`, as `dovetail process --topic`).
+    #[arg(long = "topic", value_name = "STREAM=TOPIC", value_parser = super::parse_topic)]
+    pub topics: Vec<(String, String)>,
 }
 
 pub fn run(a: &InspectArgs) -> anyhow::Result<i32> {
-    let options = ReadOptions { required: vec![], extensions: Stream::EXTENSIONS.to_vec(), ..ReadOptions::default() };
+    let options = ReadOptions {
+        topics: super::topic_names(&a.topics),
+        required: vec![],
+        extensions: Stream::EXTENSIONS.to_vec(),
+        ..ReadOptions::default()
+    };
     let report = inspect(&a.tape, &options)?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&to_json(&report))?);

@@ -91,6 +91,37 @@ pub enum Command {
     Slurm(slurm::SlurmArgs),
 }
 
+/// `STREAM=TOPIC` with a known stream key and a non-empty topic.
+pub fn parse_topic(s: &str) -> Result<(String, String), String> {
+    const KEYS: [&str; 6] = ["ins_imu", "ins_fix", "ins_velocity", "gnss_fix", "scanner_line", "ins_imu_raw"];
+    let (key, topic) =
+        s.split_once('=').ok_or_else(|| format!("{s:?}: give STREAM=TOPIC, e.g. gnss_fix=/ublox/fix"))?;
+    if !KEYS.contains(&key) {
+        return Err(format!("{key:?} is not a stream; give one of {}", KEYS.join(", ")));
+    }
+    if topic.trim().is_empty() {
+        return Err(format!("{s:?}: the topic is empty"));
+    }
+    Ok((key.to_string(), topic.to_string()))
+}
+
+/// The reader's topic names: the contract's, with the `--topic` renames.
+pub fn topic_names(renames: &[(String, String)]) -> crate::tape::TopicNames {
+    let mut t = crate::pipeline::config::Topics::default();
+    for (key, topic) in renames {
+        let slot = match key.as_str() {
+            "ins_imu" => &mut t.ins_imu,
+            "ins_fix" => &mut t.ins_fix,
+            "ins_velocity" => &mut t.ins_velocity,
+            "gnss_fix" => &mut t.gnss_fix,
+            "scanner_line" => &mut t.scanner_line,
+            _ => &mut t.ins_imu_raw,
+        };
+        *slot = Some(topic.clone());
+    }
+    t.names()
+}
+
 fn init_logging(format: LogFormat, verbose: u8) {
     let level = match verbose {
         0 => "warn",

@@ -83,39 +83,8 @@ pub struct ProcessArgs {
     /// A topic of the tape under another name than the contract's: `STREAM=TOPIC`, repeatable;
     /// STREAM one of ins_imu, ins_fix, ins_velocity, gnss_fix, scanner_line, ins_imu_raw (the
     /// keys of a pipeline's `[topics]`), e.g. `--topic gnss_fix=/ublox/fix`.
-    #[arg(long = "topic", value_name = "STREAM=TOPIC", value_parser = parse_topic)]
+    #[arg(long = "topic", value_name = "STREAM=TOPIC", value_parser = super::parse_topic)]
     pub topics: Vec<(String, String)>,
-}
-
-/// `STREAM=TOPIC` with a known stream key and a non-empty topic.
-fn parse_topic(s: &str) -> Result<(String, String), String> {
-    const KEYS: [&str; 6] = ["ins_imu", "ins_fix", "ins_velocity", "gnss_fix", "scanner_line", "ins_imu_raw"];
-    let (key, topic) =
-        s.split_once('=').ok_or_else(|| format!("{s:?}: give STREAM=TOPIC, e.g. gnss_fix=/ublox/fix"))?;
-    if !KEYS.contains(&key) {
-        return Err(format!("{key:?} is not a stream; give one of {}", KEYS.join(", ")));
-    }
-    if topic.trim().is_empty() {
-        return Err(format!("{s:?}: the topic is empty"));
-    }
-    Ok((key.to_string(), topic.to_string()))
-}
-
-/// The reader's topic names: the contract's, with the `--topic` renames.
-fn topic_names(renames: &[(String, String)]) -> crate::tape::TopicNames {
-    let mut t = crate::pipeline::config::Topics::default();
-    for (key, topic) in renames {
-        let slot = match key.as_str() {
-            "ins_imu" => &mut t.ins_imu,
-            "ins_fix" => &mut t.ins_fix,
-            "ins_velocity" => &mut t.ins_velocity,
-            "gnss_fix" => &mut t.gnss_fix,
-            "scanner_line" => &mut t.scanner_line,
-            _ => &mut t.ins_imu_raw,
-        };
-        *slot = Some(topic.clone());
-    }
-    t.names()
 }
 
 /// `x,y,z` in metres, each finite and within ±100.
@@ -212,7 +181,7 @@ pub fn run(a: &ProcessArgs) -> anyhow::Result<i32> {
         dem: a.dem.clone(),
         reproducible: false,
         lever_arm_flu_m: a.lever_arm,
-        topics: topic_names(&a.topics),
+        topics: super::topic_names(&a.topics),
     };
     let outcome = process(&options).with_context(|| format!("processing {}", a.tape.display()))?;
     for w in &outcome.warnings {

@@ -48,8 +48,8 @@ pub enum TapeError {
     SchemaLayout { path: PathBuf, topic: String, schema: String, expected: String, detail: String },
     #[error(
         "{path}: no channel for {stream} (topic {topic}, type {expected}); channels: {available}. \
-         If the recorder used another name, give it: a pipeline's `[topics]`, or `dovetail process --topic \
-         STREAM=TOPIC` (STREAM: ins_imu, ins_fix, ins_velocity, gnss_fix, scanner_line)"
+         If the recorder used another name, give it: a pipeline's `[topics]`, or `--topic STREAM=TOPIC` \
+         of process, georef or inspect (STREAM: ins_imu, ins_fix, ins_velocity, gnss_fix, scanner_line)"
     )]
     MissingTopic { path: PathBuf, stream: String, topic: String, expected: String, available: String },
     #[error(

@@ -831,6 +831,23 @@ fn process_reads_a_renamed_tape_with_topic_options_and_says_how_without() {
     assert!(matches!(o.status.code(), Some(0) | Some(3)), "{}", String::from_utf8_lossy(&o.stderr));
     let read = |d: &Path| std::fs::read(d.join("trajectory.parquet")).unwrap();
     assert!(read(&with) == read(&reference), "the renamed tape's trajectory differs from the original's");
+    // `inspect` takes the same renames.
+    let o = run(&[
+        "inspect",
+        renamed.to_str().unwrap(),
+        "--json",
+        "--topic",
+        "ins_fix=/novatel/fix",
+        "--topic",
+        "gnss_fix=/ublox/fix",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let inspected: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let topic_of = |stream: &str| {
+        inspected["streams"].as_array().unwrap().iter().find(|s| s["stream"] == stream).map(|s| s["topic"].clone())
+    };
+    assert_eq!(topic_of("ins_fix"), Some(serde_json::json!("/novatel/fix")), "{}", inspected["streams"]);
+    assert_eq!(topic_of("gnss_fix"), Some(serde_json::json!("/ublox/fix")), "{}", inspected["streams"]);
     let (o, _) = process(&renamed, "bad", &["--topic", "gps=/ublox/fix"]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
