@@ -163,8 +163,8 @@ pub fn run(
     let mut smoothed = last.est.clone();
     let mut later = keep(&smoothed, &last.est, system.mount_var_rad2);
     fill(&mut out, epochs, nodes, last.node, &later, None);
-    let mut buf = StepBuffers::new(system.n);
-    let mut ws = RtsWorkspace::new(&DMatrix::<f64>::identity(system.n, system.n));
+    let mut buf = StepBuffers::new(system.layout.n);
+    let mut ws = RtsWorkspace::new(&DMatrix::<f64>::identity(system.layout.n, system.layout.n));
     // Recomputed chain of one interval: (Φ from node i, filtered at i, predicted at i+1).
     let mut phis: Vec<DMatrix<f64>> = Vec::new();
     let mut chain: Vec<Estimate<f64>> = Vec::new();

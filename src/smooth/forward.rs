@@ -243,7 +243,7 @@ pub fn transition(
     *has_input = false;
     if let Some(inputs) = &system.inputs {
         let (u_h, u_v) = inputs.step(t0, t1);
-        for r in 0..system.n {
+        for r in 0..system.layout.n {
             input[r] = 0.5 * (sys.phi[(r, HEIGHT)] * u_h + sys.phi[(r, VU)] * u_v);
         }
         input[HEIGHT] += 0.5 * u_h;
@@ -475,7 +475,7 @@ fn initial_estimate(config: &ProcessConfig, system: &System, epochs: &[InsEpoch]
     if config.initial_from_data {
         initial_from_fixes(system, epochs, fixes, &mut p0);
     }
-    let mut x0 = DVector::zeros(system.n);
+    let mut x0 = DVector::zeros(system.layout.n);
     if let (true, Some(inputs)) = (config.initial_from_data, &system.inputs) {
         // The vertical bias the INS's loop settled against (`VerticalInputs::trend_mps2`).
         let trend = inputs.trend_mps2();
@@ -516,7 +516,7 @@ pub fn run(
         run: None,
         last_accepted: epochs[0].t,
     };
-    let mut buf = StepBuffers::new(system.n);
+    let mut buf = StepBuffers::new(system.layout.n);
     let mut i = 0;
     let mut predict_into_node = false;
     while i < pass.nodes.len() {

@@ -70,15 +70,10 @@ pub struct RawTopic {
 /// The documented rate range of the raw IMU topic, Hz.
 pub const RAW_RATE_RANGE_HZ: (f64, f64) = (100.0, 2000.0);
 
-/// Steps used to estimate a stream's nominal period (as `dovetail inspect` does).
-const NOMINAL_STEPS: usize = 200;
-
-/// The median of the first [`NOMINAL_STEPS`] steps between `stamps` (ascending), s.
+/// The nominal period of `stamps` (ascending) as `dovetail inspect` finds it
+/// (`tape::inspect::nominal_step_ns`), s; NaN without a step.
 pub fn nominal_period_s(stamps: impl Iterator<Item = UtcNs>) -> f64 {
-    let stamps: Vec<UtcNs> = stamps.take(NOMINAL_STEPS + 1).collect();
-    let mut steps: Vec<i64> = stamps.windows(2).map(|w| w[1].0 - w[0].0).filter(|d| *d > 0).collect();
-    steps.sort_unstable();
-    steps.get(steps.len() / 2).map_or(f64::NAN, |d| *d as f64 * 1e-9)
+    crate::tape::inspect::nominal_step_ns(stamps.map(|t| t.0)).map_or(f64::NAN, |d| d as f64 * 1e-9)
 }
 
 /// What a raw record that cannot be used tells the user to do.

@@ -51,7 +51,7 @@ impl Aiding<'_> {
     pub fn measurement(&self, system: &System, point: &NodePoint) -> Option<Measurement> {
         match self {
             Aiding::Gnss(f) => Some(system.measurement(point, f)),
-            Aiding::Retro(f) => aid::measurement(point, f, system.n),
+            Aiding::Retro(f) => aid::measurement(point, f, system.layout.n),
         }
     }
 }

@@ -180,8 +180,7 @@ impl NodePoint {
 /// The system: the extended model and the configuration it was built with.
 #[derive(Debug, Clone)]
 pub struct System {
-    /// Size of the state ([`N`] and the optional ones of `layout`).
-    pub n: usize,
+    /// Where the states sit: [`N`] and the optional ones (`layout.n` in all).
     pub layout: Layout,
     pub model: ExtendedModel,
     k1_per_s: f64,
@@ -220,7 +219,6 @@ impl System {
     /// are read from them and the baro loop is not modelled.
     pub fn new(config: &ProcessConfig, gnss: &GnssSetup, epochs: &[InsEpoch]) -> Self {
         let layout = Layout::of(config);
-        let n = layout.n;
         let mut model = ExtendedModel::new(&config.lasernav, config.vertical);
         // The data sheet's 1σ widened by `instrument_prior_scale`: another lab's unit of the same
         // grade can be a few times off it, and the turns and fixes pin the biases anyway.
@@ -241,7 +239,7 @@ impl System {
         let (sh, sv) = (gnss.sigma_horizontal_m, gnss.sigma_vertical_m);
         let gm_sigma_m = [sh * gm, sh * gm, sv * gm];
         let tau = config.gnss_correlation_time_s.max(1e-3);
-        let mut q = DMatrix::zeros(n, n);
+        let mut q = DMatrix::zeros(layout.n, layout.n);
         q.view_mut((0, 0), (N16, N16)).copy_from(&model.process_noise());
         // The gyro and accelerometer white noise as tuned; the horizontal accelerometers have
         // the vertical one's velocity random walk (the 16-state model gives only the vertical).
@@ -256,7 +254,6 @@ impl System {
             q[(i, i)] = 2.0 * gm_sigma_m[k].powi(2) / tau;
         }
         System {
-            n,
             layout,
             model,
             k1_per_s,
@@ -282,7 +279,7 @@ impl System {
             config.initial_tilt_rad,
             config.initial_azimuth_rad,
         );
-        let mut p = DMatrix::zeros(self.n, self.n);
+        let mut p = DMatrix::zeros(self.layout.n, self.layout.n);
         p.view_mut((0, 0), (N16, N16)).copy_from(&p16);
         for (k, i) in [GM_E, GM_N, GM_U].into_iter().enumerate() {
             p[(i, i)] = self.gm_sigma_m[k].powi(2);
@@ -310,7 +307,7 @@ impl System {
     /// F (19×19) at a node.
     pub fn f(&self, p: &NodePoint) -> Result<DMatrix<f64>, crate::ins::InsError> {
         let f16 = self.model.f(&p.nav)?;
-        let mut f = DMatrix::zeros(self.n, self.n);
+        let mut f = DMatrix::zeros(self.layout.n, self.layout.n);
         f.view_mut((0, 0), (N16, N16)).copy_from(&f16);
         f[(HEIGHT, HEIGHT)] -= self.k1_per_s;
         f[(HEIGHT, BARO_BIAS)] += self.k1_per_s;
@@ -373,7 +370,7 @@ impl System {
             (p.nav.lon_rad - fix.lon_deg.to_radians()) * m_lon + a.x,
             p.nav.height_m + a.z - fix.height_m,
         ]);
-        let mut h = DMatrix::zeros(3, self.n);
+        let mut h = DMatrix::zeros(3, self.layout.n);
         position_and_lever_rows(&mut h, [0, 1, 2], (m_lat, m_lon), &a);
         h[(0, GM_N)] = -1.0;
         h[(1, GM_E)] = -1.0;
@@ -439,7 +436,7 @@ mod tests {
         let gnss = |arm: [f64; 3]| GnssSetup { lever_arm_flu_m: arm, sigma_horizontal_m: 0.02, sigma_vertical_m: 0.03 };
         let arm = [0.3, -0.2, 1.1];
         let s = System::new(&config, &gnss(arm), std::slice::from_ref(&e));
-        assert_eq!((s.n, s.layout.frame_skew), (N + 3, None));
+        assert_eq!((s.layout.n, s.layout.frame_skew), (N + 3, None));
         let states = s.layout.lever_arm.unwrap();
         let p = NodePoint::at_epoch(&e);
         let m = s.measurement(&p, &fix);
@@ -460,7 +457,7 @@ mod tests {
         }
         // Not estimated: 25 states, no such columns.
         let plain = System::new(&ProcessConfig::default(), &gnss(arm), std::slice::from_ref(&e));
-        assert_eq!((plain.n, plain.measurement(&p, &fix).h.ncols()), (N, N));
+        assert_eq!((plain.layout.n, plain.measurement(&p, &fix).h.ncols()), (N, N));
         let p0 = s.p0(&config, &p);
         assert_eq!((p0[(states[0], states[0])], p0[(states[2], states[2])]), (0.25, 0.25));
     }

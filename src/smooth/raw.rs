@@ -349,18 +349,19 @@ impl Record {
 
 /// The record to mechanize: the raw topic when there is one (checked by `ingest` to cover the
 /// epochs), else the epochs' own IMU values; and its topic, rate and length for the report.
+/// `stamps` and `epoch_period_s`: the epochs' stamps and nominal period.
 fn record(
     recorded: &[InsEpoch],
+    stamps: &[crate::time::UtcNs],
+    epoch_period_s: f64,
     raw_topic: Option<RawTopic>,
     tape: &std::path::Path,
 ) -> Result<(Record, String, f64, usize), SmoothError> {
-    let epoch_period_s = nominal_period_s(recorded.iter().map(|e| e.t));
     let Some(raw) = raw_topic else {
         let topic = crate::tape::Stream::Imu.default_topic().to_string();
         return Ok((Record::InsImu(samples(recorded)), topic, 1.0 / epoch_period_s, recorded.len()));
     };
-    let stamps: Vec<_> = recorded.iter().map(|e| e.t).collect();
-    let means = strapdown::interval_means(&raw.samples, &stamps, epoch_period_s);
+    let means = strapdown::interval_means(&raw.samples, stamps, epoch_period_s);
     let at_epochs = means.into_iter().zip(recorded).map(|(m, e)| {
         m.ok_or_else(|| SmoothError::Input {
             path: tape.to_path_buf(),
@@ -408,10 +409,11 @@ pub fn smooth_raw(
         })?,
     };
     let reference = height_reference(&recorded, fixes, gnss);
-    let epoch_rate_hz = 1.0 / nominal_period_s(recorded.iter().map(|e| e.t));
     // The raw IMU alone is kept (the recorded solution is not needed past this point).
     let stamps: Vec<crate::time::UtcNs> = recorded.iter().map(|e| e.t).collect();
-    let (mut raw, imu_topic, imu_rate_hz, imu_samples) = record(&recorded, raw_topic, tape)?;
+    let epoch_period_s = nominal_period_s(stamps.iter().copied());
+    let epoch_rate_hz = 1.0 / epoch_period_s;
+    let (mut raw, imu_topic, imu_rate_hz, imu_samples) = record(&recorded, &stamps, epoch_period_s, raw_topic, tape)?;
     drop(recorded);
     let mut sensors = SensorCorrections::default();
     // The frame skew's prior: half the mechanized record's interval (which instant of its

@@ -18,6 +18,15 @@ use crate::time::UtcNs;
 
 /// Steps used to estimate a stream's nominal period.
 const NOMINAL_STEPS: usize = 200;
+
+/// A stream's nominal step: the median of the positive steps between its first
+/// [`NOMINAL_STEPS`] + 1 stamps (ns, ascending); `None` without one.
+pub fn nominal_step_ns(stamps_ns: impl Iterator<Item = i64>) -> Option<i64> {
+    let stamps: Vec<i64> = stamps_ns.take(NOMINAL_STEPS + 1).collect();
+    let mut steps: Vec<i64> = stamps.windows(2).map(|w| w[1] - w[0]).filter(|d| *d > 0).collect();
+    steps.sort_unstable();
+    steps.get(steps.len() / 2).copied()
+}
 /// Gaps (and no-fix runs) listed per stream; more are only counted.
 const MAX_LISTED: usize = 200;
 
@@ -145,9 +154,7 @@ impl GapTracker {
 
     /// Fixes the nominal period from the buffered stamps and replays them.
     fn settle(&mut self) {
-        let mut steps: Vec<i64> = self.pending.windows(2).map(|w| w[1].1 - w[0].1).filter(|d| *d > 0).collect();
-        steps.sort_unstable();
-        let nominal = steps.get(steps.len() / 2).copied().unwrap_or(i64::MAX);
+        let nominal = nominal_step_ns(self.pending.iter().map(|p| p.1)).unwrap_or(i64::MAX);
         self.nominal_ns = Some(nominal);
         self.report.nominal_period_s = (nominal != i64::MAX).then_some(nominal as f64 * 1e-9);
         for (index, stamp) in std::mem::take(&mut self.pending) {

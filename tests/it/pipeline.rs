@@ -748,13 +748,26 @@ fn outputs_left_out_are_never_written_and_the_rest_is_unchanged() {
     }
 }
 
+/// The tape at `from` rewritten to `to`, message for message, under the topic `names` (a
+/// recorder that names its topics its own way).
+fn write_renamed(from: &Path, to: &Path, names: dovetail::tape::TopicNames) {
+    use dovetail::tape::{ReadOptions, Tape, TapeWriter, WriterOptions};
+    let tape = Tape::open(from, &ReadOptions { required: vec![], ..ReadOptions::default() }).unwrap();
+    let mut w =
+        TapeWriter::create(to, &WriterOptions { topics: names, ..WriterOptions::default() }, &tape.metadata).unwrap();
+    for m in tape.messages().unwrap() {
+        w.write(&m.body).unwrap();
+    }
+    w.finish().unwrap();
+}
+
 #[test]
 fn a_pipeline_s_topic_renames_are_the_names_it_reads() {
     // A recorder that names every topic its own way, both NavSatFix channels among them: no
     // default name and no guess by type finds /ins/fix, so only the pipeline's [topics] reads
     // the tape — and it must then give the trajectory of the same tape under the contract's
     // names. (Until session 9 [topics] was parsed and hashed but never reached the reader.)
-    use dovetail::tape::{ReadOptions, Tape, TapeWriter, TopicNames, WriterOptions};
+    use dovetail::tape::TopicNames;
     let b = Batch::new(&[4]);
     let tape_path = b.path("tapes/flight-0.mcap");
     assert_eq!(b.run(&[], &[]).status.code(), Some(0));
@@ -768,14 +781,7 @@ fn a_pipeline_s_topic_renames_are_the_names_it_reads() {
         ..TopicNames::default()
     };
     let renamed = b.path("renamed.mcap");
-    let tape = Tape::open(&tape_path, &ReadOptions { required: vec![], ..ReadOptions::default() }).unwrap();
-    let mut w =
-        TapeWriter::create(&renamed, &WriterOptions { topics: names, ..WriterOptions::default() }, &tape.metadata)
-            .unwrap();
-    for m in tape.messages().unwrap() {
-        w.write(&m.body).unwrap();
-    }
-    w.finish().unwrap();
+    write_renamed(&tape_path, &renamed, names);
     std::fs::rename(&renamed, &tape_path).unwrap();
     let o = b.run(&[], &[]);
     let s = stdout(&o);
@@ -801,19 +807,12 @@ fn a_pipeline_s_topic_renames_are_the_names_it_reads() {
 
 #[test]
 fn process_reads_a_renamed_tape_with_topic_options_and_says_how_without() {
-    use dovetail::tape::{ReadOptions, Tape, TapeWriter, TopicNames, WriterOptions};
+    use dovetail::tape::TopicNames;
     let dir = tempfile::tempdir().unwrap();
     let original = sim_flight(5).join("tape.mcap");
     let names = TopicNames { ins_fix: "/novatel/fix".into(), gnss_fix: "/ublox/fix".into(), ..TopicNames::default() };
     let renamed = dir.path().join("renamed.mcap");
-    let tape = Tape::open(&original, &ReadOptions { required: vec![], ..ReadOptions::default() }).unwrap();
-    let mut w =
-        TapeWriter::create(&renamed, &WriterOptions { topics: names, ..WriterOptions::default() }, &tape.metadata)
-            .unwrap();
-    for m in tape.messages().unwrap() {
-        w.write(&m.body).unwrap();
-    }
-    w.finish().unwrap();
+    write_renamed(&original, &renamed, names);
     let process = |tape: &Path, out: &str, extra: &[&str]| {
         let mut args = vec!["process", tape.to_str().unwrap(), "--out"];
         let out = dir.path().join(out);
